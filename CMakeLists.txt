@@ -1,0 +1,30 @@
+cmake_minimum_required(VERSION 3.22)
+project(camtrack VERSION 0.1.0 DESCRIPTION "Stereographic camera tracking for 6-DOF arms" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(CAMTRACK_BUILD_PLATFORM "Build the Linux platform (programs, SocketCAN)" ON)
+option(CAMTRACK_BUILD_TESTS "Build the tests" ON)
+option(CAMTRACK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+
+if(CAMTRACK_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+add_subdirectory(hal)
+add_subdirectory(firmware)
+if(CAMTRACK_BUILD_PLATFORM)
+  add_subdirectory(platform_linux)
+endif()
+if(CAMTRACK_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,122 @@
+// The camera-tracking law (paper eq. 8) with its limits: one allocation-free,
+// exception-free step per control cycle.
+//
+//   q' = M (F + J~^T (J~ M J~^T + mu^2 I)^-1 (-Kp Psi~ - P~ - J~ M F))
+//
+// M = diag(mobility) is the inverse weight matrix of the weighted
+// pseudoinverse (section V: mobility 0 locks a joint, which is how the roll
+// of A6 about the view axis is suppressed by default); F is the gradient-
+// projection term of a joint-limit objective; mu is nonzero only where the
+// smallest singular value of J~ M^1/2 falls below a threshold (section VI).
+// The desired increment q' T is then limited: uniform speed scaling (the
+// direction is kept), uniform scaling of the change of increment (acceleration),
+// a braking-distance bound per joint that keeps every joint inside its soft
+// limits with the acceleration it has, and quantisation toward zero to the
+// bus's increment resolution.  See docs/controller.md.
+#pragma once
+
+#include "camtrack/task.hpp"
+
+namespace camtrack {
+
+struct ControllerParams {
+    double cycle_s = 0.004;           ///< control period T, s (KUKA RSI fast cycle)
+    double kp = 20.0;                 ///< task gain K_p, 1/s
+    TaskKind task = TaskKind::Stereographic;
+    /// Inverse weights of the weighted pseudoinverse, in [0, 1]; 0 locks a joint.
+    /// Default: A6 (roll about the view axis on a spherical wrist) locked.
+    VecJ mobility = (VecJ() << 1, 1, 1, 1, 1, 0).finished();
+    double damping_sigma = 0.05;      ///< damping starts below this smallest singular value of J~ M^1/2
+    double damping_max = 0.05;        ///< damping factor mu reached at singular value 0
+    double nullspace_gain = 0.5;      ///< joint-limit avoidance speed at a soft limit, rad/s
+    double limit_band = 0.35;         ///< rad inside the soft limits where avoidance acts
+    double limit_margin = 0.02;       ///< rad: soft limit = hard limit -/+ margin
+    double increment_quantum = 2e-6;  ///< rad: increments are whole multiples (0 = not quantised)
+    TaskGeometry geometry;
+};
+
+enum class ParamError : std::uint8_t {
+    Ok = 0,
+    CycleOutOfRange,     ///< cycle_s not in [0.0005, 0.1]
+    GainOutOfRange,      ///< kp not in (0, 0.5 / cycle_s]
+    BadMobility,         ///< a mobility outside [0, 1] or fewer than 2 joints free
+    BadDamping,          ///< damping_sigma or damping_max < 0
+    BadNullspace,        ///< nullspace_gain < 0 or limit_band <= 0
+    BadMargin,           ///< margin < 0 or leaves no room between the soft limits
+    BadQuantum,          ///< quantum < 0, or not small against v_max T and a_max T^2
+    BadGeometry,         ///< min_distance <= 0, escape_rho not in (0, 1e-3]
+};
+const char* to_string(ParamError e);
+
+/// Status bits of a step.
+enum StepFlags : std::uint16_t {
+    kFlagTaskUndefined = 1u << 0,   ///< the task has no value here: the step only decelerates
+    kFlagEscaped = 1u << 1,         ///< exact projection point: escape direction used
+    kFlagDamped = 1u << 2,          ///< damped least squares active
+    kFlagSpeedScaled = 1u << 3,     ///< speed limit scaled the increment
+    kFlagAccelLimited = 1u << 4,    ///< acceleration limit scaled the change
+    kFlagPositionLimited = 1u << 5, ///< a braking / soft-limit bound clamped a joint
+    kFlagInputInvalid = 1u << 6,    ///< non-finite input: the step only decelerates
+};
+
+struct StepInput {
+    VecJ q = VecJ::Zero();        ///< commanded joint position (the integral of all increments)
+    VecJ dq_prev = VecJ::Zero();  ///< the previous cycle's increment
+    Target target;                ///< with velocity (feedforward) or zero velocity (paper's variant)
+};
+
+struct StepOutput {
+    VecJ dq = VecJ::Zero();       ///< increment to command this cycle, rad
+    VecJ qdot = VecJ::Zero();     ///< the law's joint velocity before limits, rad/s
+    Vec2 psi = Vec2::Zero();      ///< task value as used (scaled form for the default task)
+    double speed_scale = 1.0;     ///< factor the speed limit applied (1 = none)
+    std::uint16_t flags = 0;
+};
+
+class Controller {
+public:
+    /// Check and take a model and parameters; returns the first error found.
+    /// Call before the real-time loop; the controller is unusable until Ok.
+    ParamError configure(const RobotModel& model, const ControllerParams& params);
+
+    /// One control step.  const: all state lives in StepInput.  No heap, no
+    /// libm calls on the default task, never NaN/Inf in the output, and
+    ///   |dq_i| <= v_max,i T,  |dq_i - dq_prev,i| <= a_max,i T^2,
+    ///   q_i + dq_i within [q_min,i + margin, q_max,i - margin]
+    /// provided StepInput came from previous steps starting inside the soft
+    /// limits at rest.
+    void step(const StepInput& in, StepOutput& out) const;
+
+    /// Decelerate uniformly to rest within the limits (controlled stop); same
+    /// guarantees as step().  Returns the increment for this cycle.
+    VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags = nullptr) const;
+
+    /// The limiter alone: bring a desired increment within every limit.
+    VecJ limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
+               double* speed_scale = nullptr) const;
+
+    /// Redundancy resolution alone (generic path): q' for task Jacobian Jt and
+    /// task-space velocity r.
+    VecJ resolve(const Mat2J& Jt, const Vec2& r, const VecJ& q, std::uint16_t& flags) const;
+
+    const RobotModel& model() const { return model_; }
+    const ControllerParams& params() const { return params_; }
+    /// Soft limits (hard limits less the margin).
+    const VecJ& soft_min() const { return q_lo_; }
+    const VecJ& soft_max() const { return q_hi_; }
+    /// Per-cycle bounds the limiter enforces (before quantisation margin).
+    VecJ max_increment() const { return model_.limits.v_max * params_.cycle_s; }
+    VecJ max_increment_change() const { return model_.limits.a_max * params_.cycle_s * params_.cycle_s; }
+
+private:
+    VecJ nullspace_gradient(const VecJ& q) const;
+
+    RobotModel model_{};
+    ControllerParams params_{};
+    VecJ q_lo_ = VecJ::Zero(), q_hi_ = VecJ::Zero();
+    VecJ dq_max_ = VecJ::Zero(), ddq_max_ = VecJ::Zero(), free_dist_ = VecJ::Zero();
+    VecJ band_inv_ = VecJ::Zero();
+    bool configured_ = false;
+};
+
+}  // namespace camtrack

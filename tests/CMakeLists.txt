@@ -1,0 +1,40 @@
+find_package(Catch2 2.13 REQUIRED)
+include(Catch)
+
+add_library(camtrack_catch_main STATIC catch_main.cpp)
+target_link_libraries(camtrack_catch_main PUBLIC Catch2::Catch2)
+
+# Host unit and property tests of the firmware.
+set(CAMTRACK_UNIT_TESTS
+  test_fastmath.cpp
+  test_kinematics.cpp
+  test_task.cpp
+  test_controller.cpp
+  test_estimator.cpp
+)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_protocol.cpp)
+  list(APPEND CAMTRACK_UNIT_TESTS test_protocol.cpp)
+endif()
+add_executable(camtrack_unit_tests ${CAMTRACK_UNIT_TESTS})
+target_link_libraries(camtrack_unit_tests PRIVATE camtrack_firmware camtrack_catch_main)
+catch_discover_tests(camtrack_unit_tests TEST_PREFIX "unit: ")
+
+# The no-heap test compiles the firmware sources itself, with Eigen's runtime
+# malloc guard enabled in every translation unit, and counts every allocation.
+get_target_property(_fw_rel camtrack_firmware SOURCES)
+set(_fw_sources)
+foreach(_s IN LISTS _fw_rel)
+  get_filename_component(_abs ${_s} ABSOLUTE BASE_DIR ${PROJECT_SOURCE_DIR}/firmware)
+  list(APPEND _fw_sources ${_abs})
+endforeach()
+add_executable(camtrack_noheap_test test_noheap.cpp ${_fw_sources})
+target_include_directories(camtrack_noheap_test PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
+target_link_libraries(camtrack_noheap_test PRIVATE camtrack_hal Eigen3::Eigen camtrack_catch_main)
+target_compile_definitions(camtrack_noheap_test PRIVATE EIGEN_RUNTIME_NO_MALLOC EIGEN_NO_IO)
+catch_discover_tests(camtrack_noheap_test TEST_PREFIX "noheap: ")
+
+if(CAMTRACK_BUILD_PLATFORM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_scenarios.cpp)
+  add_executable(camtrack_scenario_tests test_scenarios.cpp)
+  target_link_libraries(camtrack_scenario_tests PRIVATE camtrack_sim camtrack_catch_main)
+  catch_discover_tests(camtrack_scenario_tests TEST_PREFIX "scenario: ")
+endif()

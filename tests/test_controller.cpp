@@ -1,0 +1,283 @@
+// Redundancy resolution, limits and the randomized invariants of the step.
+#include <catch2/catch.hpp>
+
+#include <Eigen/LU>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "camtrack/controller.hpp"
+
+using namespace camtrack;
+
+namespace {
+
+RobotModel kr16() {
+    RobotModel m;
+    REQUIRE(build_model(kr16_spec(), m) == ModelError::Ok);
+    return m;
+}
+
+Vec3 random_dir(std::mt19937_64& rng) {
+    std::normal_distribution<double> g;
+    return Vec3(g(rng), g(rng), g(rng)).normalized();
+}
+
+VecJ random_q_soft(const Controller& c, std::mt19937_64& rng) {
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    VecJ q;
+    for (int i = 0; i < kJoints; ++i) q[i] = c.soft_min()[i] + u(rng) * (c.soft_max()[i] - c.soft_min()[i]);
+    return q;
+}
+
+/// Integrate the law from q for n cycles (commanded position = actual).
+VecJ converge(const Controller& c, VecJ q, const Target& t, int n, double* err_deg = nullptr) {
+    StepInput in;
+    in.q = q;
+    in.target = t;
+    StepOutput out;
+    for (int i = 0; i < n; ++i) {
+        c.step(in, out);
+        in.q += out.dq;
+        in.dq_prev = out.dq;
+    }
+    if (err_deg) {
+        Kinematics k;
+        forward_kinematics(c.model(), in.q, k);
+        *err_deg = view_error(k, t) * 180.0 / kPi;
+    }
+    return in.q;
+}
+
+}  // namespace
+
+TEST_CASE("J_t (I - J+ J_t) = 0 and the law's nullspace term leaves the task alone", "[controller]") {
+    const RobotModel m = kr16();
+    ControllerParams p;
+    p.damping_sigma = 0.0;  // undamped: exact pseudoinverse
+    p.mobility = VecJ::Ones();
+    Controller c;
+    REQUIRE(c.configure(m, p) == ParamError::Ok);
+    std::mt19937_64 rng(21u);
+    std::printf("nullspace seed 21\n");
+    for (int n = 0; n < 500; ++n) {
+        const VecJ q = random_q_soft(c, rng);
+        Kinematics k;
+        forward_kinematics(m, q, k);
+        Target t;
+        t.p = k.x + 1.5 * random_dir(rng);
+        TaskEval e;
+        evaluate_task(TaskKind::StereographicUnscaled, k, t, TaskGeometry{}, e);
+        if (!e.defined) continue;
+        const Mat2J& Jt = e.Jt;
+        // explicit projector (eq. 6 and 7)
+        const Eigen::Matrix<double, kJoints, 2> Jp = Jt.transpose() * (Jt * Jt.transpose()).inverse();
+        const Eigen::Matrix<double, kJoints, kJoints> N = Eigen::Matrix<double, kJoints, kJoints>::Identity() - Jp * Jt;
+        REQUIRE((Jt * N).norm() < 1e-9 * Jt.norm());
+        // the controller's resolve: J_t q' = r, and with r = 0 only nullspace motion
+        std::uint16_t flags = 0;
+        const Vec2 r(0.3, -0.2);
+        const VecJ qd = c.resolve(Jt, r, q, flags);
+        REQUIRE((Jt * qd - r).norm() < 1e-9);
+        const VecJ qn = c.resolve(Jt, Vec2::Zero(), q, flags);
+        REQUIRE((Jt * qn).norm() < 1e-9 * (1.0 + qn.norm()));
+    }
+    // a joint inside its avoidance band gets nullspace motion away from the limit
+    VecJ q;
+    q << 0.3, -1.2, 0.9, 0.4, c.soft_max()[4] - 0.05, 0.2;
+    Kinematics k;
+    forward_kinematics(m, q, k);
+    Target t;
+    t.p = k.x + 1.5 * k.R.col(2);
+    TaskEval e;
+    evaluate_task(TaskKind::StereographicUnscaled, k, t, TaskGeometry{}, e);
+    std::uint16_t flags = 0;
+    const VecJ qn = c.resolve(e.Jt, Vec2::Zero(), q, flags);
+    CHECK(qn[4] < -1e-3);
+}
+
+TEST_CASE("speed scaling keeps the direction of the joint velocity", "[controller][limits]") {
+    const RobotModel m = kr16();
+    ControllerParams p;
+    p.increment_quantum = 0.0;
+    Controller c;
+    REQUIRE(c.configure(m, p) == ParamError::Ok);
+    VecJ dq_des;
+    dq_des << 0.1, -0.05, 0.02, 0.0, 0.03, 0.0;  // far beyond v_max T on A1
+    std::uint16_t flags = 0;
+    double s = 0;
+    // from a previous increment already equal to the scaled target, no accel limit applies
+    const VecJ scaled = dq_des * (c.max_increment()[0] * 0.999 / 0.1);
+    VecJ dq = c.limit(VecJ::Zero(), scaled, dq_des, flags, &s);
+    CHECK((flags & kFlagSpeedScaled) != 0);
+    CHECK(s < 1.0);
+    CHECK(std::abs(dq.normalized().dot(dq_des.normalized()) - 1.0) < 1e-12);
+    CHECK(std::abs(dq[0]) <= c.max_increment()[0]);
+}
+
+TEST_CASE("the step's invariants hold over 100,000 random states", "[controller][random]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const unsigned seed = 424242u;
+    std::printf("random-state seed %u\n", seed);
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> dist(0.3, 5.0), u(0.0, 1.0);
+    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    long steps = 0, behind = 0, speed_scaled = 0, pos_limited = 0;
+    for (int episode = 0; episode < 20000; ++episode) {
+        StepInput in;
+        // start anywhere inside the soft limits, a third of the episodes right at a limit
+        in.q = random_q_soft(c, rng);
+        if (episode % 3 == 0) {
+            const int j = episode % kJoints;
+            in.q[j] = (episode % 2) ? c.soft_max()[j] : c.soft_min()[j];
+        }
+        Kinematics k;
+        forward_kinematics(m, in.q, k);
+        for (int s = 0; s < 5; ++s) {
+            // a new, arbitrary leader every step: anywhere 0.3 to 5 m away, also behind
+            in.target.p = k.x + dist(rng) * random_dir(rng);
+            in.target.v = random_dir(rng) * 2.0 * u(rng);
+            StepOutput out;
+            c.step(in, out);
+            forward_kinematics(m, in.q, k);
+            if (view_error(k, in.target) > kPi / 2) ++behind;
+            if (out.flags & kFlagSpeedScaled) ++speed_scaled;
+            if (out.flags & kFlagPositionLimited) ++pos_limited;
+            REQUIRE(out.dq.allFinite());
+            REQUIRE(out.qdot.allFinite());
+            for (int i = 0; i < kJoints; ++i) {
+                REQUIRE(std::abs(out.dq[i]) <= dqm[i]);
+                REQUIRE(std::abs(out.dq[i] - in.dq_prev[i]) <= ddqm[i]);
+                const double qn = in.q[i] + out.dq[i];
+                REQUIRE(qn <= c.soft_max()[i]);
+                REQUIRE(qn >= c.soft_min()[i]);
+            }
+            in.q += out.dq;
+            in.dq_prev = out.dq;
+            ++steps;
+        }
+    }
+    std::printf("steps %ld, target behind %ld, speed-scaled %ld, position-limited %ld\n", steps, behind, speed_scaled,
+                pos_limited);
+    CHECK(steps == 100000);
+    CHECK(behind > 10000);       // the distribution really covers targets behind the camera
+    CHECK(speed_scaled > 1000);  // and the limits really were active
+    CHECK(pos_limited > 100);
+}
+
+TEST_CASE("a joint driven at its limit stops inside it, within the acceleration bound", "[controller][limits]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    VecJ q = VecJ::Zero();
+    q[1] = c.soft_min()[1] + 0.1;  // 3.2 rad of run: room to reach full speed (braking takes 0.68 rad)
+    VecJ dq_prev = VecJ::Zero();
+    VecJ des = VecJ::Zero();
+    des[1] = c.max_increment()[1];  // full speed toward the A2 upper limit
+    double peak = 0;
+    for (int n = 0; n < 5000; ++n) {
+        std::uint16_t f = 0;
+        const VecJ dq = c.limit(q, dq_prev, des, f);
+        REQUIRE(std::abs(dq[1] - dq_prev[1]) <= c.max_increment_change()[1]);
+        q += dq;
+        dq_prev = dq;
+        peak = std::max(peak, dq[1]);
+        REQUIRE(q[1] <= c.soft_max()[1]);
+    }
+    CHECK(peak > 0.9 * c.max_increment()[1]);       // it did reach speed
+    CHECK(q[1] > c.soft_max()[1] - 1e-3);           // and came to rest at the soft limit
+    CHECK(std::abs(dq_prev[1]) < 1e-9);
+}
+
+TEST_CASE("roll suppression: A6 stays still while the view converges", "[controller][roll]") {
+    const RobotModel m = kr16();
+    VecJ q0;
+    q0 << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    Kinematics k;
+    forward_kinematics(m, q0, k);
+    Target t;
+    // 60 degrees off, to the side
+    const double a = 60.0 * kPi / 180.0;
+    t.p = k.x + 1.8 * (std::cos(a) * k.R.col(2) + std::sin(a) * (0.6 * k.R.col(0) + 0.8 * k.R.col(1)));
+    Controller weighted;
+    REQUIRE(weighted.configure(m, ControllerParams{}) == ParamError::Ok);  // default: A6 mobility 0
+    double err = 0;
+    const VecJ qw = converge(weighted, q0, t, 1000, &err);
+    CHECK(err < 0.05);
+    CHECK(qw[5] == q0[5]);
+    // the plain pseudoinverse rolls the camera (section V, eq. 24)
+    ControllerParams plain;
+    plain.mobility = VecJ::Ones();
+    Controller unweighted;
+    REQUIRE(unweighted.configure(m, plain) == ParamError::Ok);
+    const VecJ qu = converge(unweighted, q0, t, 1000, &err);
+    CHECK(err < 0.05);
+    CHECK(std::abs(qu[5] - q0[5]) > 0.01);
+}
+
+TEST_CASE("surface-normal alignment (eq. 25) turns the view onto a direction", "[controller]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    VecJ q0;
+    q0 << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    Target t;
+    t.direction = true;
+    t.p = Vec3(0.3, -0.5, -0.8).normalized();  // e.g. the negative normal of a surface below
+    double err = 0;
+    converge(c, q0, t, 1500, &err);
+    CHECK(err < 0.05);
+}
+
+TEST_CASE("geometric inputs the law cannot use only decelerate", "[controller]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    VecJ q;
+    q << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    Kinematics k;
+    forward_kinematics(m, q, k);
+    StepInput in;
+    in.q = q;
+    in.dq_prev = c.max_increment_change() * 3.0;  // moving
+    in.target.p = k.x + Vec3(0.001, 0, 0);       // at the lens
+    StepOutput out;
+    c.step(in, out);
+    CHECK((out.flags & kFlagTaskUndefined) != 0);
+    for (int i = 0; i < kJoints; ++i) CHECK(std::abs(out.dq[i]) < std::abs(in.dq_prev[i]));
+    in.target.p = Vec3(std::nan(""), 0, 0);
+    c.step(in, out);
+    CHECK((out.flags & kFlagInputInvalid) != 0);
+    CHECK(out.dq.allFinite());
+    // very far away: still defined and finite
+    in.target.p = k.x + 1e6 * k.R.col(0);
+    c.step(in, out);
+    CHECK((out.flags & kFlagTaskUndefined) == 0);
+    CHECK(out.dq.allFinite());
+}
+
+TEST_CASE("bad controller parameters are refused", "[controller]") {
+    const RobotModel m = kr16();
+    Controller c;
+    ControllerParams p;
+    p.cycle_s = 0.0;
+    CHECK(c.configure(m, p) == ParamError::CycleOutOfRange);
+    p = ControllerParams{};
+    p.kp = -1;
+    CHECK(c.configure(m, p) == ParamError::GainOutOfRange);
+    p = ControllerParams{};
+    p.mobility = VecJ::Zero();
+    p.mobility[0] = 1;
+    CHECK(c.configure(m, p) == ParamError::BadMobility);
+    p = ControllerParams{};
+    p.limit_margin = 10.0;
+    CHECK(c.configure(m, p) == ParamError::BadMargin);
+    p = ControllerParams{};
+    p.increment_quantum = 1e-3;
+    CHECK(c.configure(m, p) == ParamError::BadQuantum);
+    p = ControllerParams{};
+    p.geometry.min_distance = 0;
+    CHECK(c.configure(m, p) == ParamError::BadGeometry);
+}
