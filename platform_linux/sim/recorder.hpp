@@ -1,0 +1,56 @@
+// Results of a closed-loop run: per-cycle samples, the CSV and the JSON summary
+// (the same format from camtrack-simulate and camtrack-bus-sim).
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "camtrack/types.hpp"
+
+namespace camtrack::sim {
+
+struct Sample {
+    double t = 0;
+    double angle_error_deg = 0;
+    VecJ q = VecJ::Zero();     ///< actual joint position
+    VecJ qdot = VecJ::Zero();  ///< commanded joint velocity (increment / cycle)
+    Vec3 p = Vec3::Zero();     ///< true leader position
+    int state = 1;             ///< follower state (1 = tracking in camtrack-simulate)
+    std::uint32_t flags = 0;   ///< step flags
+};
+
+struct Summary {
+    double max_error_deg = 0;
+    double rms_error_deg = 0;
+    double settle_time_s = -1;       ///< first time after which the error stays < settle_threshold_deg; -1: never
+    double final_error_deg = 0;
+    double max_joint_speed_ratio = 0;
+    double settle_threshold_deg = 0.5;
+    long cycles = 0;
+};
+
+class Recorder {
+public:
+    explicit Recorder(VecJ v_max = VecJ::Ones()) : v_max_(std::move(v_max)) {}
+    void add(const Sample& s) { samples_.push_back(s); }
+    const std::vector<Sample>& samples() const { return samples_; }
+    /// Summary over samples with t >= from_s.
+    Summary summarize(double from_s = 0.0) const;
+    /// Write DIR/NAME.csv; false (with errno set) on I/O error.
+    bool write_csv(const std::string& path) const;
+    /// Write DIR/NAME.json with the summary and extra key/values (numbers or strings, already JSON-encoded).
+    static bool write_json(const std::string& path, const Summary& s,
+                           const std::vector<std::pair<std::string, std::string>>& extra);
+
+private:
+    VecJ v_max_;
+    std::vector<Sample> samples_;
+};
+
+/// JSON helpers for the extra values.
+std::string json_number(double v);
+std::string json_string(const std::string& s);
+
+}  // namespace camtrack::sim

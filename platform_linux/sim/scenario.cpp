@@ -1,0 +1,166 @@
+#include "scenario.hpp"
+
+#include <cmath>
+#include <memory>
+#include <random>
+
+namespace camtrack::sim {
+
+GamepadLeader::GamepadLeader(Vec3 centre, unsigned seed, double duration_s, double dt) : dt_(dt) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> hold(0.4, 1.6), defl(-1.0, 1.0);
+    const Vec3 vmax(0.22, 0.22, 0.10);
+    const Vec3 box(0.8, 0.8, 0.35);   // half-extents around the centre
+    const double amax = 0.9;
+    Vec3 p = centre, v = Vec3::Zero(), cmd = Vec3::Zero();
+    double next_change = 0.5;  // start at rest
+    const long n = static_cast<long>(duration_s / dt) + 2;
+    path_.reserve(static_cast<std::size_t>(n));
+    for (long i = 0; i < n; ++i) {
+        const double t = static_cast<double>(i) * dt;
+        if (t >= next_change) {
+            for (int a = 0; a < 3; ++a) {
+                double d = defl(rng);
+                if (std::abs(d) < 0.3) d = 0.0;  // dead zone: a thumb at rest
+                cmd[a] = d * vmax[a];
+            }
+            next_change = t + hold(rng);
+        }
+        // the operator steers back when the leader nears the edge of its box
+        for (int a = 0; a < 3; ++a) {
+            const double off = p[a] - centre[a];
+            if (off > box[a] && cmd[a] > 0) cmd[a] = -std::abs(cmd[a]) - 0.5 * vmax[a];
+            if (off < -box[a] && cmd[a] < 0) cmd[a] = std::abs(cmd[a]) + 0.5 * vmax[a];
+            if (std::abs(cmd[a]) > vmax[a]) cmd[a] = std::copysign(vmax[a], cmd[a]);
+        }
+        Vec3 dv = cmd - v;
+        const double dvn = dv.norm();
+        if (dvn > amax * dt) dv *= amax * dt / dvn;
+        peak_accel_ = std::max(peak_accel_, dv.norm() / dt);
+        v += dv;
+        p += v * dt;
+        peak_speed_ = std::max(peak_speed_, v.norm());
+        path_.push_back(p);
+    }
+}
+
+Vec3 GamepadLeader::operator()(double t) const {
+    if (t <= 0) return path_.front();
+    const double f = t / dt_;
+    const std::size_t i = static_cast<std::size_t>(f);
+    if (i + 1 >= path_.size()) return path_.back();
+    const double w = f - static_cast<double>(i);
+    return (1.0 - w) * path_[i] + w * path_[i + 1];
+}
+
+namespace {
+
+RobotModel kr16_model() {
+    RobotModel m;
+    build_model(kr16_spec(), m);
+    return m;
+}
+
+Kinematics fk(const VecJ& q) {
+    static const RobotModel m = kr16_model();
+    Kinematics k;
+    forward_kinematics(m, q, k);
+    return k;
+}
+
+/// A point at distance d from the lens, at angle `deg` from the view axis
+/// (rotated toward the camera's x axis).
+Vec3 off_axis(const VecJ& q, double d, double deg) {
+    const Kinematics k = fk(q);
+    const double a = deg * kPi / 180.0;
+    return k.x + d * (std::cos(a) * k.R.col(2) + std::sin(a) * k.R.col(0));
+}
+
+VecJ home() { return (VecJ() << 0.0, -1.75, 1.6, 0.0, 0.45, 0.0).finished(); }
+
+std::vector<Scenario> make() {
+    std::vector<Scenario> v;
+    {
+        Scenario s;
+        s.name = "approach";
+        s.description = "paper Fig. 4: static leader, follower starts facing 175 deg away";
+        s.duration_s = 6.0;
+        s.q0 = home();
+        const Vec3 p = off_axis(s.q0, 1.8, 175.0);
+        s.leader = [p](double) { return p; };
+        v.push_back(s);
+    }
+    {
+        Scenario s;
+        s.name = "tracking";
+        s.description = "paper Fig. 5: leader driven like a gamepad, 1-3 m from the camera, positions 8 ms old";
+        s.duration_s = 30.0;
+        s.q0 = home();
+        const Vec3 centre = off_axis(s.q0, 2.0, 0.0);
+        auto g = std::make_shared<GamepadLeader>(centre, 2026u, s.duration_s + 1.0);
+        // start with zero error: the camera looks at the leader's first position
+        s.leader = [g](double t) { return (*g)(t); };
+        v.push_back(s);
+    }
+    {
+        Scenario s;
+        s.name = "orthographic-behind";
+        s.description = "section III-C: orthographic task from a start 170 deg off settles 180 deg wrong";
+        s.duration_s = 6.0;
+        s.q0 = home();
+        s.task = TaskKind::Orthographic;
+        const Vec3 p = off_axis(s.q0, 1.8, 170.0);
+        s.leader = [p](double) { return p; };
+        v.push_back(s);
+    }
+    {
+        Scenario s;
+        s.name = "perspective-plane";
+        s.description = "section III-A: perspective task; the target steps from 30 deg in front to 150 deg behind";
+        s.duration_s = 5.0;
+        s.q0 = home();
+        s.task = TaskKind::Perspective;
+        const Vec3 a = off_axis(s.q0, 1.8, 30.0), b = off_axis(s.q0, 1.8, 150.0);
+        s.leader = [a, b](double t) { return t < 1.0 ? a : b; };
+        v.push_back(s);
+    }
+    {
+        Scenario s;
+        s.name = "euler-up";
+        s.description = "section III-B: pan/tilt (Euler) task; the camera looks straight up at the target, which then drifts";
+        s.duration_s = 5.0;
+        s.q0 = (VecJ() << 0.0, -kPi / 2, 0.0, 0.0, 0.0, 0.0).finished();  // camera looking straight up
+        s.task = TaskKind::Euler;
+        const Vec3 x = fk(s.q0).x;
+        // 2 m straight above the lens, then 0.6 m sideways over 4 s (0.15 m/s)
+        s.leader = [x](double t) { return Vec3(x + Vec3(0.0, 0.15 * std::min(t, 4.0), 2.0)); };
+        v.push_back(s);
+    }
+    {
+        Scenario s;
+        s.name = "inertial-down";
+        s.description = "section V: stereographic task in inertial coordinates; the camera looks straight down at the target, which then drifts";
+        s.duration_s = 5.0;
+        s.q0 = (VecJ() << 0.0, -kPi / 2, kPi / 2, 0.0, kPi / 2, 0.0).finished();  // camera looking straight down
+        s.task = TaskKind::InertialStereographic;
+        const Vec3 x = fk(s.q0).x;
+        s.leader = [x](double t) { return Vec3(x + Vec3(0.0, 0.1 * std::min(t, 4.0), -0.9)); };
+        v.push_back(s);
+    }
+    return v;
+}
+
+}  // namespace
+
+const std::vector<Scenario>& scenarios() {
+    static const std::vector<Scenario> all = make();
+    return all;
+}
+
+const Scenario* find_scenario(const std::string& name) {
+    for (const Scenario& s : scenarios())
+        if (s.name == name) return &s;
+    return nullptr;
+}
+
+}  // namespace camtrack::sim
