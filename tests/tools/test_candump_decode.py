@@ -1,0 +1,250 @@
+#!/usr/bin/python3
+"""Tests of tests/tools/candump_decode.py on a log of frames packed by hand here.
+
+Run: /usr/bin/python3 -m unittest discover -s tests/tools -p 'test_*.py'
+(needs Debian's python3-can, which the tool imports).
+"""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+TOOL = os.path.join(HERE, "candump_decode.py")
+DBC = os.path.join(HERE, "..", "..", "docs", "camtrack.dbc")
+
+sys.path.insert(0, HERE)
+import candump_decode  # noqa: E402  (for the DBC checks only)
+
+
+def crc8(data):
+    """CRC-8/SAE-J1850, written out again for the test: poly 0x1D, init/xorout 0xFF."""
+    crc = 0xFF
+    for b in data:
+        for i in range(7, -1, -1):
+            top = (crc >> 7) ^ ((b >> i) & 1)
+            crc = (crc << 1) & 0xFF
+            if top:
+                crc ^= 0x1D
+    return crc ^ 0xFF
+
+
+def seal(can_id, payload):
+    """Frame bytes: CRC over (id low, id high, payload bytes 1..), then the payload."""
+    body = bytes(payload[1:])
+    return bytes([crc8(bytes([can_id & 0xFF, can_id >> 8]) + body)]) + body
+
+
+def sync(k, state=1):
+    c = k % 16
+    return 0x080, seal(0x080, [0, c | (state << 4), k & 0xFF, (k >> 8) & 0xFF])
+
+
+def feedback(drive, c, raw_pos, status=1, fault=0):
+    p = raw_pos & 0xFFFFFF
+    return 0x180 + drive, seal(0x180 + drive, [0, c | (status << 4), p & 0xFF, (p >> 8) & 0xFF, p >> 16, fault])
+
+
+# Hand-packed frames; the same bytes are checked against the C++ encoder in
+# tests/test_protocol.cpp ("encoder output matches hand-packed golden frames").
+GOLDEN = [
+    (0x080, "B9153412"),          # SYNC tracking, cycle 0x1234, counter 5
+    (0x100, "AF17BD1F86C00000"),  # CMD_A enable, +0.13, -0.13, +2e-6 rad, counter 7
+    (0x183, "E01FA01CE92A"),      # DRIVE_FB_3 enabled, -1.5 rad, fault 0x2A, counter 15
+    (0x200, "6B13D01213E05EF8"),  # LEADER_A valid, x 1.25 m, y -0.5 m, counter 3
+    (0x201, "630380841EB00400"),  # LEADER_B z 2.0 m, age 12 ms, counter 3
+    (0x300, "1F29112C01D20419"),  # CTRL_STATUS holding, fault 0x11, 300, 1234 us, 250 us, counter 9
+    (0x301, "A51001000200FFFF"),  # CTRL_DIAG page 1: 1, 2, 65535, counter 0
+]
+
+
+def line(t, can_id, data):
+    return "(%.6f) vcan0 %03X#%s\n" % (t, can_id, data.hex().upper())
+
+
+class CrcTest(unittest.TestCase):
+    def test_catalogue_check_value(self):
+        self.assertEqual(crc8(b"123456789"), 0x4B)
+        self.assertEqual(candump_decode.crc8_sae_j1850(b"123456789"), 0x4B)
+
+    def test_golden_frames_are_sealed(self):
+        for can_id, hexdata in GOLDEN:
+            data = bytes.fromhex(hexdata)
+            self.assertEqual(seal(can_id, data), data, hex(can_id))
+
+
+class DbcTest(unittest.TestCase):
+    """The DBC matches protocol v1's frame list and is self-consistent."""
+
+    def setUp(self):
+        self.db = candump_decode.parse_dbc(DBC)
+
+    def test_frames(self):
+        expected = {0x080: ("SYNC", 4), 0x100: ("CMD_A", 8), 0x101: ("CMD_B", 8),
+                    0x200: ("LEADER_A", 8), 0x201: ("LEADER_B", 8),
+                    0x300: ("CTRL_STATUS", 8), 0x301: ("CTRL_DIAG", 8)}
+        expected.update({0x180 + i: ("DRIVE_FB_%d" % i, 6) for i in range(1, 7)})
+        self.assertEqual({i: (m.name, m.dlc) for i, m in self.db.items()}, expected)
+
+    def test_layout(self):
+        for m in self.db.values():
+            crc, counter = m.signal("CRC"), m.signal("AliveCounter")
+            self.assertEqual((crc.start, crc.length, crc.signed), (0, 8, False), m.name)
+            self.assertEqual((counter.start, counter.length, counter.signed), (8, 4, False), m.name)
+            pages = {s.mux_value for s in m.signals if s.mux_value is not None} or {None}
+            for page in pages:
+                used = 0
+                for s in m.signals:
+                    if s.mux_value not in (None, page):
+                        continue
+                    bits = ((1 << s.length) - 1) << s.start
+                    self.assertEqual(used & bits, 0, "%s.%s overlaps" % (m.name, s.name))
+                    self.assertLessEqual(s.start + s.length, 8 * m.dlc, "%s.%s" % (m.name, s.name))
+                    used |= bits
+                self.assertEqual(used, (1 << (8 * m.dlc)) - 1, "%s page %s leaves bits undefined" % (m.name, page))
+        diag = self.db[0x301]
+        self.assertTrue(diag.multiplexor() is not None and diag.multiplexor().start == 12)
+        self.assertEqual(sorted({s.mux_value for s in diag.signals if s.mux_value is not None}), [0, 1, 2, 3])
+
+
+class DecodeLogTest(unittest.TestCase):
+    def run_tool(self, log_text, *extra):
+        with tempfile.TemporaryDirectory() as tmp:
+            log = os.path.join(tmp, "bus.log")
+            with open(log, "w") as f:
+                f.write(log_text)
+            csv_path = os.path.join(tmp, "out.csv")
+            proc = subprocess.run(
+                [sys.executable, TOOL, log, "--dbc", DBC, "--csv", csv_path, *extra],
+                capture_output=True, text=True, check=False,
+            )
+            rows = []
+            if os.path.exists(csv_path):
+                with open(csv_path, newline="") as f:
+                    rows = list(csv.DictReader(f))
+            return proc, rows
+
+    def test_help(self):
+        proc = subprocess.run([sys.executable, TOOL, "--help"], capture_output=True, text=True, check=False)
+        self.assertEqual(proc.returncode, 0)
+        self.assertIn("--csv", proc.stdout)
+
+    def test_golden_frames_decode(self):
+        text = "".join(line(0.001 * i, cid, bytes.fromhex(h)) for i, (cid, h) in enumerate(GOLDEN))
+        proc, rows = self.run_tool(text, "--fail-on-errors")
+        self.assertEqual(proc.returncode, 0, proc.stderr)
+        summary = json.loads(proc.stdout)
+        for name in ("SYNC", "CMD_A", "DRIVE_FB_3", "LEADER_A", "LEADER_B", "CTRL_STATUS", "CTRL_DIAG"):
+            self.assertEqual(summary["messages"][name]["accepted"], 1, name)
+        values = {(r["message"], r["signal"]): r for r in rows}
+
+        def val(msg, sig):
+            return float(values[(msg, sig)]["value"])
+
+        self.assertEqual(val("SYNC", "CycleIndex"), 0x1234)
+        self.assertEqual(val("SYNC", "AliveCounter"), 5)
+        self.assertEqual(values[("SYNC", "ControllerState")]["value"], "1")
+        self.assertAlmostEqual(val("CMD_A", "Increment_J1"), 0.13, places=12)
+        self.assertAlmostEqual(val("CMD_A", "Increment_J2"), -0.13, places=12)
+        self.assertAlmostEqual(val("CMD_A", "Increment_J3"), 2e-6, places=15)
+        self.assertEqual(values[("CMD_A", "Increment_J3")]["raw"], "1")
+        self.assertAlmostEqual(val("DRIVE_FB_3", "ActualPosition"), -1.5, places=9)
+        self.assertEqual(val("DRIVE_FB_3", "FaultCode"), 0x2A)
+        self.assertEqual(values[("DRIVE_FB_3", "ActualPosition")]["unit"], "rad")
+        self.assertAlmostEqual(val("LEADER_A", "LeaderX"), 1.25, places=9)
+        self.assertAlmostEqual(val("LEADER_A", "LeaderY"), -0.5, places=9)
+        self.assertAlmostEqual(val("LEADER_B", "LeaderZ"), 2.0, places=9)
+        self.assertAlmostEqual(val("LEADER_B", "SampleAge"), 0.012, places=9)
+        self.assertEqual(val("CTRL_STATUS", "DeadlineOverruns"), 300)
+        self.assertAlmostEqual(val("CTRL_STATUS", "CycleTimeHwm"), 0.001234, places=12)
+        self.assertAlmostEqual(val("CTRL_STATUS", "StepTimeHwm"), 0.00025, places=12)
+        # Multiplexed: only page 1's signals appear.
+        self.assertEqual(val("CTRL_DIAG", "CounterRepeated"), 1)
+        self.assertEqual(val("CTRL_DIAG", "RejectedOutOfRange"), 65535)
+        self.assertNotIn(("CTRL_DIAG", "RejectedUnknownId"), values)
+
+    def test_checks_and_counters(self):
+        frames = []  # (t, id, data)
+        t = 100.0
+        for k in range(20):  # SYNC every 4 ms, cycle 5 lost, cycle 9 sent twice
+            if k != 5:
+                frames.append((t, *sync(k)))
+            if k == 9:
+                frames.append((t + 0.0001, *sync(k)))
+            frames.append((t + 0.0005, *feedback(1, k % 16, -1000 * k)))
+            t += 0.004
+        # Drive 2: counters 0, 1, 4 (2 missing), 14 (9 missing), 15, 0 (wrap), 0 (repeat)
+        for i, c in enumerate([0, 1, 4, 14, 15, 0, 0]):
+            frames.append((100.0 + 0.004 * i + 0.001, *feedback(2, c, 0)))
+        bad_crc = bytearray(feedback(3, 0, 5)[1])
+        bad_crc[3] ^= 0x10
+        frames.append((101.0, 0x183, bytes(bad_crc)))
+        # A valid DRIVE_FB_4 frame re-sent under DRIVE_FB_5's id: CRC mismatch.
+        frames.append((101.001, 0x185, feedback(4, 0, 5)[1]))
+        frames.append((101.002, 0x184, feedback(4, 0, 5)[1][:5]))            # wrong length
+        frames.append((101.003, *feedback(6, 0, 7000001)))                     # position > 7 rad
+        frames.append((101.004, *feedback(6, 1, 0, status=3)))                 # invalid status
+        frames.append((101.005, 0x301, seal(0x301, [0, 4 << 4, 0, 0, 0, 0, 0, 0])))   # diag page 4
+        frames.append((101.006, 0x201, seal(0x201, [0, 0, 0, 0, 0, 0, 0, 1])))        # reserved bit
+        frames.append((101.007, 0x187, seal(0x187, [0, 0, 0, 0, 0, 0])))              # unknown id
+        frames.sort(key=lambda f: f[0])
+        text = "".join(line(*f) for f in frames)
+        text += "(101.008000) vcan0 20000080#0000000000000000\n"  # bus error frame
+        text += "(101.009000) vcan0 00000181#00\n"                 # extended id
+
+        proc, rows = self.run_tool(text)
+        self.assertEqual(proc.returncode, 0, proc.stderr)
+        s = json.loads(proc.stdout)
+        m = s["messages"]
+        self.assertEqual(m["SYNC"]["count"], 20)
+        self.assertEqual(m["SYNC"]["accepted"], 19)
+        self.assertEqual(m["SYNC"]["counter_repeated"], 1)
+        self.assertEqual(m["SYNC"]["counter_gaps"], 1)
+        self.assertEqual(m["SYNC"]["frames_missing"], 1)
+        self.assertAlmostEqual(m["SYNC"]["rate_hz"], 19 / 0.076, places=2)
+        self.assertEqual(m["DRIVE_FB_1"]["count"], 20)
+        self.assertEqual(m["DRIVE_FB_1"]["counter_gaps"], 0)
+        self.assertAlmostEqual(m["DRIVE_FB_1"]["rate_hz"], 250.0, places=2)
+        self.assertEqual(m["DRIVE_FB_2"]["counter_gaps"], 2)
+        self.assertEqual(m["DRIVE_FB_2"]["frames_missing"], 2 + 9)
+        self.assertEqual(m["DRIVE_FB_2"]["counter_repeated"], 1)
+        self.assertEqual(m["DRIVE_FB_2"]["accepted"], 6)
+        self.assertEqual(m["DRIVE_FB_3"]["crc_failures"], 1)
+        self.assertEqual(m["DRIVE_FB_5"]["crc_failures"], 1)
+        self.assertEqual(m["DRIVE_FB_4"]["wrong_length"], 1)
+        self.assertEqual(m["DRIVE_FB_6"]["out_of_range"], 2)
+        self.assertEqual(m["CTRL_DIAG"]["out_of_range"], 1)
+        self.assertEqual(m["LEADER_B"]["out_of_range"], 1)
+        self.assertEqual(m["CMD_A"]["count"], 0)
+        self.assertIsNone(m["CMD_A"]["rate_hz"])
+        self.assertEqual(s["unknown_ids"], {"0x187": 1})
+        self.assertEqual(s["error_frames"], 1)
+        self.assertEqual(s["other_frames"], 1)
+        # CSV: accepted frames only; DRIVE_FB_1 positions as packed.
+        pos = [float(r["value"]) for r in rows if r["message"] == "DRIVE_FB_1" and r["signal"] == "ActualPosition"]
+        self.assertEqual(len(pos), 20)
+        for k, p in enumerate(pos):
+            self.assertAlmostEqual(p, -0.001 * k, places=9)
+        # --fail-on-errors turns the findings into exit status 1.
+        proc, _ = self.run_tool(text, "--fail-on-errors")
+        self.assertEqual(proc.returncode, 1)
+
+    def test_bad_dbc(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            dbc = os.path.join(tmp, "bad.dbc")
+            with open(dbc, "w") as f:
+                f.write("BO_ 128 X: 4 CTRL\n SG_ A : 0|8@0+ (1,0) [0|0] \"\" CTRL\n")
+            log = os.path.join(tmp, "x.log")
+            open(log, "w").close()
+            proc = subprocess.run([sys.executable, TOOL, log, "--dbc", dbc], capture_output=True, text=True,
+                                  check=False)
+            self.assertEqual(proc.returncode, 2)
+            self.assertIn("Intel", proc.stderr)
+
+
+if __name__ == "__main__":
+    unittest.main()
