@@ -1,0 +1,212 @@
+// The follower's control cycle and its state machine, written once against the
+// HAL (hal/include/camtrack/hal): runs unchanged on SocketCAN (platform_linux)
+// and on the in-memory loopback bus (host tests).
+//
+// One cycle, at its nominal start time:
+//   1. drain every received frame: decode, check the alive counter, take it
+//      or count why not (nothing is dropped silently);
+//   2. supervise: drive feedback freshness, drive faults, following error,
+//      leader freshness and jumps, bus state, own deadline overruns;
+//   3. the state machine picks the increment: the control step (tracking),
+//      prediction or a controlled stop (holding), a ramp to rest (stopping),
+//      zero (startup, fault);
+//   4. send CMD_A, CMD_B, then SYNC (the drives latch the commands on SYNC);
+//      every status_period cycles also CTRL_STATUS and one CTRL_DIAG page.
+// docs/safety.md has the fault reaction table.
+#pragma once
+
+#include "camtrack/controller.hpp"
+#include "camtrack/estimator.hpp"
+#include "camtrack/hal/can.hpp"
+#include "camtrack/hal/clock.hpp"
+#include "camtrack/protocol.hpp"
+
+namespace camtrack {
+
+using proto::ControllerState;
+
+/// Fault codes (CTRL_STATUS fault_code).  0 = none.
+enum class FaultCode : std::uint8_t {
+    None = 0,
+    DriveTimeout = 1,        ///< a drive's feedback missing for watchdog.drive_timeout_cycles cycles
+    DriveFault = 2,          ///< a drive reported status Fault
+    FollowingError = 3,      ///< reported position disagrees with the commanded one
+    BusOff = 4,              ///< the CAN controller went bus-off
+    BusDown = 5,             ///< the interface is down or gone
+    DeadlineOverrun = 6,     ///< watchdog.overrun_fault_cycles consecutive overruns
+    JointOutsideLimits = 7,  ///< at start-up a drive reported a position outside the soft limits
+    StopRequested = 8,       ///< an operator stop (SIGINT/SIGTERM): not a fault, reported as the reason
+};
+const char* to_string(FaultCode f);
+const char* to_string(ControllerState s);
+
+struct WatchdogParams {
+    int leader_stale_cycles = 3;         ///< no new valid leader sample for more cycles: holding
+    double leader_max_speed_mps = 2.0;   ///< a sample further from the prediction than this speed allows is a jump
+    double leader_jump_margin_m = 0.01;  ///< plus this margin
+    double hold_predict_s = 0.1;         ///< holding: follow the prediction this long, then stop (0: stop at once)
+    int drive_timeout_cycles = 2;        ///< drive feedback missing this many consecutive cycles: fault
+    double following_error_rad = 0.02;   ///< allowed |reported - commanded| at rest, rad
+    double following_error_lag_s = 0.05; ///< plus this many seconds of the commanded speed
+    double deadline_budget_s = 0.002;    ///< a cycle whose frames leave later than this after its start overran
+    int overrun_fault_cycles = 3;        ///< this many consecutive overruns: controlled stop, fault
+    int recovery_cycles = 250;           ///< fault: healthy this many cycles, then start-up again
+};
+
+struct FollowerConfig {
+    ControllerParams control;
+    EstimatorParams estimator;
+    WatchdogParams watchdog;
+    proto::Ids ids;
+    int status_period_cycles = 25;  ///< CTRL_STATUS + one CTRL_DIAG page every this many cycles
+};
+
+enum class ConfigError : std::uint8_t {
+    Ok = 0,
+    Controller,        ///< ControllerParams refused (see Follower::controller_error())
+    Ids,               ///< proto::valid(ids) is false
+    Watchdog,          ///< a watchdog value out of range
+    StatusPeriod,      ///< status_period_cycles not in [1, 10000]
+    IncrementRange,    ///< v_max * T exceeds what a CMD frame can carry (0.13 rad)
+    Quantum,           ///< control.increment_quantum differs from the protocol's 2e-6 rad
+};
+const char* to_string(ConfigError e);
+
+/// Why received frames were not used.  Each counter never decreases.
+struct RejectCounters {
+    std::uint32_t unknown_id = 0;
+    std::uint32_t wrong_length = 0;
+    std::uint32_t crc_mismatch = 0;
+    std::uint32_t counter_repeated = 0;
+    std::uint32_t counter_skipped = 0;  ///< frames missing according to counter gaps (the frame itself is used)
+    std::uint32_t out_of_range = 0;
+    std::uint32_t leader_jump = 0;
+    std::uint32_t leader_incomplete = 0;  ///< LEADER_B without its LEADER_A (or with another counter)
+    std::uint32_t drive_timeouts = 0;     ///< cycles in which some drive's feedback was missing
+    std::uint32_t bus_errors = 0;         ///< bus error events reported by the backend
+    std::uint32_t rx_overflow = 0;        ///< frames the backend/kernel dropped
+    std::uint32_t tx_failed = 0;          ///< send() calls that did not queue the frame
+    std::uint32_t not_for_us = 0;         ///< well-formed frames this node sends itself (SYNC, CMD, status) seen on RX
+};
+
+/// A fixed-size histogram of durations: bin i counts values in [i, i+1) * bin_ns, the last bin everything above.
+struct Histogram {
+    static constexpr int kBins = 64;
+    std::uint32_t bin_ns = 1000;
+    std::uint32_t count[kBins] = {};
+    void add(std::uint64_t ns) {
+        std::uint64_t b = ns / bin_ns;
+        if (b >= kBins) b = kBins - 1;
+        ++count[b];
+    }
+};
+
+struct TimingStats {
+    std::uint64_t cycles = 0;
+    std::uint32_t overruns = 0;             ///< cycles whose frames left after the deadline budget
+    std::uint32_t consecutive_overruns = 0;
+    std::uint64_t step_ns_hwm = 0;          ///< control step alone
+    std::uint64_t cycle_ns_hwm = 0;         ///< receive-to-send
+    std::uint64_t wake_late_ns_hwm = 0;     ///< how late the cycle started against its nominal time
+    Histogram step_hist{100};               ///< 100 ns bins
+    Histogram cycle_hist{2000};             ///< 2 us bins
+    Histogram wake_hist{10000};             ///< 10 us bins
+};
+
+/// What one cycle did, for logging (a copy goes to the platform's ring buffer).
+struct CycleRecord {
+    std::uint64_t cycle = 0;
+    std::uint64_t t_ns = 0;          ///< nominal cycle start
+    ControllerState state = ControllerState::Startup;
+    FaultCode fault = FaultCode::None;
+    VecJ q_cmd = VecJ::Zero();       ///< commanded position after this cycle's increment
+    VecJ dq = VecJ::Zero();          ///< increment sent this cycle
+    VecJ q_fb = VecJ::Zero();        ///< latest reported drive positions
+    Vec3 p_est = Vec3::Zero();       ///< leader position used by the step
+    Vec3 v_est = Vec3::Zero();       ///< leader velocity used by the step
+    std::uint16_t flags = 0;         ///< step flags
+    std::uint32_t step_ns = 0;
+    std::uint32_t cycle_ns = 0;
+};
+
+class Follower {
+public:
+    /// Check and take the configuration; before the real-time loop.
+    ConfigError configure(const RobotModel& model, const FollowerConfig& config);
+    ParamError controller_error() const { return controller_error_; }
+
+    /// One control cycle whose nominal start is `t_ns` (Clock time base).
+    /// Reads `clock` only to measure its own execution time.  Allocation-free.
+    void cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock);
+
+    /// Ask for a controlled stop (e.g. on SIGTERM): tracking/holding go to
+    /// stopping; once at rest, finished() is true.  Safe to call from the loop's thread only.
+    void request_stop() { stop_requested_ = true; }
+    bool finished() const { return stop_requested_ && (state_ == ControllerState::Fault || state_ == ControllerState::Startup) && at_rest_; }
+
+    ControllerState state() const { return state_; }
+    FaultCode fault() const { return fault_; }
+    const RejectCounters& rejects() const { return rejects_; }
+    const TimingStats& timing() const { return timing_; }
+    const CycleRecord& last_record() const { return record_; }
+    const Controller& controller() const { return controller_; }
+    std::uint32_t state_changes() const { return state_changes_; }
+
+private:
+    void receive_all(hal::CanBus& bus);
+    void handle(const proto::Message& m, const hal::CanFrame& f);
+    void supervise(std::uint64_t t_ns, hal::CanBus& bus);
+    void enter(ControllerState s, FaultCode f = FaultCode::None);
+    void choose_increment(std::uint64_t t_ns, hal::Clock& clock);
+    void send_all(hal::CanBus& bus);
+    void send(hal::CanBus& bus, const hal::CanFrame& f);
+    double seconds(std::uint64_t t_ns) const;
+
+    FollowerConfig config_{};
+    Controller controller_{};
+    ParamError controller_error_ = ParamError::Ok;
+    LeaderEstimator estimator_{};
+    proto::AliveCounterCheck alive_{};
+    bool configured_ = false;
+
+    ControllerState state_ = ControllerState::Startup;
+    FaultCode fault_ = FaultCode::None;
+    std::uint32_t state_changes_ = 0;
+    bool stop_requested_ = false;
+    bool at_rest_ = true;
+    std::uint64_t cycle_index_ = 0;
+    std::uint64_t t0_ns_ = 0;
+    bool have_t0_ = false;
+
+    // drives
+    VecJ q_fb_ = VecJ::Zero();
+    proto::DriveStatus drive_status_[kJoints] = {};
+    std::uint8_t drive_fault_code_[kJoints] = {};
+    bool fb_fresh_[kJoints] = {};   ///< a feedback arrived since the last cycle
+    int fb_missing_[kJoints] = {};  ///< consecutive cycles without feedback
+    bool fb_seen_[kJoints] = {};
+
+    // leader
+    bool leader_a_pending_ = false;
+    std::uint8_t leader_a_counter_ = 0;
+    proto::LeaderA leader_a_{};
+    int leader_missing_ = 1000;      ///< cycles since the last accepted sample
+    bool leader_fresh_ = false;
+    std::uint64_t hold_since_ns_ = 0;
+
+    // command
+    VecJ q_cmd_ = VecJ::Zero();
+    VecJ dq_prev_ = VecJ::Zero();
+    VecJ dq_ = VecJ::Zero();
+    bool enable_ = false;
+    int healthy_cycles_ = 0;
+    std::uint8_t tx_counter_ = 0;
+    std::uint8_t diag_page_ = 0;
+
+    RejectCounters rejects_{};
+    TimingStats timing_{};
+    CycleRecord record_{};
+    hal::BusCounters last_bus_{};
+};
+
+}  // namespace camtrack
