@@ -61,8 +61,12 @@ std::vector<Message> samples() {
     m.kind = Kind::CommandB;
     v.push_back(m);
     m.kind = Kind::DriveFeedback;
+    // One per id, covering the drive-state nibble's disabled, enabled and fault ends.
+    const DriveStatus status[kDrives] = {DriveStatus::Disabled, DriveStatus::Enabled, DriveStatus::Fault,
+                                         DriveStatus::Fault,    DriveStatus::Fault,   DriveStatus::Enabled};
+    const std::uint8_t fault[kDrives] = {0, 0, 1, 14, 7, 0};
     for (std::uint8_t d = 0; d < kDrives; ++d) {
-        m.feedback = {d, DriveStatus::Enabled, 1.0 + d, 0};
+        m.feedback = {d, status[d], 1.0 + d, fault[d]};
         v.push_back(m);
     }
     m.kind = Kind::LeaderA;
@@ -115,8 +119,9 @@ TEST_CASE("encoder output matches hand-packed golden frames", "[protocol][golden
     REQUIRE(encode_command(kIds, CommandGroup::A, {true, {0.13, -0.13, 2e-6}}, 7, f) == EncodeResult::Ok);
     CHECK(same(f, make(0x100, {0xAF, 0x17, 0xBD, 0x1F, 0x86, 0xC0, 0x00, 0x00})));
 
-    REQUIRE(encode_drive_feedback(kIds, {2, DriveStatus::Enabled, -1.5, 0x2A}, 15, f) == EncodeResult::Ok);
-    CHECK(same(f, make(0x183, {0xE0, 0x1F, 0xA0, 0x1C, 0xE9, 0x2A})));
+    // Fault code 9 = drive-state nibble 10.
+    REQUIRE(encode_drive_feedback(kIds, {2, DriveStatus::Fault, -1.5, 9}, 15, f) == EncodeResult::Ok);
+    CHECK(same(f, make(0x183, {0x95, 0xAF, 0xA0, 0x1C, 0xE9})));
 
     REQUIRE(encode_leader_a(kIds, {true, 1.25, -0.5}, 3, f) == EncodeResult::Ok);
     CHECK(same(f, make(0x200, {0x6B, 0x13, 0xD0, 0x12, 0x13, 0xE0, 0x5E, 0xF8})));
@@ -234,15 +239,27 @@ TEST_CASE("round trips at minimum, maximum and one resolution step", "[protocol]
     }
     SECTION("DRIVE_FB") {
         m.kind = Kind::DriveFeedback;
+        struct State {
+            DriveStatus status;
+            std::uint8_t fault;
+            std::uint8_t nibble;  // bits 12-15 on the bus
+        };
+        const State states[] = {{DriveStatus::Disabled, 0, 0}, {DriveStatus::Enabled, 0, 1},
+                                {DriveStatus::Fault, 1, 2},    {DriveStatus::Fault, 2, 3},
+                                {DriveStatus::Fault, 13, 14},  {DriveStatus::Fault, 14, 15}};
         for (std::uint8_t d = 0; d < kDrives; ++d) {
             for (double p : {-7.0, -1e-6, 0.0, 1e-6, 7.0}) {
-                for (std::uint8_t fault : {std::uint8_t{0}, std::uint8_t{1}, std::uint8_t{255}}) {
-                    m.feedback = {d, DriveStatus::Fault, p, fault};
+                for (const State& st : states) {
+                    m.feedback = {d, st.status, p, st.fault};
+                    hal::CanFrame f;
+                    REQUIRE(encode(kIds, m, f) == EncodeResult::Ok);
+                    CHECK(f.len == 5);
+                    CHECK((f.data[1] >> 4) == st.nibble);
                     const Message r = round_trip(m);
                     CHECK(r.feedback.drive == d);
-                    CHECK(r.feedback.status == DriveStatus::Fault);
+                    CHECK(r.feedback.status == st.status);
                     CHECK(r.feedback.position == p);
-                    CHECK(r.feedback.fault_code == fault);
+                    CHECK(r.feedback.fault_code == st.fault);
                 }
             }
         }
@@ -326,6 +343,15 @@ TEST_CASE("encoders reject out-of-range values and leave the frame untouched", "
     CHECK(encode_command(kIds, static_cast<CommandGroup>(2), {}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_drive_feedback(kIds, {6, DriveStatus::Enabled, 0.0, 0}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_drive_feedback(kIds, {0, static_cast<DriveStatus>(3), 0.0, 0}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_drive_feedback(kIds, {0, static_cast<DriveStatus>(3), 0.0, 1}, 0, f) == EncodeResult::OutOfRange);
+    // The fault code must match the status: 1..14 with Fault, 0 otherwise.
+    CHECK(encode_drive_feedback(kIds, {0, DriveStatus::Fault, 0.0, 0}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_drive_feedback(kIds, {0, DriveStatus::Fault, 0.0, 15}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_drive_feedback(kIds, {0, DriveStatus::Fault, 0.0, 255}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_drive_feedback(kIds, {0, DriveStatus::Enabled, 0.0, 1}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_drive_feedback(kIds, {0, DriveStatus::Disabled, 0.0, 14}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_drive_feedback(kIds, {0, DriveStatus::Disabled, 0.0, 255}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_drive_feedback(kIds, {0, DriveStatus::Fault, 7.000001, 1}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_drive_feedback(kIds, {0, DriveStatus::Enabled, 7.000001, 0}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_drive_feedback(kIds, {0, DriveStatus::Enabled, -7.000001, 0}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_leader_a(kIds, {true, 8.000001, 0.0}, 0, f) == EncodeResult::OutOfRange);
@@ -430,9 +456,8 @@ TEST_CASE("decode rejects out-of-range values and set reserved bits", "[protocol
     }
 
     REQUIRE(encode_drive_feedback(kIds, {5, DriveStatus::Enabled, 0.0, 0}, 0, f) == EncodeResult::Ok);
-    CHECK(accept(with_field(f, 12, 4, 2)) == DecodeResult::Ok);
-    CHECK(reject(with_field(f, 12, 4, 3)) == DecodeResult::OutOfRange);
     CHECK(accept(with_field(f, 16, 24, 7000000)) == DecodeResult::Ok);
+    CHECK(accept(with_field(f, 16, 24, 0x1000000 - 7000000)) == DecodeResult::Ok);
     CHECK(reject(with_field(f, 16, 24, 7000001)) == DecodeResult::OutOfRange);
     CHECK(reject(with_field(f, 16, 24, 0x1000000 - 7000001)) == DecodeResult::OutOfRange);
 
@@ -457,6 +482,48 @@ TEST_CASE("decode rejects out-of-range values and set reserved bits", "[protocol
     REQUIRE(encode_ctrl_diag(kIds, {}, 0, f) == EncodeResult::Ok);
     CHECK(accept(with_field(f, 12, 4, 3)) == DecodeResult::Ok);
     CHECK(reject(with_field(f, 12, 4, 4)) == DecodeResult::OutOfRange);
+}
+
+TEST_CASE("DRIVE_FB drive-state nibble: every value decodes and re-encodes", "[protocol][decode]") {
+    hal::CanFrame f;
+    REQUIRE(encode_drive_feedback(kIds, {3, DriveStatus::Disabled, -2.5, 0}, 11, f) == EncodeResult::Ok);
+    for (std::uint8_t nibble = 0; nibble < 16; ++nibble) {
+        const hal::CanFrame in = with_field(f, 12, 4, nibble);
+        Message out;
+        INFO("nibble " << int{nibble});
+        REQUIRE(decode(kIds, in, out) == DecodeResult::Ok);
+        CHECK(out.feedback.drive == 3);
+        CHECK(out.feedback.position == -2.5);
+        CHECK(out.counter == 11);
+        if (nibble == 0) {
+            CHECK(out.feedback.status == DriveStatus::Disabled);
+            CHECK(out.feedback.fault_code == 0);
+        } else if (nibble == 1) {
+            CHECK(out.feedback.status == DriveStatus::Enabled);
+            CHECK(out.feedback.fault_code == 0);
+        } else {
+            CHECK(out.feedback.status == DriveStatus::Fault);
+            CHECK(out.feedback.fault_code == nibble - 1);
+        }
+        hal::CanFrame back;
+        REQUIRE(encode(kIds, out, back) == EncodeResult::Ok);
+        CHECK(same(back, in));
+    }
+}
+
+TEST_CASE("decode rejects DRIVE_FB in the old 6-byte layout", "[protocol][decode]") {
+    // Before the change: DLC 6, status 0..2 in bits 12-15, fault code in byte 5.
+    // Sealed with a correct CRC over all 6 bytes: still only the length decides.
+    for (std::uint8_t d = 0; d < kDrives; ++d) {
+        for (std::uint8_t fault : {std::uint8_t{0}, std::uint8_t{0x2A}}) {
+            hal::CanFrame f = make(kIds.drive_fb[d], {0x00, 0x1F, 0xA0, 0x1C, 0xE9, fault});
+            f.data[0] = frame_crc(f);
+            Message out;
+            out.counter = 99;
+            CHECK(decode(kIds, f, out) == DecodeResult::WrongLength);
+            CHECK(out.counter == 99);
+        }
+    }
 }
 
 TEST_CASE("decode with configured ids", "[protocol][ids]") {

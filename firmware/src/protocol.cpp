@@ -150,15 +150,29 @@ EncodeResult encode_command(const Ids& ids, CommandGroup group, const Command& m
 
 EncodeResult encode_drive_feedback(const Ids& ids, const DriveFeedback& msg, std::uint8_t counter,
                                    hal::CanFrame& out) {
-    const auto status = static_cast<std::uint8_t>(msg.status);
+    // Drive-state nibble: 0 disabled, 1 enabled, 2..15 fault with code = nibble - 1.
+    std::uint32_t state = 0;
+    switch (msg.status) {
+        case DriveStatus::Disabled:
+        case DriveStatus::Enabled:
+            if (msg.fault_code != 0) return EncodeResult::OutOfRange;
+            state = static_cast<std::uint32_t>(msg.status);
+            break;
+        case DriveStatus::Fault:
+            if (msg.fault_code < kDriveFaultCodeMin || msg.fault_code > kDriveFaultCodeMax) {
+                return EncodeResult::OutOfRange;
+            }
+            state = std::uint32_t{msg.fault_code} + 1U;
+            break;
+        default: return EncodeResult::OutOfRange;
+    }
     std::int32_t raw = 0;
-    if (msg.drive >= kDrives || status > 2 || quantize(kPositionScale, msg.position, raw) != EncodeResult::Ok) {
+    if (msg.drive >= kDrives || quantize(kPositionScale, msg.position, raw) != EncodeResult::Ok) {
         return EncodeResult::OutOfRange;
     }
     std::uint64_t v = 0;
-    put(v, 12, 4, status);
+    put(v, 12, 4, state);
     put_signed(v, 16, 24, raw);
-    put(v, 40, 8, msg.fault_code);
     return finish(ids.drive_fb[msg.drive], kLenDriveFeedback, v, counter, out);
 }
 
@@ -252,12 +266,17 @@ bool decode_payload(std::uint64_t v, Message& m) {
             return true;
         }
         case Kind::DriveFeedback: {
-            const std::uint32_t status = get(v, 12, 4);
+            const std::uint32_t state = get(v, 12, 4);  // every nibble value is defined
             const std::int32_t raw = get_signed(v, 16, 24);
-            if (status > 2 || !in_range(kPositionScale, raw)) return false;
-            m.feedback.status = static_cast<DriveStatus>(status);
+            if (!in_range(kPositionScale, raw)) return false;
+            if (state >= 2) {
+                m.feedback.status = DriveStatus::Fault;
+                m.feedback.fault_code = static_cast<std::uint8_t>(state - 1U);
+            } else {
+                m.feedback.status = state == 1 ? DriveStatus::Enabled : DriveStatus::Disabled;
+                m.feedback.fault_code = 0;
+            }
             m.feedback.position = from_raw(kPositionScale, raw);
-            m.feedback.fault_code = static_cast<std::uint8_t>(get(v, 40, 8));
             return true;
         }
         case Kind::LeaderA: {

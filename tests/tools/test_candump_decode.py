@@ -8,6 +8,7 @@ Run: /usr/bin/python3 -m unittest discover -s tests/tools -p 'test_*.py'
 import csv
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -44,7 +45,14 @@ def sync(k, state=1):
     return 0x080, seal(0x080, [0, c | (state << 4), k & 0xFF, (k >> 8) & 0xFF])
 
 
-def feedback(drive, c, raw_pos, status=1, fault=0):
+def feedback(drive, c, raw_pos, state=1):
+    """DRIVE_FB_<drive>, DLC 5: state nibble 0 disabled, 1 enabled, 2..15 fault (code = state - 1)."""
+    p = raw_pos & 0xFFFFFF
+    return 0x180 + drive, seal(0x180 + drive, [0, c | (state << 4), p & 0xFF, (p >> 8) & 0xFF, p >> 16])
+
+
+def old_feedback(drive, c, raw_pos, status=1, fault=0):
+    """DRIVE_FB in the superseded 6-byte layout (status 0..2, fault code in byte 5)."""
     p = raw_pos & 0xFFFFFF
     return 0x180 + drive, seal(0x180 + drive, [0, c | (status << 4), p & 0xFF, (p >> 8) & 0xFF, p >> 16, fault])
 
@@ -54,7 +62,7 @@ def feedback(drive, c, raw_pos, status=1, fault=0):
 GOLDEN = [
     (0x080, "B9153412"),          # SYNC tracking, cycle 0x1234, counter 5
     (0x100, "AF17BD1F86C00000"),  # CMD_A enable, +0.13, -0.13, +2e-6 rad, counter 7
-    (0x183, "E01FA01CE92A"),      # DRIVE_FB_3 enabled, -1.5 rad, fault 0x2A, counter 15
+    (0x183, "95AFA01CE9"),        # DRIVE_FB_3 fault code 9 (state 10), -1.5 rad, counter 15
     (0x200, "6B13D01213E05EF8"),  # LEADER_A valid, x 1.25 m, y -0.5 m, counter 3
     (0x201, "630380841EB00400"),  # LEADER_B z 2.0 m, age 12 ms, counter 3
     (0x300, "1F29112C01D20419"),  # CTRL_STATUS holding, fault 0x11, 300, 1234 us, 250 us, counter 9
@@ -87,8 +95,29 @@ class DbcTest(unittest.TestCase):
         expected = {0x080: ("SYNC", 4), 0x100: ("CMD_A", 8), 0x101: ("CMD_B", 8),
                     0x200: ("LEADER_A", 8), 0x201: ("LEADER_B", 8),
                     0x300: ("CTRL_STATUS", 8), 0x301: ("CTRL_DIAG", 8)}
-        expected.update({0x180 + i: ("DRIVE_FB_%d" % i, 6) for i in range(1, 7)})
+        expected.update({0x180 + i: ("DRIVE_FB_%d" % i, 5) for i in range(1, 7)})
         self.assertEqual({i: (m.name, m.dlc) for i, m in self.db.items()}, expected)
+
+    def test_drive_feedback_signals(self):
+        with open(DBC, encoding="latin-1") as f:
+            text = f.read()
+        for i in range(1, 7):
+            m = self.db[0x180 + i]
+            self.assertEqual([s.name for s in m.signals], ["CRC", "AliveCounter", "DriveState", "ActualPosition"])
+            state = m.signal("DriveState")
+            self.assertEqual((state.start, state.length, state.signed), (12, 4, False))
+            self.assertEqual((state.minimum, state.maximum), (0, 15))
+            pos = m.signal("ActualPosition")
+            self.assertEqual((pos.start, pos.length, pos.signed, pos.factor), (16, 24, True, 1e-6))
+            self.assertEqual((pos.minimum, pos.maximum, pos.unit), (-7, 7, "rad"))
+            vals = re.search(r"^VAL_ %d DriveState (.*);$" % m.id, text, re.M)
+            self.assertIsNotNone(vals, m.name)
+            table = {int(k): v for k, v in re.findall(r'(\d+) "([^"]*)"', vals.group(1))}
+            self.assertEqual(sorted(table), list(range(16)), m.name)
+            self.assertEqual(table[0], "disabled")
+            self.assertEqual(table[1], "enabled")
+            for n in range(2, 16):
+                self.assertEqual(table[n], "fault %d" % (n - 1), m.name)
 
     def test_layout(self):
         for m in self.db.values():
@@ -153,7 +182,9 @@ class DecodeLogTest(unittest.TestCase):
         self.assertAlmostEqual(val("CMD_A", "Increment_J3"), 2e-6, places=15)
         self.assertEqual(values[("CMD_A", "Increment_J3")]["raw"], "1")
         self.assertAlmostEqual(val("DRIVE_FB_3", "ActualPosition"), -1.5, places=9)
-        self.assertEqual(val("DRIVE_FB_3", "FaultCode"), 0x2A)
+        self.assertEqual(values[("DRIVE_FB_3", "ActualPosition")]["raw"], "-1500000")
+        self.assertEqual(values[("DRIVE_FB_3", "DriveState")]["value"], "10")  # fault code 9
+        self.assertNotIn(("DRIVE_FB_3", "FaultCode"), values)
         self.assertEqual(values[("DRIVE_FB_3", "ActualPosition")]["unit"], "rad")
         self.assertAlmostEqual(val("LEADER_A", "LeaderX"), 1.25, places=9)
         self.assertAlmostEqual(val("LEADER_A", "LeaderY"), -0.5, places=9)
@@ -185,9 +216,10 @@ class DecodeLogTest(unittest.TestCase):
         frames.append((101.0, 0x183, bytes(bad_crc)))
         # A valid DRIVE_FB_4 frame re-sent under DRIVE_FB_5's id: CRC mismatch.
         frames.append((101.001, 0x185, feedback(4, 0, 5)[1]))
-        frames.append((101.002, 0x184, feedback(4, 0, 5)[1][:5]))            # wrong length
+        frames.append((101.002, 0x184, feedback(4, 0, 5)[1][:4]))            # wrong length
+        frames.append((101.0025, *old_feedback(4, 1, 5, status=2, fault=3)))  # old DLC 6 layout
         frames.append((101.003, *feedback(6, 0, 7000001)))                     # position > 7 rad
-        frames.append((101.004, *feedback(6, 1, 0, status=3)))                 # invalid status
+        frames.append((101.004, *feedback(6, 1, -7000001, state=15)))          # position < -7 rad
         frames.append((101.005, 0x301, seal(0x301, [0, 4 << 4, 0, 0, 0, 0, 0, 0])))   # diag page 4
         frames.append((101.006, 0x201, seal(0x201, [0, 0, 0, 0, 0, 0, 0, 1])))        # reserved bit
         frames.append((101.007, 0x187, seal(0x187, [0, 0, 0, 0, 0, 0])))              # unknown id
@@ -215,7 +247,7 @@ class DecodeLogTest(unittest.TestCase):
         self.assertEqual(m["DRIVE_FB_2"]["accepted"], 6)
         self.assertEqual(m["DRIVE_FB_3"]["crc_failures"], 1)
         self.assertEqual(m["DRIVE_FB_5"]["crc_failures"], 1)
-        self.assertEqual(m["DRIVE_FB_4"]["wrong_length"], 1)
+        self.assertEqual(m["DRIVE_FB_4"]["wrong_length"], 2)
         self.assertEqual(m["DRIVE_FB_6"]["out_of_range"], 2)
         self.assertEqual(m["CTRL_DIAG"]["out_of_range"], 1)
         self.assertEqual(m["LEADER_B"]["out_of_range"], 1)
@@ -232,6 +264,33 @@ class DecodeLogTest(unittest.TestCase):
         # --fail-on-errors turns the findings into exit status 1.
         proc, _ = self.run_tool(text, "--fail-on-errors")
         self.assertEqual(proc.returncode, 1)
+
+    def test_drive_state_and_position_limits(self):
+        # Every drive-state value is valid: 0 disabled, 1 enabled, 2..15 fault codes 1..14.
+        cases = [  # (drive, state, raw position)
+            (1, 0, -7000000), (2, 1, 7000000), (3, 2, -7000000), (4, 15, 7000000), (5, 2, -1), (6, 15, 1),
+        ]
+        frames = [(200.0 + 0.001 * i, *feedback(d, 3, p, state=st)) for i, (d, st, p) in enumerate(cases)]
+        frames += [(201.0 + 0.001 * n, *feedback(1, 4 + n, 0, state=n)) for n in range(12)]  # states 0..11
+        text = "".join(line(*f) for f in frames)
+        proc, rows = self.run_tool(text, "--fail-on-errors")
+        self.assertEqual(proc.returncode, 0, proc.stdout + proc.stderr)
+        m = json.loads(proc.stdout)["messages"]
+        self.assertEqual(m["DRIVE_FB_1"]["accepted"], 13)
+        for d in range(2, 7):
+            self.assertEqual(m["DRIVE_FB_%d" % d]["accepted"], 1)
+        got = {}
+        for r in rows:
+            if r["message"].startswith("DRIVE_FB_"):
+                got.setdefault((r["timestamp"], r["message"]), {})[r["signal"]] = r
+        first = [got[k] for k in sorted(got)][: len(cases)]
+        for (d, st, p), sig in zip(cases, first):
+            self.assertEqual(sig["DriveState"]["value"], str(st))
+            self.assertEqual(sig["ActualPosition"]["raw"], str(p))
+            self.assertAlmostEqual(float(sig["ActualPosition"]["value"]), p * 1e-6, places=12)
+            self.assertEqual(sorted(sig), ["ActualPosition", "AliveCounter", "CRC", "DriveState"])
+        states = [int(got[k]["DriveState"]["value"]) for k in sorted(got) if k[1] == "DRIVE_FB_1"][1:]
+        self.assertEqual(states, list(range(12)))
 
     def test_bad_dbc(self):
         with tempfile.TemporaryDirectory() as tmp:

@@ -45,7 +45,7 @@ bool valid(const Ids& ids);
 /// Data length (DLC) of each frame; decode() requires exactly these.
 constexpr std::uint8_t kLenSync = 4;
 constexpr std::uint8_t kLenCommand = 8;
-constexpr std::uint8_t kLenDriveFeedback = 6;
+constexpr std::uint8_t kLenDriveFeedback = 5;
 constexpr std::uint8_t kLenLeader = 8;
 constexpr std::uint8_t kLenCtrlStatus = 8;
 constexpr std::uint8_t kLenCtrlDiag = 8;
@@ -116,12 +116,19 @@ struct Command {
     double dq[3] = {};  ///< rad, each in [-0.13, 0.13], resolution 2e-6 rad
 };
 
-/// DRIVE_FB_n, drive n -> controller.
+/// Drive fault codes that DRIVE_FB can carry: 1..14 (in its drive-state nibble).
+constexpr std::uint8_t kDriveFaultCodeMin = 1;
+constexpr std::uint8_t kDriveFaultCodeMax = 14;
+
+/// DRIVE_FB_n, drive n -> controller.  On the bus, status and fault_code share
+/// one 4-bit drive-state nibble: 0 = Disabled, 1 = Enabled, 2..15 = Fault with
+/// fault_code = nibble - 1.  The encoder refuses (OutOfRange) a Fault with a
+/// fault_code outside 1..14 and a Disabled/Enabled with a fault_code other than 0.
 struct DriveFeedback {
     std::uint8_t drive = 0;  ///< 0..5 = joint 1..6; selects the id
     DriveStatus status = DriveStatus::Disabled;
     double position = 0.0;   ///< rad, [-7, 7], resolution 1e-6 rad
-    std::uint8_t fault_code = 0;  ///< 0 = none
+    std::uint8_t fault_code = 0;  ///< Fault: 1..14; Disabled/Enabled: 0
 };
 
 /// LEADER_A, leader -> controller; first half of a sample (same counter as B).
