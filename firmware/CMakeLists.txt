@@ -5,6 +5,7 @@ set(CAMTRACK_FIRMWARE_SOURCES
   src/task.cpp
   src/controller.cpp
   src/estimator.cpp
+  src/follower.cpp
 )
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/protocol.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/protocol.cmake)

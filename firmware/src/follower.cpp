@@ -1,0 +1,425 @@
+#include "camtrack/follower.hpp"
+
+#include <cmath>
+
+namespace camtrack {
+
+namespace {
+constexpr int kMaxFramesPerCycle = 256;  // bound the receive loop; the rest waits in the queue
+
+bool within(double v, double lo, double hi) { return v >= lo && v <= hi; }
+}  // namespace
+
+const char* to_string(FaultCode f) {
+    switch (f) {
+        case FaultCode::None: return "none";
+        case FaultCode::DriveTimeout: return "drive feedback timeout";
+        case FaultCode::DriveFault: return "drive reported a fault";
+        case FaultCode::FollowingError: return "following error";
+        case FaultCode::BusOff: return "bus-off";
+        case FaultCode::BusDown: return "interface down";
+        case FaultCode::DeadlineOverrun: return "deadline overruns";
+        case FaultCode::JointOutsideLimits: return "joint outside soft limits at start-up";
+        case FaultCode::StopRequested: return "stop requested";
+    }
+    return "unknown";
+}
+
+const char* to_string(ControllerState s) {
+    switch (s) {
+        case ControllerState::Startup: return "startup";
+        case ControllerState::Tracking: return "tracking";
+        case ControllerState::Holding: return "holding";
+        case ControllerState::Stopping: return "stopping";
+        case ControllerState::Fault: return "fault";
+    }
+    return "unknown";
+}
+
+const char* to_string(ConfigError e) {
+    switch (e) {
+        case ConfigError::Ok: return "ok";
+        case ConfigError::Controller: return "controller parameters refused";
+        case ConfigError::Ids: return "CAN identifiers invalid (11-bit, distinct, distinguishable by the CRC)";
+        case ConfigError::Watchdog: return "watchdog parameter out of range";
+        case ConfigError::StatusPeriod: return "status period must be within [1, 10000] cycles";
+        case ConfigError::IncrementRange: return "v_max * cycle exceeds the 0.13 rad a command frame carries";
+        case ConfigError::Quantum: return "increment quantum must equal the protocol's 2e-6 rad";
+    }
+    return "unknown";
+}
+
+ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c) {
+    configured_ = false;
+    controller_error_ = controller_.configure(model, c.control);
+    if (controller_error_ != ParamError::Ok) return ConfigError::Controller;
+    if (!proto::valid(c.ids)) return ConfigError::Ids;
+    const WatchdogParams& w = c.watchdog;
+    if (!(w.leader_stale_cycles >= 1 && w.leader_stale_cycles <= 10000) || !(w.leader_max_speed_mps > 0.0) ||
+        !(w.leader_jump_margin_m >= 0.0) || !within(w.hold_predict_s, 0.0, 10.0) ||
+        !(w.drive_timeout_cycles >= 1 && w.drive_timeout_cycles <= 1000) || !(w.following_error_rad > 0.0) ||
+        !within(w.following_error_lag_s, 0.0, 10.0) || !(w.deadline_budget_s > 0.0) ||
+        !(w.overrun_fault_cycles >= 1) || !(w.recovery_cycles >= 1))
+        return ConfigError::Watchdog;
+    if (!(c.status_period_cycles >= 1 && c.status_period_cycles <= 10000)) return ConfigError::StatusPeriod;
+    const double qmax = static_cast<double>(proto::kIncrementScale.raw_max) / proto::kIncrementScale.counts_per_unit;
+    for (int i = 0; i < kJoints; ++i)
+        if (controller_.max_increment()[i] > qmax) return ConfigError::IncrementRange;
+    if (std::abs(c.control.increment_quantum * proto::kIncrementScale.counts_per_unit - 1.0) > 1e-9)
+        return ConfigError::Quantum;
+    config_ = c;
+    estimator_.configure(c.estimator);
+    alive_.reset();
+    state_ = ControllerState::Startup;
+    fault_ = FaultCode::None;
+    configured_ = true;
+    return ConfigError::Ok;
+}
+
+double Follower::seconds(std::uint64_t t_ns) const {
+    return static_cast<double>(static_cast<std::int64_t>(t_ns - t0_ns_)) * 1e-9;
+}
+
+void Follower::enter(ControllerState s, FaultCode f) {
+    if (s != state_) ++state_changes_;
+    state_ = s;
+    if (s == ControllerState::Startup) fault_ = FaultCode::None;
+    else if (f != FaultCode::None) fault_ = f;
+    healthy_cycles_ = 0;
+}
+
+void Follower::receive_all(hal::CanBus& bus) {
+    hal::CanFrame f;
+    for (int n = 0; n < kMaxFramesPerCycle; ++n) {
+        const hal::IoResult r = bus.receive(f);
+        if (r != hal::IoResult::Ok) break;
+        proto::Message m;
+        switch (proto::decode(config_.ids, f, m)) {
+            case proto::DecodeResult::Ok: break;
+            case proto::DecodeResult::UnknownId: ++rejects_.unknown_id; continue;
+            case proto::DecodeResult::WrongLength: ++rejects_.wrong_length; continue;
+            case proto::DecodeResult::CrcMismatch: ++rejects_.crc_mismatch; continue;
+            case proto::DecodeResult::OutOfRange: ++rejects_.out_of_range; continue;
+        }
+        if (m.kind == proto::Kind::Sync || m.kind == proto::Kind::CommandA || m.kind == proto::Kind::CommandB ||
+            m.kind == proto::Kind::CtrlStatus || m.kind == proto::Kind::CtrlDiag) {
+            ++rejects_.not_for_us;
+            continue;
+        }
+        const proto::AliveResult a = alive_.check(m);
+        if (a.status == proto::AliveStatus::Repeated) {
+            ++rejects_.counter_repeated;
+            continue;
+        }
+        if (a.status == proto::AliveStatus::Skipped) rejects_.counter_skipped += a.missed;
+        handle(m, f);
+    }
+}
+
+void Follower::handle(const proto::Message& m, const hal::CanFrame& f) {
+    switch (m.kind) {
+        case proto::Kind::DriveFeedback: {
+            const int i = m.feedback.drive;
+            q_fb_[i] = m.feedback.position;
+            drive_status_[i] = m.feedback.status;
+            drive_fault_code_[i] = m.feedback.fault_code;
+            fb_fresh_[i] = true;
+            fb_seen_[i] = true;
+            return;
+        }
+        case proto::Kind::LeaderA:
+            leader_a_ = m.leader_a;
+            leader_a_counter_ = m.counter;
+            leader_a_pending_ = true;
+            return;
+        case proto::Kind::LeaderB: {
+            if (!leader_a_pending_ || m.counter != leader_a_counter_) {
+                ++rejects_.leader_incomplete;
+                leader_a_pending_ = false;
+                return;
+            }
+            leader_a_pending_ = false;
+            if (!leader_a_.valid) return;  // the leader says its data is not valid: as if missing
+            const std::uint64_t rx = f.timestamp_ns ? f.timestamp_ns : record_.t_ns;
+            const double t_meas = seconds(rx) - m.leader_b.age;
+            const Vec3 p(leader_a_.x, leader_a_.y, m.leader_b.z);
+            if (estimator_.count() > 0) {
+                const double dt = t_meas - estimator_.last_time();
+                if (!(dt > 0.0)) {
+                    ++rejects_.out_of_range;  // not newer than the last sample
+                    return;
+                }
+                const double allowed = config_.watchdog.leader_max_speed_mps * dt + config_.watchdog.leader_jump_margin_m;
+                if ((p - estimator_.last_position()).norm() > allowed) {
+                    ++rejects_.leader_jump;
+                    return;
+                }
+            }
+            if (estimator_.push(t_meas, p)) leader_fresh_ = true;
+            return;
+        }
+        default: return;
+    }
+}
+
+void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
+    const WatchdogParams& w = config_.watchdog;
+    // drives
+    bool timeout = false, drive_fault = false, any_missing = false;
+    for (int i = 0; i < kJoints; ++i) {
+        if (fb_fresh_[i]) fb_missing_[i] = 0;
+        else if (fb_missing_[i] < 1000000) ++fb_missing_[i];
+        fb_fresh_[i] = false;
+        if (fb_missing_[i] > 0) any_missing = true;
+        if (fb_missing_[i] >= w.drive_timeout_cycles) timeout = true;
+        if (drive_status_[i] == proto::DriveStatus::Fault) drive_fault = true;
+    }
+    if (any_missing && cycle_index_ > 0) ++rejects_.drive_timeouts;
+    bool following = false;
+    if (state_ == ControllerState::Tracking || state_ == ControllerState::Holding ||
+        state_ == ControllerState::Stopping) {
+        for (int i = 0; i < kJoints; ++i) {
+            const double bound =
+                w.following_error_rad + std::abs(dq_prev_[i]) / config_.control.cycle_s * w.following_error_lag_s;
+            if (std::abs(q_fb_[i] - q_cmd_[i]) > bound) following = true;
+        }
+    }
+    // leader
+    if (leader_fresh_) leader_missing_ = 0;
+    else if (leader_missing_ < 1000000) ++leader_missing_;
+    leader_fresh_ = false;
+    const bool leader_stale = leader_missing_ > w.leader_stale_cycles;
+    // bus
+    const hal::BusCounters bc = bus.counters();
+    rejects_.bus_errors += bc.error_frames - last_bus_.error_frames;
+    rejects_.rx_overflow += bc.rx_overflow - last_bus_.rx_overflow;
+    last_bus_ = bc;
+    const hal::BusState bs = bus.state();
+    const bool off = bs == hal::BusState::BusOff, down = bs == hal::BusState::Down;
+    const bool overrun = timing_.consecutive_overruns >= static_cast<std::uint32_t>(w.overrun_fault_cycles);
+
+    // reactions, most severe first
+    if (off || down) {
+        // nothing reaches the drives: their own watchdog stops them (docs/safety.md)
+        if (state_ != ControllerState::Fault) enter(ControllerState::Fault, off ? FaultCode::BusOff : FaultCode::BusDown);
+        at_rest_ = true;
+        dq_prev_ = VecJ::Zero();
+        healthy_cycles_ = 0;
+        return;
+    }
+    const FaultCode drive_code = timeout ? FaultCode::DriveTimeout
+                                 : drive_fault ? FaultCode::DriveFault
+                                 : following ? FaultCode::FollowingError
+                                 : overrun ? FaultCode::DeadlineOverrun
+                                           : FaultCode::None;
+    switch (state_) {
+        case ControllerState::Startup: {
+            if (stop_requested_) return;
+            if (drive_code == FaultCode::DriveFault || drive_code == FaultCode::DeadlineOverrun) {
+                enter(ControllerState::Fault, drive_code);
+                return;
+            }
+            bool ready = !leader_stale && estimator_.count() > 0;
+            for (int i = 0; i < kJoints; ++i)
+                ready = ready && fb_seen_[i] && fb_missing_[i] == 0 && drive_status_[i] == proto::DriveStatus::Enabled;
+            if (!ready) return;
+            for (int i = 0; i < kJoints; ++i) {
+                if (!(q_fb_[i] >= controller_.soft_min()[i] && q_fb_[i] <= controller_.soft_max()[i])) {
+                    enter(ControllerState::Fault, FaultCode::JointOutsideLimits);
+                    return;
+                }
+            }
+            q_cmd_ = q_fb_;
+            dq_prev_ = VecJ::Zero();
+            enter(ControllerState::Tracking);
+            return;
+        }
+        case ControllerState::Tracking:
+        case ControllerState::Holding:
+            if (drive_code != FaultCode::None) {
+                enter(ControllerState::Stopping, drive_code);
+                return;
+            }
+            if (stop_requested_) {
+                enter(ControllerState::Stopping, FaultCode::StopRequested);
+                return;
+            }
+            if (state_ == ControllerState::Tracking && leader_stale) {
+                enter(ControllerState::Holding);
+                hold_since_ns_ = t_ns;
+            } else if (state_ == ControllerState::Holding && leader_missing_ == 0) {
+                enter(ControllerState::Tracking);
+            }
+            return;
+        case ControllerState::Stopping:
+            // a drive timeout while stopping is reported but the ramp goes on
+            if (drive_code != FaultCode::None && fault_ == FaultCode::StopRequested) fault_ = drive_code;
+            if (at_rest_) {
+                if (fault_ == FaultCode::StopRequested) enter(ControllerState::Startup);
+                else enter(ControllerState::Fault, fault_);
+            }
+            return;
+        case ControllerState::Fault: {
+            bool healthy = drive_code == FaultCode::None;
+            for (int i = 0; i < kJoints; ++i) healthy = healthy && fb_seen_[i] && fb_missing_[i] == 0;
+            if (stop_requested_) return;
+            if (healthy) {
+                if (++healthy_cycles_ >= w.recovery_cycles) {
+                    estimator_.reset();
+                    enter(ControllerState::Startup);
+                }
+            } else {
+                healthy_cycles_ = 0;
+            }
+            return;
+        }
+    }
+}
+
+void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
+    VecJ dq = VecJ::Zero();
+    std::uint16_t flags = 0;
+    enable_ = false;
+    const std::uint64_t s0 = clock.now_ns();
+    switch (state_) {
+        case ControllerState::Startup:
+            q_cmd_ = q_fb_;
+            dq_prev_ = VecJ::Zero();
+            enable_ = !stop_requested_;
+            break;
+        case ControllerState::Fault:
+            dq_prev_ = VecJ::Zero();
+            break;
+        case ControllerState::Tracking:
+        case ControllerState::Holding: {
+            enable_ = true;
+            const bool predict = state_ == ControllerState::Tracking ||
+                                 (config_.estimator.feedforward &&
+                                  seconds(t_ns) - seconds(hold_since_ns_) <= config_.watchdog.hold_predict_s);
+            StepInput in;
+            in.q = q_cmd_;
+            in.dq_prev = dq_prev_;
+            if (predict && estimator_.estimate(seconds(t_ns), in.target.p, in.target.v)) {
+                StepOutput out;
+                controller_.step(in, out);
+                dq = out.dq;
+                flags = out.flags;
+                record_.p_est = in.target.p;
+                record_.v_est = in.target.v;
+            } else {
+                dq = controller_.stop_increment(q_cmd_, dq_prev_, &flags);
+            }
+            break;
+        }
+        case ControllerState::Stopping:
+            enable_ = true;
+            dq = controller_.stop_increment(q_cmd_, dq_prev_, &flags);
+            break;
+    }
+    const std::uint64_t s1 = clock.now_ns();
+    const std::uint64_t step_ns = s1 - s0;
+    timing_.step_hist.add(step_ns);
+    if (step_ns > timing_.step_ns_hwm) timing_.step_ns_hwm = step_ns;
+    record_.step_ns = static_cast<std::uint32_t>(step_ns);
+    // integrate exactly what crosses the bus
+    for (int i = 0; i < kJoints; ++i) {
+        std::int32_t raw = 0;
+        if (proto::quantize_increment(dq[i], raw) != proto::EncodeResult::Ok) raw = 0;  // unreachable: configure() checked
+        dq[i] = proto::increment_from_raw(raw);
+    }
+    q_cmd_ += dq;
+    dq_prev_ = dq;
+    dq_ = dq;
+    at_rest_ = dq.isZero(0.0);
+    record_.flags = flags;
+}
+
+void Follower::send(hal::CanBus& bus, const hal::CanFrame& f) {
+    if (bus.send(f) != hal::IoResult::Ok) ++rejects_.tx_failed;
+}
+
+void Follower::send_all(hal::CanBus& bus) {
+    const std::uint8_t ctr = static_cast<std::uint8_t>(cycle_index_ % proto::kCounterModulo);
+    hal::CanFrame f;
+    proto::Command ca, cb;
+    ca.enable = cb.enable = enable_;
+    for (int i = 0; i < 3; ++i) {
+        ca.dq[i] = dq_[i];
+        cb.dq[i] = dq_[i + 3];
+    }
+    if (proto::encode_command(config_.ids, proto::CommandGroup::A, ca, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
+    else ++rejects_.tx_failed;
+    if (proto::encode_command(config_.ids, proto::CommandGroup::B, cb, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
+    else ++rejects_.tx_failed;
+    proto::Sync s;
+    s.state = state_;
+    s.cycle = static_cast<std::uint16_t>(cycle_index_ & 0xFFFFu);
+    if (proto::encode_sync(config_.ids, s, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
+    const std::uint64_t n = static_cast<std::uint64_t>(config_.status_period_cycles);
+    const std::uint64_t phase = cycle_index_ % n;
+    if (phase == 0) {
+        proto::CtrlStatus st;
+        st.state = state_;
+        st.fault_code = static_cast<std::uint8_t>(fault_);
+        st.deadline_overruns = timing_.overruns;
+        st.cycle_time_hwm = static_cast<double>(timing_.cycle_ns_hwm) * 1e-9;
+        st.step_time_hwm = static_cast<double>(timing_.step_ns_hwm) * 1e-9;
+        if (proto::encode_ctrl_status(config_.ids, st, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
+    }
+    if (phase == n / 2 && (n >= 2 || phase == 0)) {
+        proto::CtrlDiag d;
+        d.page = diag_page_;
+        const RejectCounters& r = rejects_;
+        switch (diag_page_) {
+            case 0: d.value[0] = r.unknown_id; d.value[1] = r.wrong_length; d.value[2] = r.crc_mismatch; break;
+            case 1: d.value[0] = r.counter_repeated; d.value[1] = r.counter_skipped; d.value[2] = r.out_of_range; break;
+            case 2: d.value[0] = r.leader_jump; d.value[1] = r.drive_timeouts; d.value[2] = r.bus_errors; break;
+            default:
+                d.value[0] = r.rx_overflow;
+                d.value[1] = r.tx_failed;
+                d.value[2] = static_cast<std::uint32_t>(timing_.step_ns_hwm > 0xFFFFFFFFu ? 0xFFFFFFFFu : timing_.step_ns_hwm);
+                break;
+        }
+        diag_page_ = static_cast<std::uint8_t>((diag_page_ + 1) % proto::kDiagPages);
+        if (proto::encode_ctrl_diag(config_.ids, d, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
+    }
+}
+
+void Follower::cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock) {
+    if (!configured_) return;
+    const std::uint64_t start = clock.now_ns();
+    if (!have_t0_) {
+        t0_ns_ = t_ns;
+        have_t0_ = true;
+    }
+    record_.t_ns = t_ns;
+    receive_all(bus);
+    supervise(t_ns, bus);
+    choose_increment(t_ns, clock);
+    send_all(bus);
+    const std::uint64_t end = clock.now_ns();
+    const std::uint64_t cyc = end - start;
+    const std::uint64_t late = start > t_ns ? start - t_ns : 0;
+    timing_.cycle_hist.add(cyc);
+    timing_.wake_hist.add(late);
+    if (cyc > timing_.cycle_ns_hwm) timing_.cycle_ns_hwm = cyc;
+    if (late > timing_.wake_late_ns_hwm) timing_.wake_late_ns_hwm = late;
+    const double budget_ns = config_.watchdog.deadline_budget_s * 1e9;
+    if (static_cast<double>(end > t_ns ? end - t_ns : 0) > budget_ns) {
+        ++timing_.overruns;
+        ++timing_.consecutive_overruns;
+    } else {
+        timing_.consecutive_overruns = 0;
+    }
+    ++timing_.cycles;
+    record_.cycle = cycle_index_;
+    record_.state = state_;
+    record_.fault = fault_;
+    record_.q_cmd = q_cmd_;
+    record_.dq = dq_;
+    record_.q_fb = q_fb_;
+    record_.cycle_ns = static_cast<std::uint32_t>(cyc > 0xFFFFFFFFu ? 0xFFFFFFFFu : cyc);
+    ++cycle_index_;
+}
+
+}  // namespace camtrack

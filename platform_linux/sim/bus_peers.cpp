@@ -1,0 +1,211 @@
+#include "bus_peers.hpp"
+
+#include <cmath>
+
+namespace camtrack::sim {
+
+bool FaultPlan::any() const {
+    return drop_feedback > 0 || drop_leader > 0 || corrupt_feedback > 0 || corrupt_leader > 0 ||
+           duplicate_feedback > 0 || duplicate_leader > 0 || leader_stop_from_s >= 0 || silent_drive >= 0 ||
+           fault_drive >= 0 || jump_at_s >= 0;
+}
+
+BusPeers::BusPeers(const PeerOptions& o)
+    : o_(o), plant_(o.drives), rec_(o.model.limits.v_max), rng_(o.faults.seed) {
+    plant_.reset(o.scenario.q0);
+    q_ref_ = o.scenario.q0;
+}
+
+hal::CanFrame BusPeers::corrupted(const hal::CanFrame& f, unsigned bit) {
+    hal::CanFrame c = f;
+    const unsigned nbits = 8u * (f.len > 1 ? f.len - 1u : 1u);
+    bit %= nbits;
+    c.data[1 + bit / 8] = static_cast<std::uint8_t>(c.data[1 + bit / 8] ^ (1u << (bit % 8)));
+    return c;
+}
+
+void BusPeers::send(hal::CanBus& bus, const hal::CanFrame& f, double p_drop, double p_corrupt, double p_dup) {
+    if (p_drop > 0 && u_(rng_) < p_drop) {
+        ++stats_.injected_drop;
+        return;
+    }
+    if (p_corrupt > 0 && u_(rng_) < p_corrupt) {
+        ++stats_.injected_corrupt;
+        bus.send(corrupted(f, static_cast<unsigned>(rng_() % 64u)));
+        return;
+    }
+    bus.send(f);
+    if (p_dup > 0 && u_(rng_) < p_dup) {
+        ++stats_.injected_duplicate;
+        bus.send(f);
+    }
+}
+
+void BusPeers::on_frame(const hal::CanFrame& f, double now_s, hal::CanBus& bus) {
+    proto::Message m;
+    if (proto::decode(o_.ids, f, m) != proto::DecodeResult::Ok) {
+        ++stats_.rejected_frames;
+        return;
+    }
+    switch (m.kind) {
+        case proto::Kind::CommandA:
+        case proto::Kind::CommandB: {
+            const int g = m.kind == proto::Kind::CommandA ? 0 : 1;
+            have_cmd_[g] = true;
+            cmd_counter_[g] = m.counter;
+            cmd_[g] = m.command;
+            return;
+        }
+        case proto::Kind::Sync: on_sync(m, now_s, bus); return;
+        default: return;  // our own frames, status, diag
+    }
+}
+
+void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) {
+    ++stats_.syncs;
+    const int st = static_cast<int>(m.sync.state);
+    if (st >= 0 && st < 5) ++stats_.state_cycles[st];
+    const double T = o_.cycle_s;
+    // the drives move until now with the previous cycle's increments; a drive
+    // that sees no SYNC for 1.5 cycles stops on its own (drive watchdog)
+    if (last_sync_s_ >= 0) {
+        const double gap = now_s - last_sync_s_;
+        if (gap > 1.5 * T) {
+            plant_.advance(T);
+            plant_.hold();
+            plant_.advance(gap - T);
+            have_prev_ = false;
+            ++stats_.drive_watchdog_stops;
+        } else {
+            plant_.advance(gap);
+        }
+    }
+    last_sync_s_ = now_s;
+    const FaultPlan& fp = o_.faults;
+    VecJ dq = VecJ::Zero();
+    bool any_cmd = false;
+    for (int i = 0; i < kJoints; ++i) {
+        const int g = i / 3;
+        if (!have_cmd_[g] || cmd_counter_[g] != m.counter) {
+            ++stats_.commands_missing;
+            continue;
+        }
+        any_cmd = true;
+        const proto::Command& c = cmd_[g];
+        if (!c.enable) {
+            status_[i] = proto::DriveStatus::Disabled;
+            fault_code_[i] = 0;
+            continue;
+        }
+        if (status_[i] == proto::DriveStatus::Fault) continue;
+        status_[i] = proto::DriveStatus::Enabled;
+        const double d = c.dq[i % 3];
+        const double qn = q_ref_[i] + d;
+        if (std::abs(d) > o_.model.limits.v_max[i] * T * (1.0 + 1e-9) || qn > o_.model.limits.q_max[i] ||
+            qn < o_.model.limits.q_min[i]) {
+            status_[i] = proto::DriveStatus::Fault;
+            fault_code_[i] = 1;
+            ++stats_.commands_refused;
+            continue;
+        }
+        dq[i] = d;
+        ++stats_.commands_applied;
+    }
+    if (fp.fault_drive >= 0 && fp.fault_drive < kJoints && now_s >= fp.fault_at_s && fp.fault_at_s >= 0 &&
+        status_[fp.fault_drive] == proto::DriveStatus::Enabled) {
+        status_[fp.fault_drive] = proto::DriveStatus::Fault;
+        fault_code_[fp.fault_drive] = 2;
+    }
+    // invariants, from what crossed the bus
+    if (any_cmd) {
+        const VecJ lo = o_.model.limits.q_min.array() + o_.limit_margin;
+        const VecJ hi = o_.model.limits.q_max.array() - o_.limit_margin;
+        for (int i = 0; i < kJoints; ++i) {
+            const double vmax = o_.model.limits.v_max[i] * T, amax = o_.model.limits.a_max[i] * T * T;
+            const double qn = q_ref_[i] + dq[i];
+            bool bad = std::abs(dq[i]) > vmax + 1e-12 || (dq[i] != 0 && (qn > hi[i] + 1e-9 || qn < lo[i] - 1e-9));
+            if (have_prev_) bad = bad || std::abs(dq[i] - dq_prev_[i]) > amax + 1e-9;
+            if (bad) ++stats_.invariant_violations;
+        }
+        dq_prev_ = dq;
+        have_prev_ = true;
+    } else {
+        // no command this cycle: the drives hold (their own stop); the next command is checked against 0
+        dq_prev_ = VecJ::Zero();
+    }
+    q_ref_ += dq;
+    plant_.command(dq, T);
+    // record the state at this SYNC
+    Sample s;
+    s.t = now_s;
+    {
+        Kinematics k;
+        forward_kinematics(o_.model, plant_.actual(), k);
+        Target t;
+        t.p = o_.scenario.leader(now_s);
+        s.angle_error_deg = view_error(k, t) * 180.0 / kPi;
+        s.p = t.p;
+    }
+    s.q = plant_.actual();
+    s.qdot = dq / T;
+    s.state = st;
+    rec_.add(s);
+    // feedback
+    for (int i = 0; i < kJoints; ++i) {
+        if (i == fp.silent_drive && now_s >= fp.silent_from_s && now_s < fp.silent_to_s) {
+            ++stats_.injected_silent_cycles;
+            continue;
+        }
+        proto::DriveFeedback fb;
+        fb.drive = static_cast<std::uint8_t>(i);
+        fb.status = status_[i];
+        fb.fault_code = status_[i] == proto::DriveStatus::Fault ? fault_code_[i] : 0;
+        fb.position = plant_.actual()[i];
+        hal::CanFrame f;
+        if (proto::encode_drive_feedback(o_.ids, fb, m.counter, f) == proto::EncodeResult::Ok) {
+            send(bus, f, fp.drop_feedback, fp.corrupt_feedback, fp.duplicate_feedback);
+            ++stats_.feedback_sent;
+        }
+    }
+}
+
+double BusPeers::next_due() const {
+    return static_cast<double>(next_sample_) * o_.leader_period_s + o_.leader_delay_s;
+}
+
+void BusPeers::poll(double now_s, hal::CanBus& bus) {
+    const FaultPlan& fp = o_.faults;
+    while (next_due() <= now_s + 1e-9) {
+        const double ts = static_cast<double>(next_sample_) * o_.leader_period_s;
+        const std::uint8_t ctr = static_cast<std::uint8_t>(next_sample_ % proto::kCounterModulo);
+        ++next_sample_;
+        if (fp.leader_stop_from_s >= 0 && ts >= fp.leader_stop_from_s && ts < fp.leader_stop_to_s) {
+            ++stats_.injected_leader_stop_samples;
+            continue;
+        }
+        Vec3 p = o_.scenario.leader(ts);
+        if (fp.jump_at_s >= 0 && ts >= fp.jump_at_s && ts < fp.jump_at_s + o_.leader_period_s) {
+            p.x() += 1.0;
+            ++stats_.injected_jump;
+        }
+        proto::LeaderA a;
+        a.valid = true;
+        a.x = p.x();
+        a.y = p.y();
+        proto::LeaderB b;
+        b.z = p.z();
+        b.age = now_s - ts;
+        if (b.age > 0.5) b.age = 0.5;
+        if (b.age < 0) b.age = 0;
+        hal::CanFrame fa, fb;
+        if (proto::encode_leader_a(o_.ids, a, ctr, fa) != proto::EncodeResult::Ok ||
+            proto::encode_leader_b(o_.ids, b, ctr, fb) != proto::EncodeResult::Ok)
+            continue;
+        // a dropped or corrupted half loses the whole sample
+        send(bus, fa, fp.drop_leader, fp.corrupt_leader, fp.duplicate_leader);
+        send(bus, fb, fp.drop_leader, fp.corrupt_leader, fp.duplicate_leader);
+        ++stats_.leader_samples_sent;
+    }
+}
+
+}  // namespace camtrack::sim

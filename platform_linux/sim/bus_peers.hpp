@@ -1,0 +1,109 @@
+// The far side of the drive bus, simulated: the six drives and the leader's
+// controller, speaking protocol v1 on any hal::CanBus (the in-memory loopback
+// in host tests, SocketCAN/vcan in camtrack-bus-sim).
+//
+// Drives: on SYNC(k) each drive applies the latched command whose counter is
+// k mod 16 (none: no increment, counted), refuses an increment beyond its speed
+// limit or a position beyond its hard limits with a fault status (code 1), and
+// answers DRIVE_FB with its actual position (DrivePlant: reference integrated
+// over the cycle, first-order servo lag).  A command with enable = 0 disables
+// the drive and clears its fault.
+// Leader: samples its scripted path every leader_period_s and publishes each
+// sample delay_s later (LEADER_A then LEADER_B, age = delay_s).
+// Everything is recorded from what crossed the bus, and checked against the
+// motion invariants: speed, acceleration, soft position limits.
+#pragma once
+
+#include <cstdint>
+#include <random>
+#include <string>
+
+#include "camtrack/protocol.hpp"
+#include "plant.hpp"
+#include "recorder.hpp"
+#include "scenario.hpp"
+
+namespace camtrack::sim {
+
+/// Faults injected by the simulated peers (issue #5's fault plan).
+struct FaultPlan {
+    unsigned seed = 1;
+    double drop_feedback = 0, drop_leader = 0;        ///< share of frames not sent
+    double corrupt_feedback = 0, corrupt_leader = 0;  ///< share sent with one bit flipped in the CRC'd payload
+    double duplicate_feedback = 0, duplicate_leader = 0;  ///< share sent twice
+    double leader_stop_from_s = -1, leader_stop_to_s = -1;  ///< leader silent in this window
+    int silent_drive = -1;                            ///< 0..5: this drive stops answering ...
+    double silent_from_s = -1, silent_to_s = -1;      ///< ... in this window
+    int fault_drive = -1;                             ///< 0..5: this drive reports a fault ...
+    double fault_at_s = -1;                           ///< ... from this time until disabled
+    double jump_at_s = -1;                            ///< the leader publishes one sample 1 m off at this time
+    bool any() const;
+};
+
+/// What the peers counted.
+struct PeerStats {
+    std::uint64_t syncs = 0;
+    std::uint64_t commands_applied = 0;      ///< (drive, cycle) pairs with a matching command
+    std::uint64_t commands_missing = 0;      ///< (drive, cycle) pairs without one
+    std::uint64_t commands_refused = 0;      ///< increments beyond the drive's limits (drive faulted)
+    std::uint64_t rejected_frames = 0;       ///< frames the peers could not decode
+    std::uint64_t feedback_sent = 0, leader_samples_sent = 0;
+    std::uint64_t injected_drop = 0, injected_corrupt = 0, injected_duplicate = 0, injected_jump = 0;
+    std::uint64_t injected_silent_cycles = 0, injected_leader_stop_samples = 0;
+    std::uint64_t drive_watchdog_stops = 0;  ///< SYNC gaps > 1.5 cycles: the drives stopped on their own
+    std::uint64_t invariant_violations = 0;  ///< commanded motion outside the limits (from the bus)
+    std::uint64_t state_cycles[5] = {};      ///< cycles per follower state, from SYNC
+};
+
+struct PeerOptions {
+    Scenario scenario;
+    RobotModel model;             ///< limits for refusing commands and checking invariants
+    double cycle_s = 0.004;       ///< the follower's cycle (for the invariant checks)
+    double limit_margin = 0.02;   ///< the follower's soft-limit margin (for the invariant checks)
+    DriveParams drives;
+    double leader_period_s = 0.004;
+    double leader_delay_s = 0.008;
+    proto::Ids ids;
+    FaultPlan faults;
+};
+
+class BusPeers {
+public:
+    explicit BusPeers(const PeerOptions& o);
+
+    /// Handle one frame received at `now_s` (seconds on the scenario's clock).
+    void on_frame(const hal::CanFrame& f, double now_s, hal::CanBus& bus);
+    /// Publish everything due by `now_s` (leader samples).
+    void poll(double now_s, hal::CanBus& bus);
+    /// The next time poll() has something to do.
+    double next_due() const;
+
+    const Recorder& recorder() const { return rec_; }
+    const PeerStats& stats() const { return stats_; }
+    /// Send a frame with one bit of its payload flipped (for the injector and tests).
+    static hal::CanFrame corrupted(const hal::CanFrame& f, unsigned bit);
+
+private:
+    void on_sync(const proto::Message& m, double now_s, hal::CanBus& bus);
+    void send(hal::CanBus& bus, const hal::CanFrame& f, double p_drop, double p_corrupt, double p_dup);
+
+    PeerOptions o_;
+    DrivePlant plant_;
+    Recorder rec_;
+    PeerStats stats_{};
+    std::mt19937_64 rng_;
+    std::uniform_real_distribution<double> u_{0.0, 1.0};
+    // latched commands per group
+    bool have_cmd_[2] = {};
+    std::uint8_t cmd_counter_[2] = {};
+    proto::Command cmd_[2];
+    proto::DriveStatus status_[kJoints] = {};
+    std::uint8_t fault_code_[kJoints] = {};
+    double last_sync_s_ = -1;
+    long next_sample_ = 0;
+    VecJ q_ref_ = VecJ::Zero();     ///< integral of applied increments (what the drives were told)
+    VecJ dq_prev_ = VecJ::Zero();   ///< last applied increments
+    bool have_prev_ = false;
+};
+
+}  // namespace camtrack::sim

@@ -1,0 +1,266 @@
+// The follower's cycle and state machine against the simulated drives and
+// leader, over the in-memory loopback bus (host; the same code runs on
+// SocketCAN on the board).
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+
+#include "camtrack/follower.hpp"
+#include "camtrack/hal/loopback.hpp"
+#include "sim/bus_peers.hpp"
+
+using namespace camtrack;
+
+namespace {
+
+/// A clock that moves `step_ns` every time it is read (to provoke overruns).
+class CreepingClock final : public hal::Clock {
+public:
+    std::uint64_t now_ns() override { return now_ += step_; }
+    std::uint64_t sleep_until(std::uint64_t d) override { return now_ = std::max(now_, d); }
+    void set(std::uint64_t t) { now_ = t; }
+    std::uint64_t step_ = 0;
+
+private:
+    std::uint64_t now_ = 0;
+};
+
+struct Rig {
+    CreepingClock clock;
+    hal::LoopbackBus fbus{&clock}, pbus{&clock};
+    Follower follower;
+    sim::BusPeers peers;
+    FollowerConfig cfg;
+    double T;
+    long k = 0;
+    std::vector<ControllerState> states;
+
+    static sim::PeerOptions peer_options(const std::string& scenario, const sim::FaultPlan& fp) {
+        sim::PeerOptions o;
+        o.scenario = *sim::find_scenario(scenario);
+        build_model(kr16_spec(), o.model);
+        o.faults = fp;
+        return o;
+    }
+    Rig(const std::string& scenario, const FollowerConfig& c, const sim::FaultPlan& fp = {})
+        : peers(peer_options(scenario, fp)), cfg(c), T(c.control.cycle_s) {
+        REQUIRE(fbus.connect(pbus));
+        RobotModel m;
+        build_model(kr16_spec(), m);
+        REQUIRE(follower.configure(m, cfg) == ConfigError::Ok);
+    }
+    /// Run n cycles.
+    void run(long n) {
+        for (long i = 0; i < n; ++i, ++k) {
+            const double t = static_cast<double>(k) * T;
+            const std::uint64_t tns = static_cast<std::uint64_t>(k) * static_cast<std::uint64_t>(T * 1e9 + 0.5);
+            clock.set(tns);
+            peers.poll(t, pbus);
+            follower.cycle(tns, fbus, clock);
+            hal::CanFrame f;
+            while (pbus.receive(f) == hal::IoResult::Ok) peers.on_frame(f, t, pbus);
+            states.push_back(follower.state());
+        }
+    }
+    /// First cycle index >= from in state s, or -1.
+    long first(ControllerState s, long from = 0) const {
+        for (long i = from; i < static_cast<long>(states.size()); ++i)
+            if (states[static_cast<std::size_t>(i)] == s) return i;
+        return -1;
+    }
+};
+
+FollowerConfig defaults() { return FollowerConfig{}; }
+
+}  // namespace
+
+TEST_CASE("closed loop over the loopback bus: start-up, then tracking within the paper's bounds", "[follower]") {
+    FollowerConfig c = defaults();
+    c.estimator.feedforward = false;
+    Rig paper("tracking", c);
+    paper.run(7500);  // 30 s
+    const long start = paper.first(ControllerState::Tracking);
+    REQUIRE(start >= 0);
+    CHECK(start <= 5);  // drives answer the first SYNC, leader sample arrives 8 ms in
+    CHECK(paper.follower.state() == ControllerState::Tracking);
+    CHECK(paper.follower.state_changes() == 1);
+    const sim::Summary s_paper = paper.peers.recorder().summarize(0.1);
+    Rig ff("tracking", defaults());
+    ff.run(7500);
+    const sim::Summary s_ff = ff.peers.recorder().summarize(0.1);
+    std::printf("loopback tracking: max error %.4f deg without feedforward, %.4f deg with\n", s_paper.max_error_deg,
+                s_ff.max_error_deg);
+    CHECK(s_paper.max_error_deg < 1.0);
+    CHECK(s_ff.max_error_deg * 5.0 <= s_paper.max_error_deg);
+    for (Rig* r : {&paper, &ff}) {
+        CHECK(r->peers.stats().invariant_violations == 0);
+        CHECK(r->peers.stats().commands_refused == 0);
+        const RejectCounters& rj = r->follower.rejects();
+        CHECK(rj.crc_mismatch + rj.unknown_id + rj.wrong_length + rj.out_of_range + rj.counter_repeated == 0);
+        CHECK(rj.leader_jump == 0);
+    }
+}
+
+TEST_CASE("approach over the loopback bus", "[follower]") {
+    Rig r("approach", defaults());
+    r.run(1500);
+    const sim::Summary s = r.peers.recorder().summarize();
+    CHECK(s.max_error_deg >= 170.0);
+    CHECK(s.final_error_deg < 0.5);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+TEST_CASE("leader silent: holding within the stale bound, tracking again when it returns", "[follower][faults]") {
+    sim::FaultPlan fp;
+    fp.leader_stop_from_s = 2.0;
+    fp.leader_stop_to_s = 3.0;
+    Rig r("tracking", defaults(), fp);
+    r.run(1250);
+    // last sample measured just before 2.0 s arrives 8 ms later
+    const long last_arrival = static_cast<long>((2.0 + 0.008) / r.T);
+    const long hold = r.first(ControllerState::Holding);
+    REQUIRE(hold > 0);
+    CHECK(hold - last_arrival <= r.cfg.watchdog.leader_stale_cycles + 1);
+    const long back = r.first(ControllerState::Tracking, hold);
+    REQUIRE(back > 0);
+    CHECK(back * r.T <= 3.0 + 0.008 + 2 * r.T);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.peers.stats().invariant_violations == 0);
+    CHECK(r.peers.recorder().summarize(4.0).max_error_deg < 0.5);
+}
+
+TEST_CASE("a silent drive: controlled stop within 2 cycles, fault, then recovery", "[follower][faults]") {
+    sim::FaultPlan fp;
+    fp.silent_drive = 2;
+    fp.silent_from_s = 1.0;
+    fp.silent_to_s = 1.5;
+    FollowerConfig c = defaults();
+    c.watchdog.recovery_cycles = 50;
+    Rig r("tracking", c, fp);
+    r.run(1000);
+    const long first_missing = static_cast<long>(1.0 / r.T);  // the SYNC at 1.0 s gets no answer
+    const long stop = r.first(ControllerState::Stopping);
+    REQUIRE(stop > 0);
+    CHECK(stop - first_missing <= c.watchdog.drive_timeout_cycles + 1);
+    const long fault = r.first(ControllerState::Fault, stop);
+    REQUIRE(fault > 0);
+    const long again = r.first(ControllerState::Tracking, fault);
+    REQUIRE(again > 0);
+    CHECK(again * r.T >= 1.5);
+    CHECK(r.peers.stats().invariant_violations == 0);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+}
+
+TEST_CASE("a drive fault: controlled stop, fault, drive reset by disabling, recovery", "[follower][faults]") {
+    sim::FaultPlan fp;
+    fp.fault_drive = 4;
+    fp.fault_at_s = 1.0;
+    FollowerConfig c = defaults();
+    c.watchdog.recovery_cycles = 50;
+    Rig r("tracking", c, fp);
+    r.run(1000);
+    const long stop = r.first(ControllerState::Stopping);
+    REQUIRE(stop > 0);
+    CHECK(stop - static_cast<long>(1.0 / r.T) <= 2);
+    CHECK(r.first(ControllerState::Fault, stop) > stop);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+TEST_CASE("corrupted, duplicated and dropped frames are counted exactly", "[follower][faults]") {
+    sim::FaultPlan fp;
+    fp.seed = 77;
+    fp.corrupt_feedback = 0.02;
+    fp.corrupt_leader = 0.02;
+    fp.duplicate_feedback = 0.02;
+    fp.duplicate_leader = 0.02;
+    fp.drop_leader = 0.02;
+    std::printf("fault plan seed %u\n", fp.seed);
+    FollowerConfig c = defaults();
+    c.watchdog.recovery_cycles = 25;
+    Rig r("tracking", c, fp);
+    r.run(2500);
+    const sim::PeerStats& ps = r.peers.stats();
+    const RejectCounters& rj = r.follower.rejects();
+    CHECK(ps.injected_corrupt > 50);
+    CHECK(ps.injected_duplicate > 50);
+    CHECK(rj.crc_mismatch == ps.injected_corrupt);
+    CHECK(rj.counter_repeated == ps.injected_duplicate);
+    CHECK(r.peers.stats().invariant_violations == 0);
+    // two lost answers of one drive in a row are a drive timeout (2 % loss makes
+    // that happen here); every stop then recovered
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(rj.drive_timeouts > 0);
+}
+
+TEST_CASE("a leader jump is rejected and counted", "[follower][faults]") {
+    sim::FaultPlan fp;
+    fp.jump_at_s = 1.0;
+    Rig r("tracking", defaults(), fp);
+    r.run(500);
+    CHECK(r.peers.stats().injected_jump == 1);
+    CHECK(r.follower.rejects().leader_jump == 1);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.peers.recorder().summarize().max_error_deg < 0.5);
+}
+
+TEST_CASE("bus-off: fault at once; recovery once the bus is back", "[follower][faults]") {
+    FollowerConfig c = defaults();
+    c.watchdog.recovery_cycles = 25;
+    Rig r("tracking", c);
+    r.run(250);
+    REQUIRE(r.follower.state() == ControllerState::Tracking);
+    r.fbus.set_state(hal::BusState::BusOff);
+    r.run(1);
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.follower.fault() == FaultCode::BusOff);
+    r.run(50);
+    r.fbus.set_state(hal::BusState::ErrorActive);
+    r.run(100);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+TEST_CASE("deadline overruns: counted; three in a row stop the follower", "[follower][faults]") {
+    Rig r("tracking", defaults());
+    r.run(250);
+    REQUIRE(r.follower.state() == ControllerState::Tracking);
+    r.clock.step_ = 1000000;  // every clock read takes 1 ms: each cycle ends past its 2 ms budget
+    r.run(4);
+    CHECK(r.follower.timing().overruns >= 3);
+    CHECK(r.follower.state() == ControllerState::Stopping);
+    r.clock.step_ = 0;
+    r.run(200);
+    CHECK(r.follower.state() != ControllerState::Tracking);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+TEST_CASE("a stop request ramps to rest and finishes", "[follower]") {
+    Rig r("tracking", defaults());
+    r.run(300);
+    r.follower.request_stop();
+    r.run(1);
+    CHECK(r.follower.state() == ControllerState::Stopping);
+    r.run(300);
+    CHECK(r.follower.finished());
+    CHECK(r.follower.last_record().dq.isZero(0.0));
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+TEST_CASE("bad follower configuration is refused", "[follower]") {
+    RobotModel m;
+    build_model(kr16_spec(), m);
+    Follower f;
+    FollowerConfig c = defaults();
+    c.ids.cmd_b = c.ids.cmd_a;
+    CHECK(f.configure(m, c) == ConfigError::Ids);
+    c = defaults();
+    c.control.cycle_s = 0.02;  // A6 at 10.7 rad/s moves 0.21 rad per cycle: more than a CMD frame carries
+    c.control.kp = 5;
+    CHECK(f.configure(m, c) == ConfigError::IncrementRange);
+    c = defaults();
+    c.watchdog.drive_timeout_cycles = 0;
+    CHECK(f.configure(m, c) == ConfigError::Watchdog);
+    c = defaults();
+    c.control.kp = -1;
+    CHECK(f.configure(m, c) == ConfigError::Controller);
+}
