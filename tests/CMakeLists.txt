@@ -38,3 +38,10 @@ if(CAMTRACK_BUILD_PLATFORM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_scenarios
   target_link_libraries(camtrack_scenario_tests PRIVATE camtrack_sim camtrack_catch_main)
   catch_discover_tests(camtrack_scenario_tests TEST_PREFIX "scenario: ")
 endif()
+
+# The independent candump/DBC decoder (Debian's python3-can; the system python, not a pyenv one).
+find_program(CAMTRACK_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(CAMTRACK_SYSTEM_PYTHON)
+  add_test(NAME "python: candump decoder against the DBC"
+    COMMAND ${CAMTRACK_SYSTEM_PYTHON} -m unittest discover -s ${CMAKE_CURRENT_SOURCE_DIR}/tools -p "test_*.py" -v)
+endif()
