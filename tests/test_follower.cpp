@@ -203,7 +203,7 @@ TEST_CASE("a leader jump is rejected and counted", "[follower][faults]") {
     CHECK(r.peers.recorder().summarize().max_error_deg < 0.5);
 }
 
-TEST_CASE("bus-off: fault at once; recovery once the bus is back", "[follower][faults]") {
+TEST_CASE("bus-off: fault at once, recovery once the bus is back", "[follower][faults]") {
     FollowerConfig c = defaults();
     c.watchdog.recovery_cycles = 25;
     Rig r("tracking", c);
@@ -220,7 +220,7 @@ TEST_CASE("bus-off: fault at once; recovery once the bus is back", "[follower][f
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
-TEST_CASE("deadline overruns: counted; three in a row stop the follower", "[follower][faults]") {
+TEST_CASE("deadline overruns are counted and three in a row stop the follower", "[follower][faults]") {
     Rig r("tracking", defaults());
     r.run(250);
     REQUIRE(r.follower.state() == ControllerState::Tracking);
