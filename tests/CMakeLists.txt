@@ -17,7 +17,7 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_protocol.cpp)
 endif()
 add_executable(camtrack_unit_tests ${CAMTRACK_UNIT_TESTS})
 target_link_libraries(camtrack_unit_tests PRIVATE camtrack_firmware camtrack_catch_main)
-catch_discover_tests(camtrack_unit_tests TEST_PREFIX "unit: ")
+catch_discover_tests(camtrack_unit_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests)
 
 # The no-heap test compiles the firmware sources itself, with Eigen's runtime
 # malloc guard enabled in every translation unit, and counts every allocation.
@@ -31,12 +31,12 @@ add_executable(camtrack_noheap_test test_noheap.cpp ${_fw_sources})
 target_include_directories(camtrack_noheap_test PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
 target_link_libraries(camtrack_noheap_test PRIVATE camtrack_hal Eigen3::Eigen camtrack_catch_main)
 target_compile_definitions(camtrack_noheap_test PRIVATE EIGEN_RUNTIME_NO_MALLOC EIGEN_NO_IO)
-catch_discover_tests(camtrack_noheap_test TEST_PREFIX "noheap: ")
+catch_discover_tests(camtrack_noheap_test TEST_PREFIX "noheap: " EXTRA_ARGS --warn NoTests)
 
 if(CAMTRACK_BUILD_PLATFORM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_scenarios.cpp)
   add_executable(camtrack_scenario_tests test_scenarios.cpp test_follower.cpp)
   target_link_libraries(camtrack_scenario_tests PRIVATE camtrack_sim camtrack_catch_main)
-  catch_discover_tests(camtrack_scenario_tests TEST_PREFIX "scenario: ")
+  catch_discover_tests(camtrack_scenario_tests TEST_PREFIX "scenario: " EXTRA_ARGS --warn NoTests)
 endif()
 
 # The independent candump/DBC decoder (Debian's python3-can; the system python, not a pyenv one).
