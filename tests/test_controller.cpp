@@ -117,15 +117,21 @@ TEST_CASE("speed scaling keeps the direction of the joint velocity", "[controlle
 
 TEST_CASE("the step's invariants hold over 100,000 random states", "[controller][random]") {
     const RobotModel m = kr16();
-    Controller c;
-    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    // half the episodes with the default gain schedule, half with the paper's
+    // constant gain (more aggressive: more limits active)
+    Controller cd, cp;
+    REQUIRE(cd.configure(m, ControllerParams{}) == ParamError::Ok);
+    ControllerParams paper;
+    paper.task_decel = 0.0;
+    REQUIRE(cp.configure(m, paper) == ParamError::Ok);
     const unsigned seed = 424242u;
     std::printf("random-state seed %u\n", seed);
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> dist(0.3, 5.0), u(0.0, 1.0);
-    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    const VecJ dqm = cd.max_increment(), ddqm = cd.max_increment_change();
     long steps = 0, behind = 0, speed_scaled = 0, pos_limited = 0;
     for (int episode = 0; episode < 20000; ++episode) {
+        const Controller& c = (episode % 2) ? cp : cd;
         StepInput in;
         // start anywhere inside the soft limits, a third of the episodes right at a limit
         in.q = random_q_soft(c, rng);

@@ -40,6 +40,12 @@ TEST_CASE("approach (Fig. 4): from at least 170 deg the error falls below 0.5 de
     // the summary's settle time means what it says
     for (const sim::Sample& s : r.recorder.samples())
         if (s.t >= r.summary.settle_time_s) REQUIRE(s.angle_error_deg < 0.5);
+    // a graceful transient: once within 5 deg it never swings out again (no overshoot)
+    bool inside = false;
+    for (const sim::Sample& s : r.recorder.samples()) {
+        if (s.angle_error_deg < 5.0) inside = true;
+        if (inside) REQUIRE(s.angle_error_deg < 5.0);
+    }
 }
 
 TEST_CASE("tracking (Fig. 5): within 1 deg without feedforward, 5 times smaller with it", "[scenario]") {

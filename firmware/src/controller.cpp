@@ -24,6 +24,7 @@ const char* to_string(ParamError e) {
         case ParamError::BadMargin: return "limit margin must be >= 0 and leave room between the soft limits";
         case ParamError::BadQuantum: return "increment quantum must be >= 0 and below a quarter of a_max T^2";
         case ParamError::BadGeometry: return "min distance must be > 0 and escape rho in (0, 1e-3]";
+        case ParamError::BadTaskDecel: return "task deceleration must be >= 0";
     }
     return "unknown";
 }
@@ -38,6 +39,7 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
         if (p.mobility[i] > 0.0) ++free;
     }
     if (free < 2) return ParamError::BadMobility;
+    if (!(p.task_decel >= 0.0)) return ParamError::BadTaskDecel;
     if (!(p.damping_sigma >= 0.0) || !(p.damping_max >= 0.0)) return ParamError::BadDamping;
     if (!(p.nullspace_gain >= 0.0) || !(p.limit_band > 0.0)) return ParamError::BadNullspace;
     if (!(p.geometry.min_distance > 0.0) || !(p.geometry.escape_rho > 0.0 && p.geometry.escape_rho <= 1e-3))
@@ -230,7 +232,14 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
             Jt(1, i) = kd * a2.dot(jv) - a1.dot(k.z[i]);
         }
         out.psi = Vec2(y.x(), y.y());
-        r = Vec2(-params_.kp * y.x() + a1.dot(w), -params_.kp * y.y() + a2.dot(w));
+        double kp = params_.kp;
+        if (params_.task_decel > 0.0) {
+            // chord c = |y - e_z|; K = min(Kp, sqrt(2 decel / c))
+            const double c2 = rho2 + (1.0 - y.z()) * (1.0 - y.z());
+            const double lim2 = 2.0 * params_.task_decel / std::sqrt(c2);  // K^2 bound (c2 > 0 here or kp*kp wins)
+            if (kp * kp > lim2) kp = std::sqrt(lim2);
+        }
+        r = Vec2(-kp * y.x() + a1.dot(w), -kp * y.y() + a2.dot(w));
     } else {
         TaskEval e;
         evaluate_task(params_.task, k, in.target, params_.geometry, e);

@@ -22,6 +22,14 @@ namespace camtrack {
 struct ControllerParams {
     double cycle_s = 0.004;           ///< control period T, s (KUKA RSI fast cycle)
     double kp = 20.0;                 ///< task gain K_p, 1/s
+    /// Braking-distance bound on the gain of the default task ("square-root
+    /// controller"): K = min(K_p, sqrt(2 task_decel / c)) with c = |y - e_z| =
+    /// 2 sin(phi/2), so that the camera's approach speed sqrt(2 task_decel phi)
+    /// can be braked at task_decel (rad/s^2) without overshoot, while small
+    /// errors (c < 2 task_decel / K_p^2, 0.86 deg by default) see the plain K_p.
+    /// K stays positive, so Psi' = -K Psi keeps the law's stability.  0: off,
+    /// the paper's constant gain.
+    double task_decel = 3.0;
     TaskKind task = TaskKind::Stereographic;
     /// Inverse weights of the weighted pseudoinverse, in [0, 1]; 0 locks a joint.
     /// Default: A6 (roll about the view axis on a spherical wrist) locked.
@@ -45,6 +53,7 @@ enum class ParamError : std::uint8_t {
     BadMargin,           ///< margin < 0 or leaves no room between the soft limits
     BadQuantum,          ///< quantum < 0, or not small against v_max T and a_max T^2
     BadGeometry,         ///< min_distance <= 0, escape_rho not in (0, 1e-3]
+    BadTaskDecel,        ///< task_decel < 0
 };
 const char* to_string(ParamError e);
 
