@@ -13,3 +13,24 @@ target_compile_definitions(camtrack-simulate PRIVATE CAMTRACK_VERSION="${PROJECT
 add_executable(camtrack-kin kin_main.cpp)
 target_link_libraries(camtrack-kin PRIVATE camtrack_firmware CLI11::CLI11)
 target_compile_definitions(camtrack-kin PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
+
+# The Linux HAL backend (SocketCAN, RT runtime) and its tools.
+include(${CMAKE_CURRENT_SOURCE_DIR}/linux.cmake)
+# The YAML configuration and the URDF loader.
+include(${CMAKE_CURRENT_SOURCE_DIR}/config/config.cmake)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench.cmake)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/bench/bench.cmake)
+endif()
+
+add_library(camtrack_runtime STATIC cycle_log.cpp run_summary.cpp)
+target_include_directories(camtrack_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(camtrack_runtime PUBLIC camtrack_firmware Threads::Threads)
+target_compile_options(camtrack_runtime PRIVATE -Wall -Wextra -Werror)
+
+add_executable(camtrack-follower follower_main.cpp)
+target_link_libraries(camtrack-follower PRIVATE camtrack_runtime camtrack_linux camtrack_config CLI11::CLI11)
+target_compile_definitions(camtrack-follower PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
+
+add_executable(camtrack-bus-sim bus_sim_main.cpp)
+target_link_libraries(camtrack-bus-sim PRIVATE camtrack_sim camtrack_linux camtrack_config CLI11::CLI11)
+target_compile_definitions(camtrack-bus-sim PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")

@@ -1,6 +1,7 @@
 #include "bus_peers.hpp"
 
 #include <cmath>
+#include <cstdio>
 
 namespace camtrack::sim {
 
@@ -83,14 +84,12 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
     last_sync_s_ = now_s;
     const FaultPlan& fp = o_.faults;
     VecJ dq = VecJ::Zero();
-    bool any_cmd = false;
     for (int i = 0; i < kJoints; ++i) {
         const int g = i / 3;
         if (!have_cmd_[g] || cmd_counter_[g] != m.counter) {
             ++stats_.commands_missing;
             continue;
         }
-        any_cmd = true;
         const proto::Command& c = cmd_[g];
         if (!c.enable) {
             status_[i] = proto::DriveStatus::Disabled;
@@ -116,22 +115,43 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
         status_[fp.fault_drive] = proto::DriveStatus::Fault;
         fault_code_[fp.fault_drive] = 2;
     }
-    // invariants, from what crossed the bus
-    if (any_cmd) {
-        const VecJ lo = o_.model.limits.q_min.array() + o_.limit_margin;
-        const VecJ hi = o_.model.limits.q_max.array() - o_.limit_margin;
-        for (int i = 0; i < kJoints; ++i) {
-            const double vmax = o_.model.limits.v_max[i] * T, amax = o_.model.limits.a_max[i] * T * T;
-            const double qn = q_ref_[i] + dq[i];
-            bool bad = std::abs(dq[i]) > vmax + 1e-12 || (dq[i] != 0 && (qn > hi[i] + 1e-9 || qn < lo[i] - 1e-9));
-            if (have_prev_) bad = bad || std::abs(dq[i] - dq_prev_[i]) > amax + 1e-9;
-            if (bad) ++stats_.invariant_violations;
+    // invariants, from what crossed the bus: the commanded increments (CMD
+    // frames of this cycle), whatever the drives then did with them
+    {
+        const bool both = have_cmd_[0] && have_cmd_[1] && cmd_counter_[0] == m.counter && cmd_counter_[1] == m.counter;
+        if (m.sync.state == proto::ControllerState::Startup || m.sync.state == proto::ControllerState::Fault)
+            cmd_pos_ = plant_.actual();  // the follower takes its commanded position from the feedback
+        if (both && cmd_[0].enable && cmd_[1].enable) {
+            const VecJ lo = o_.model.limits.q_min.array() + o_.limit_margin;
+            const VecJ hi = o_.model.limits.q_max.array() - o_.limit_margin;
+            for (int i = 0; i < kJoints; ++i) {
+                const double d = cmd_[i / 3].dq[i % 3];
+                const double vmax = o_.model.limits.v_max[i] * T, amax = o_.model.limits.a_max[i] * T * T;
+                const double qn = cmd_pos_[i] + d;
+                bool bad = !std::isfinite(d) || std::abs(d) > vmax + 1e-12 ||
+                           (d != 0 && (qn > hi[i] + 1e-9 || qn < lo[i] - 1e-9));
+                if (have_prev_) bad = bad || std::abs(d - dq_prev_[i]) > amax + 1e-9;
+                if (bad) {
+                    ++stats_.invariant_violations;
+                    if (notes_.size() < 5) {
+                        char b[256];
+                        std::snprintf(b, sizeof b,
+                                      "t=%.3f state=%d joint %d: dq=%.7g (max %.7g) prev=%.7g (max change %.7g) "
+                                      "q=%.7g in [%.7g, %.7g]",
+                                      now_s, st, i + 1, d, vmax, have_prev_ ? dq_prev_[i] : 0.0, amax, qn, lo[i], hi[i]);
+                        notes_.push_back(b);
+                    }
+                }
+                cmd_pos_[i] = qn;
+                dq_prev_[i] = d;
+            }
+            have_prev_ = true;
+        } else if (both) {
+            dq_prev_ = VecJ::Zero();  // disabled: zero increments
+            have_prev_ = true;
+        } else {
+            have_prev_ = false;  // no command this cycle: the drives held on their own
         }
-        dq_prev_ = dq;
-        have_prev_ = true;
-    } else {
-        // no command this cycle: the drives hold (their own stop); the next command is checked against 0
-        dq_prev_ = VecJ::Zero();
     }
     q_ref_ += dq;
     plant_.command(dq, T);

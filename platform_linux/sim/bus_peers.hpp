@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <random>
 #include <string>
+#include <vector>
 
 #include "camtrack/protocol.hpp"
 #include "plant.hpp"
@@ -80,6 +81,8 @@ public:
 
     const Recorder& recorder() const { return rec_; }
     const PeerStats& stats() const { return stats_; }
+    /// The first few invariant violations, described.
+    const std::vector<std::string>& violation_notes() const { return notes_; }
     /// Send a frame with one bit of its payload flipped (for the injector and tests).
     static hal::CanFrame corrupted(const hal::CanFrame& f, unsigned bit);
 
@@ -102,8 +105,10 @@ private:
     double last_sync_s_ = -1;
     long next_sample_ = 0;
     VecJ q_ref_ = VecJ::Zero();     ///< integral of applied increments (what the drives were told)
-    VecJ dq_prev_ = VecJ::Zero();   ///< last applied increments
+    VecJ dq_prev_ = VecJ::Zero();   ///< last commanded increments
+    VecJ cmd_pos_ = VecJ::Zero();   ///< the follower's commanded position, rebuilt from the bus
     bool have_prev_ = false;
+    std::vector<std::string> notes_;
 };
 
 }  // namespace camtrack::sim

@@ -5,15 +5,17 @@
 
 namespace camtrack::sim {
 
-Summary Recorder::summarize(double from_s) const {
+Summary Recorder::summarize(double from_s, double to_s) const {
     Summary s;
     double sum2 = 0;
     double last_bad = -1;
     bool any = false;
     double first_t = 0;
+    double last_t = 0;
     for (const Sample& x : samples_) {
-        if (x.t < from_s) continue;
+        if (x.t < from_s || x.t > to_s) continue;
         if (!any) first_t = x.t;
+        last_t = x.t;
         any = true;
         ++s.cycles;
         s.max_error_deg = std::max(s.max_error_deg, x.angle_error_deg);
@@ -26,10 +28,10 @@ Summary Recorder::summarize(double from_s) const {
     if (s.cycles > 0) s.rms_error_deg = std::sqrt(sum2 / static_cast<double>(s.cycles));
     if (any) {
         if (last_bad < 0) s.settle_time_s = first_t;
-        else if (samples_.back().t > last_bad && !(s.final_error_deg >= s.settle_threshold_deg)) {
+        else if (last_t > last_bad && !(s.final_error_deg >= s.settle_threshold_deg)) {
             // the sample after the last bad one
             for (const Sample& x : samples_)
-                if (x.t > last_bad) {
+                if (x.t > last_bad && x.t <= to_s) {
                     s.settle_time_s = x.t;
                     break;
                 }

@@ -36,8 +36,8 @@ public:
     explicit Recorder(VecJ v_max = VecJ::Ones()) : v_max_(std::move(v_max)) {}
     void add(const Sample& s) { samples_.push_back(s); }
     const std::vector<Sample>& samples() const { return samples_; }
-    /// Summary over samples with t >= from_s.
-    Summary summarize(double from_s = 0.0) const;
+    /// Summary over samples with from_s <= t <= to_s.
+    Summary summarize(double from_s = 0.0, double to_s = 1e300) const;
     /// Write DIR/NAME.csv; false (with errno set) on I/O error.
     bool write_csv(const std::string& path) const;
     /// Write DIR/NAME.json with the summary and extra key/values (numbers or strings, already JSON-encoded).

@@ -1,0 +1,286 @@
+// camtrack-bus-sim: the drives and the leader on a SocketCAN interface, for
+// closed-loop tests of camtrack-follower over vcan.  Writes DIR/NAME.csv and
+// DIR/NAME.json (the same format as camtrack-simulate), computed from what
+// crossed the bus.
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <poll.h>
+#include <sstream>
+#include <sys/stat.h>
+
+#include "config/app_config.hpp"
+#include "rt_runtime.hpp"
+#include "sim/bus_peers.hpp"
+#include "socketcan.hpp"
+
+using namespace camtrack;
+
+namespace {
+volatile std::sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
+
+bool parse_window(const std::string& s, double& a, double& b) {
+    const auto c = s.find(':');
+    if (c == std::string::npos) return false;
+    try {
+        a = std::stod(s.substr(0, c));
+        b = std::stod(s.substr(c + 1));
+    } catch (...) {
+        return false;
+    }
+    return a >= 0 && b > a;
+}
+
+/// key = value lines; '#' comments.  Keys as the command-line options without "--".
+bool load_fault_file(const std::string& path, std::vector<std::string>& args, std::string& err) {
+    std::ifstream in(path);
+    if (!in) {
+        err = "cannot read fault plan " + path;
+        return false;
+    }
+    std::string line;
+    int n = 0;
+    while (std::getline(in, line)) {
+        ++n;
+        const auto h = line.find('#');
+        if (h != std::string::npos) line.erase(h);
+        std::stringstream ss(line);
+        std::string k, eq, v;
+        if (!(ss >> k)) continue;
+        if (!(ss >> eq >> v) || eq != "=") {
+            err = path + ":" + std::to_string(n) + ": expected 'key = value'";
+            return false;
+        }
+        args.push_back("--" + k);
+        args.push_back(v);
+    }
+    return true;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"camtrack-bus-sim: simulate the six drives and the leader on a CAN interface (vcan) for "
+                 "closed-loop tests of camtrack-follower; inject faults; write DIR/NAME.csv and DIR/NAME.json"};
+    app.set_version_flag("--version", std::string("camtrack-bus-sim ") + CAMTRACK_VERSION);
+    std::string iface, scenario = "tracking", out_dir = "results", config_path, fault_file;
+    double duration = -1, wait_s = 30, leader_period = -1, leader_delay = -1, servo_tau = -1;
+    bool list = false;
+    sim::FaultPlan fp;
+    std::string leader_stop, silent_drive, fault_drive;
+    app.add_option("--can", iface, "CAN interface (default: can.interface from the configuration, else vcan0)");
+    app.add_option("--scenario", scenario, "scenario (see --list)")->capture_default_str();
+    app.add_flag("--list", list, "list the scenarios and exit");
+    app.add_option("--out", out_dir, "output directory")->capture_default_str();
+    app.add_option("--config", config_path, "YAML configuration file (robot, cycle, ids, simulator section)")
+        ->check(CLI::ExistingFile);
+    app.add_option("--duration", duration, "seconds of scenario time to run (default: the scenario's)");
+    app.add_option("--wait", wait_s, "seconds to wait for the follower's first SYNC")->capture_default_str();
+    app.add_option("--leader-period", leader_period, "leader publishing period, s");
+    app.add_option("--leader-delay", leader_delay, "age of each leader sample when published, s");
+    app.add_option("--servo-tau", servo_tau, "drive servo lag time constant, s");
+    auto* g = app.add_option_group("faults", "fault injection (also from --faults FILE with key = value lines)");
+    g->add_option("--faults", fault_file, "fault plan file");
+    g->add_option("--seed", fp.seed, "random seed of the fault plan");
+    g->add_option("--drop-feedback", fp.drop_feedback, "share of DRIVE_FB frames not sent")->check(CLI::Range(0.0, 1.0));
+    g->add_option("--drop-leader", fp.drop_leader, "share of LEADER frames not sent")->check(CLI::Range(0.0, 1.0));
+    g->add_option("--corrupt-feedback", fp.corrupt_feedback, "share of DRIVE_FB frames sent with a flipped bit")
+        ->check(CLI::Range(0.0, 1.0));
+    g->add_option("--corrupt-leader", fp.corrupt_leader, "share of LEADER frames sent with a flipped bit")
+        ->check(CLI::Range(0.0, 1.0));
+    g->add_option("--duplicate-feedback", fp.duplicate_feedback, "share of DRIVE_FB frames sent twice")
+        ->check(CLI::Range(0.0, 1.0));
+    g->add_option("--duplicate-leader", fp.duplicate_leader, "share of LEADER frames sent twice")
+        ->check(CLI::Range(0.0, 1.0));
+    g->add_option("--leader-stop", leader_stop, "FROM:TO seconds: the leader is silent");
+    g->add_option("--silent-drive", silent_drive, "N:FROM:TO: drive N (1..6) does not answer");
+    g->add_option("--fault-drive", fault_drive, "N:AT: drive N (1..6) reports a fault from AT s until disabled");
+    g->add_option("--leader-jump", fp.jump_at_s, "AT: one leader sample 1 m off");
+    // a fault plan file contributes its lines as options, parsed together with the command line
+    std::vector<std::string> args(argv + 1, argv + argc);
+    for (std::size_t i = 0; i + 1 < args.size(); ++i) {
+        if (args[i] == "--faults") {
+            std::vector<std::string> extra;
+            std::string err;
+            if (!load_fault_file(args[i + 1], extra, err)) {
+                std::fprintf(stderr, "camtrack-bus-sim: %s\n", err.c_str());
+                return 2;
+            }
+            args.insert(args.end(), extra.begin(), extra.end());
+            break;
+        }
+    }
+    std::reverse(args.begin(), args.end());
+    try {
+        app.parse(args);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    }
+    if (list) {
+        for (const sim::Scenario& s : sim::scenarios()) std::printf("%-22s %s\n", s.name.c_str(), s.description.c_str());
+        return 0;
+    }
+    if (!leader_stop.empty() && !parse_window(leader_stop, fp.leader_stop_from_s, fp.leader_stop_to_s)) {
+        std::fprintf(stderr, "camtrack-bus-sim: --leader-stop needs FROM:TO seconds, got '%s'\n", leader_stop.c_str());
+        return 2;
+    }
+    if (!silent_drive.empty()) {
+        const auto c = silent_drive.find(':');
+        try {
+            fp.silent_drive = std::stoi(silent_drive.substr(0, c)) - 1;
+        } catch (...) {
+            fp.silent_drive = -1;
+        }
+        if (c == std::string::npos || fp.silent_drive < 0 || fp.silent_drive > 5 ||
+            !parse_window(silent_drive.substr(c + 1), fp.silent_from_s, fp.silent_to_s)) {
+            std::fprintf(stderr, "camtrack-bus-sim: --silent-drive needs N:FROM:TO with N in 1..6\n");
+            return 2;
+        }
+    }
+    if (!fault_drive.empty()) {
+        const auto c = fault_drive.find(':');
+        try {
+            fp.fault_drive = std::stoi(fault_drive.substr(0, c)) - 1;
+            fp.fault_at_s = std::stod(fault_drive.substr(c + 1));
+        } catch (...) {
+            fp.fault_drive = -1;
+        }
+        if (c == std::string::npos || fp.fault_drive < 0 || fp.fault_drive > 5 || fp.fault_at_s < 0) {
+            std::fprintf(stderr, "camtrack-bus-sim: --fault-drive needs N:AT with N in 1..6\n");
+            return 2;
+        }
+    }
+    const sim::Scenario* sc = sim::find_scenario(scenario);
+    if (!sc) {
+        std::fprintf(stderr, "camtrack-bus-sim: unknown scenario '%s' (see --list)\n", scenario.c_str());
+        return 2;
+    }
+    config::AppConfig cfg;
+    if (!config_path.empty()) {
+        std::vector<std::string> errors;
+        if (!config::load_config(config_path, cfg, errors)) {
+            for (const std::string& e : errors) std::fprintf(stderr, "camtrack-bus-sim: %s\n", e.c_str());
+            return 2;
+        }
+    }
+    if (!iface.empty()) cfg.can_interface = iface;
+    sim::PeerOptions po;
+    po.scenario = *sc;
+    if (build_model(cfg.robot, po.model) != ModelError::Ok) {
+        std::fprintf(stderr, "camtrack-bus-sim: robot model refused\n");
+        return 2;
+    }
+    po.cycle_s = cfg.follower.control.cycle_s;
+    po.limit_margin = cfg.follower.control.limit_margin;
+    po.drives.servo_tau_s = servo_tau > 0 ? servo_tau : cfg.simulator.servo_tau_s;
+    po.leader_period_s = leader_period > 0 ? leader_period : cfg.simulator.leader_period_s;
+    po.leader_delay_s = leader_delay >= 0 ? leader_delay : cfg.simulator.leader_delay_s;
+    po.ids = cfg.follower.ids;
+    po.faults = fp;
+    if (duration <= 0) duration = sc->duration_s;
+    sim::BusPeers peers(po);
+
+    const platform::CanFilter filters[] = {{po.ids.sync, 0x7FF}, {po.ids.cmd_a, 0x7FF}, {po.ids.cmd_b, 0x7FF}};
+    platform::SocketCanBus bus;
+    std::string err;
+    if (platform::SocketCanBus::open(cfg.can_interface.c_str(), filters, 3, bus, err) != 0) {
+        std::fprintf(stderr, "camtrack-bus-sim: %s\n", err.c_str());
+        return 1;
+    }
+    struct sigaction sa {};
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+
+    platform::MonotonicClock clock;
+    const std::uint64_t t_start = clock.now_ns();
+    std::uint64_t t0 = 0;  // scenario time zero: the follower's first SYNC
+    bool started = false;
+    double first_tracking = -1, last_tracking = -1;  // the summary covers the follower's tracking
+    auto scen = [&](std::uint64_t ns) { return started && ns > t0 ? static_cast<double>(ns - t0) * 1e-9 : 0.0; };
+    std::fprintf(stderr, "camtrack-bus-sim: %s on %s, waiting for the follower\n", sc->name.c_str(),
+                 cfg.can_interface.c_str());
+    while (!g_stop) {
+        const std::uint64_t now = clock.now_ns();
+        if (!started && now - t_start > static_cast<std::uint64_t>(wait_s * 1e9)) {
+            std::fprintf(stderr, "camtrack-bus-sim: no SYNC from the follower within %.0f s\n", wait_s);
+            return 1;
+        }
+        if (started && scen(now) > duration) break;
+        hal::CanFrame f;
+        for (;;) {
+            const hal::IoResult r = bus.receive(f);
+            if (r != hal::IoResult::Ok) break;
+            if (!started && f.id == po.ids.sync) {
+                started = true;
+                t0 = f.timestamp_ns ? f.timestamp_ns : now;
+            }
+            peers.on_frame(f, scen(f.timestamp_ns ? f.timestamp_ns : clock.now_ns()), bus);
+        }
+        if (started) peers.poll(scen(clock.now_ns()), bus);
+        if (!peers.recorder().samples().empty() && peers.recorder().samples().back().state == 1) {
+            if (first_tracking < 0) first_tracking = peers.recorder().samples().back().t;
+            last_tracking = peers.recorder().samples().back().t;
+        }
+        // sleep until the next frame or the next leader sample (at most 1 ms)
+        double wait_ms = 1.0;
+        if (started) wait_ms = std::min(wait_ms, (peers.next_due() - scen(clock.now_ns())) * 1e3);
+        pollfd pfd{bus.fd(), POLLIN, 0};
+        ::poll(&pfd, 1, wait_ms > 0 ? static_cast<int>(wait_ms + 0.999) : 0);
+    }
+    ::mkdir(out_dir.c_str(), 0777);
+    const std::string csv = out_dir + "/" + sc->name + ".csv", json = out_dir + "/" + sc->name + ".json";
+    if (!peers.recorder().write_csv(csv)) {
+        std::perror(("camtrack-bus-sim: cannot write " + csv).c_str());
+        return 1;
+    }
+    const double from = first_tracking < 0 ? 0.0 : first_tracking;
+    const double to = last_tracking < 0 ? 1e300 : last_tracking;
+    const sim::Summary s = peers.recorder().summarize(from, to);
+    const sim::PeerStats& ps = peers.stats();
+    auto u = [](std::uint64_t v) { return std::to_string(v); };
+    const std::vector<std::pair<std::string, std::string>> extra = {
+        {"scenario", sim::json_string(sc->name)},
+        {"source", sim::json_string("bus")},
+        {"interface", sim::json_string(cfg.can_interface)},
+        {"summary_from_s", sim::json_number(from)},
+        {"summary_to_s", sim::json_number(last_tracking)},
+        {"servo_tau_s", sim::json_number(po.drives.servo_tau_s)},
+        {"leader_period_s", sim::json_number(po.leader_period_s)},
+        {"leader_delay_s", sim::json_number(po.leader_delay_s)},
+        {"syncs", u(ps.syncs)},
+        {"commands_applied", u(ps.commands_applied)},
+        {"commands_missing", u(ps.commands_missing)},
+        {"commands_refused", u(ps.commands_refused)},
+        {"frames_rejected_by_peers", u(ps.rejected_frames)},
+        {"feedback_sent", u(ps.feedback_sent)},
+        {"leader_samples_sent", u(ps.leader_samples_sent)},
+        {"drive_watchdog_stops", u(ps.drive_watchdog_stops)},
+        {"invariant_violations", u(ps.invariant_violations)},
+        {"injected_drop", u(ps.injected_drop)},
+        {"injected_corrupt", u(ps.injected_corrupt)},
+        {"injected_duplicate", u(ps.injected_duplicate)},
+        {"injected_jump", u(ps.injected_jump)},
+        {"injected_silent_cycles", u(ps.injected_silent_cycles)},
+        {"injected_leader_stop_samples", u(ps.injected_leader_stop_samples)},
+        {"cycles_startup", u(ps.state_cycles[0])},
+        {"cycles_tracking", u(ps.state_cycles[1])},
+        {"cycles_holding", u(ps.state_cycles[2])},
+        {"cycles_stopping", u(ps.state_cycles[3])},
+        {"cycles_fault", u(ps.state_cycles[4])},
+        {"version", sim::json_string(CAMTRACK_VERSION)},
+    };
+    if (!sim::Recorder::write_json(json, s, extra)) {
+        std::perror(("camtrack-bus-sim: cannot write " + json).c_str());
+        return 1;
+    }
+    std::printf("%s over %s: max error %.4f deg, rms %.4f deg, final %.4f deg, max speed ratio %.3f, "
+                "SYNCs %llu, commands missing %llu, invariant violations %llu\n  wrote %s and %s\n",
+                sc->name.c_str(), cfg.can_interface.c_str(), s.max_error_deg, s.rms_error_deg, s.final_error_deg,
+                s.max_joint_speed_ratio, static_cast<unsigned long long>(ps.syncs),
+                static_cast<unsigned long long>(ps.commands_missing),
+                static_cast<unsigned long long>(ps.invariant_violations), csv.c_str(), json.c_str());
+    return 0;
+}

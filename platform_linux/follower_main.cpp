@@ -1,0 +1,153 @@
+// camtrack-follower: the follower daemon.  Runs the firmware's control cycle
+// on a SocketCAN interface at the configured period, in real time.
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <cstdio>
+
+#include "config/app_config.hpp"
+#include "cycle_log.hpp"
+#include "rt_runtime.hpp"
+#include "run_summary.hpp"
+#include "socketcan.hpp"
+
+using namespace camtrack;
+
+namespace {
+volatile std::sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"camtrack-follower: the camera-tracking follower.  Runs the control cycle on a SocketCAN "
+                 "interface: reads drive feedback and leader positions, sends joint increments and SYNC.  "
+                 "SIGINT/SIGTERM stop it in a controlled way (ramp to rest) before it exits."};
+    app.set_version_flag("--version", std::string("camtrack-follower ") + CAMTRACK_VERSION);
+    std::string iface, config_path, log_path, summary_path;
+    double duration = 0;
+    int priority = -1, cpu = -2;
+    bool no_mlock = false, no_ff = false;
+    app.add_option("--can", iface, "CAN interface (default: can.interface from the configuration, else vcan0)");
+    app.add_option("--config", config_path, "YAML configuration file (default: built-in KR16-2 defaults)")
+        ->check(CLI::ExistingFile);
+    app.add_option("--duration", duration, "stop (in a controlled way) after this many seconds; 0 = run until a signal")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--log", log_path, "write every cycle to this CSV (real-time safe ring buffer)");
+    app.add_option("--summary", summary_path, "write the exit summary as JSON to this file");
+    app.add_option("--priority", priority, "SCHED_FIFO priority 1..99 (0 = do not change scheduling)")
+        ->check(CLI::Range(0, 99));
+    app.add_option("--cpu", cpu, "pin the control thread to this CPU (-1 = no pinning)")->check(CLI::Range(-1, 1023));
+    app.add_flag("--no-mlock", no_mlock, "do not lock memory");
+    app.add_flag("--no-feedforward", no_ff, "the paper's variant: no leader velocity feedforward");
+    CLI11_PARSE(app, argc, argv);
+
+    config::AppConfig cfg;
+    if (!config_path.empty()) {
+        std::vector<std::string> errors;
+        if (!config::load_config(config_path, cfg, errors)) {
+            for (const std::string& e : errors) std::fprintf(stderr, "camtrack-follower: %s\n", e.c_str());
+            return 2;
+        }
+    }
+    if (!iface.empty()) cfg.can_interface = iface;
+    if (priority >= 0) cfg.rt_priority = priority;
+    if (cpu >= -1) cfg.cpu = cpu;
+    if (no_mlock) cfg.lock_memory = false;
+    if (no_ff) cfg.follower.estimator.feedforward = false;
+
+    RobotModel model;
+    int bad = -1;
+    const ModelError me = build_model(cfg.robot, model, &bad);
+    if (me != ModelError::Ok) {
+        std::fprintf(stderr, "camtrack-follower: robot model refused (joint %d): %s\n", bad + 1, to_string(me));
+        return 2;
+    }
+    Follower follower;
+    const ConfigError ce = follower.configure(model, cfg.follower);
+    if (ce != ConfigError::Ok) {
+        std::fprintf(stderr, "camtrack-follower: configuration refused: %s%s%s\n", to_string(ce),
+                     ce == ConfigError::Controller ? ": " : "",
+                     ce == ConfigError::Controller ? to_string(follower.controller_error()) : "");
+        return 2;
+    }
+
+    // kernel filters: exactly the frames the follower takes (docs/protocol.md)
+    const proto::Ids& ids = cfg.follower.ids;
+    std::uint32_t fb_lo = ids.drive_fb[0], fb_hi = ids.drive_fb[0];
+    for (std::uint32_t id : ids.drive_fb) {
+        fb_lo = std::min(fb_lo, id);
+        fb_hi = std::max(fb_hi, id);
+    }
+    std::vector<platform::CanFilter> filters;
+    if ((fb_lo & ~0x7u) == (fb_hi & ~0x7u)) {
+        filters.push_back({fb_lo & ~0x7u, 0x7F8});  // the feedback window: unused ids in it reach us as "unknown"
+    } else {
+        for (std::uint32_t id : ids.drive_fb) filters.push_back({id, 0x7FF});
+    }
+    filters.push_back({ids.leader_a, 0x7FF});
+    filters.push_back({ids.leader_b, 0x7FF});
+
+    platform::StderrDiag diag;
+    platform::SocketCanBus bus;
+    std::string err;
+    platform::SocketCanOptions so;
+    so.allow_down = false;
+    if (platform::SocketCanBus::open(cfg.can_interface.c_str(), filters.data(), filters.size(), bus, err, so) != 0) {
+        std::fprintf(stderr, "camtrack-follower: %s\n", err.c_str());
+        return 1;
+    }
+    platform::CycleLog log;
+    if (!log_path.empty() && !log.open(log_path, err)) {
+        std::fprintf(stderr, "camtrack-follower: %s\n", err.c_str());
+        return 1;
+    }
+    struct sigaction sa {};
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+
+    platform::RtOptions rt;
+    rt.priority = cfg.rt_priority;
+    rt.cpu = cfg.cpu;
+    rt.lock_memory = cfg.lock_memory;
+    const platform::RtStatus rs = platform::apply_rt(rt, &diag);
+
+    platform::MonotonicClock clock;
+    const std::uint64_t period = static_cast<std::uint64_t>(cfg.follower.control.cycle_s * 1e9 + 0.5);
+    const std::uint64_t start = clock.now_ns();
+    std::uint64_t deadline = start + period;
+    const std::uint64_t stop_at = duration > 0 ? start + static_cast<std::uint64_t>(duration * 1e9) : 0;
+    std::uint64_t stop_deadline = 0;  // give up waiting for the controlled stop after this
+    platform::FollowerRunInfo info;
+    info.iface = cfg.can_interface;
+    info.rt_fifo = rs.fifo;
+    info.rt_locked = rs.memory_locked;
+    std::fprintf(stderr, "camtrack-follower: running on %s, cycle %.3f ms\n", cfg.can_interface.c_str(), period * 1e-6);
+    for (;;) {
+        clock.sleep_until(deadline);
+        const bool want_stop = g_stop || (stop_at && deadline >= stop_at);
+        if (want_stop && stop_deadline == 0) {
+            follower.request_stop();
+            stop_deadline = deadline + 5000000000ull;
+        }
+        follower.cycle(deadline, bus, clock);
+        log.push(follower.last_record());
+        if (follower.finished() || (stop_deadline && deadline >= stop_deadline)) break;
+        deadline += period;
+        const std::uint64_t now = clock.now_ns();
+        if (now > deadline + period) {  // fell behind by whole periods: skip them, count them
+            const std::uint64_t missed = (now - deadline) / period;
+            info.missed_cycles += missed;
+            deadline += missed * period;
+        }
+    }
+    info.duration_s = static_cast<double>(clock.now_ns() - start) * 1e-9;
+    log.close();
+    info.log_dropped = log.dropped();
+    print_follower_summary(stdout, follower, bus, info);
+    if (!summary_path.empty() && !write_follower_json(summary_path, follower, bus, info)) {
+        std::perror(("camtrack-follower: cannot write " + summary_path).c_str());
+        return 1;
+    }
+    return follower.finished() ? 0 : 3;
+}

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Host side of a closed-loop test over SocketCAN: on the host's vcan0 if it
+# exists, else on the emulated arm64 board (toolchain/board/board.sh) with the
+# cross-compiled programs.  Leaves the results in OUT_DIR.
+#   run_closed_loop.sh --out OUT_DIR [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [bus-sim options] [-- follower options]
+set -euo pipefail
+HERE=$(cd "$(dirname "$0")" && pwd)
+ROOT=$(cd "$HERE/../.." && pwd)
+OUT="" BOARD_BIN="" HOST_BIN=""
+while (($#)); do
+  case "$1" in
+    --out) OUT=$2; shift 2 ;;
+    --board-bin) BOARD_BIN=$2; shift 2 ;;
+    --host-bin) HOST_BIN=$2; shift 2 ;;
+    *) break ;;
+  esac
+done
+[ -n "$OUT" ] && (($# >= 2)) || { echo "usage: $0 --out DIR [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [args]" >&2; exit 2; }
+mkdir -p "$OUT"
+OUT=$(cd "$OUT" && pwd)
+if [ -z "${CAMTRACK_FORCE_BOARD:-}" ] && ip link show vcan0 >/dev/null 2>&1 && [ -n "$HOST_BIN" ]; then
+  echo "run_closed_loop: vcan0 exists on this host: running natively"
+  sh "$HERE/guest_closed_loop.sh" "$HOST_BIN" "$OUT" "$@"
+  exit $?
+fi
+[ -n "$BOARD_BIN" ] || { echo "run_closed_loop: no vcan0 here and no --board-bin given" >&2; exit 2; }
+# the share holds the programs, the guest script and the results
+mkdir -p "$OUT/bin"
+for p in camtrack-follower camtrack-bus-sim camtrack-can-inject; do
+  [ -x "$BOARD_BIN/platform_linux/$p" ] && cp "$BOARD_BIN/platform_linux/$p" "$OUT/bin/"
+done
+cp "$HERE"/guest_*.sh "$OUT/bin/"
+[ -x "$OUT/bin/camtrack-follower" ] || { echo "run_closed_loop: $BOARD_BIN has no aarch64 camtrack-follower" >&2; exit 2; }
+set +e
+bash "$ROOT/toolchain/board/board.sh" run --share "$OUT" --timeout "${CAMTRACK_BOARD_TIMEOUT:-900}" -- \
+  sh "$OUT/bin/guest_closed_loop.sh" "$OUT/bin" "$OUT" "$@"
+rc=$?
+set -e
+cat "$OUT/board-console.log" 2>/dev/null | tail -n 40
+exit $rc

@@ -1,0 +1,146 @@
+// The motion invariants over 1,000,000 seeded random cycles: random start
+// states, random leader motion (including jumps and positions at the lens or
+// behind the camera), random fault sequences (silent/faulting drives, lost,
+// corrupted and duplicated frames, a silent leader, bus-off, overruns).  Every
+// increment that crosses the bus is checked by the simulated drives:
+//   |dq_i| <= v_max,i T,  |dq_i - dq_prev,i| <= a_max,i T^2,
+//   commanded position within [q_min + margin, q_max - margin], finite.
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+#include <memory>
+#include <random>
+
+#include "camtrack/follower.hpp"
+#include "camtrack/hal/loopback.hpp"
+#include "sim/bus_peers.hpp"
+
+using namespace camtrack;
+
+namespace {
+
+class CreepingClock final : public hal::Clock {
+public:
+    std::uint64_t now_ns() override { return now_ += step_; }
+    std::uint64_t sleep_until(std::uint64_t d) override { return now_ = std::max(now_, d); }
+    void set(std::uint64_t t) { now_ = t; }
+    std::uint64_t step_ = 0;
+
+private:
+    std::uint64_t now_ = 0;
+};
+
+}  // namespace
+
+TEST_CASE("motion invariants hold over 1,000,000 random cycles with random faults", "[invariants][random]") {
+    const unsigned seed = 1000003u;
+    std::printf("invariants seed %u\n", seed);
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    RobotModel model;
+    REQUIRE(build_model(kr16_spec(), model) == ModelError::Ok);
+    const FollowerConfig defaults;
+    const double T = defaults.control.cycle_s;
+    const long episodes = 500, cycles = 2000;
+    long total = 0, faults_seen = 0, holds_seen = 0, refused = 0, violations = 0, nonfinite = 0;
+    long state_cycles[5] = {};
+    for (long e = 0; e < episodes; ++e) {
+        FollowerConfig cfg = defaults;
+        cfg.watchdog.recovery_cycles = 20 + static_cast<int>(u(rng) * 100);
+        cfg.estimator.feedforward = u(rng) < 0.7;
+        cfg.control.task_decel = u(rng) < 0.5 ? 3.0 : 0.0;
+        // a random start inside the soft limits
+        sim::Scenario s;
+        s.name = "random";
+        for (int i = 0; i < kJoints; ++i) {
+            const double lo = model.limits.q_min[i] + cfg.control.limit_margin;
+            const double hi = model.limits.q_max[i] - cfg.control.limit_margin;
+            s.q0[i] = lo + u(rng) * (hi - lo);
+        }
+        // a random leader: a random walk of velocity up to 2 m/s around a point 0.3-4 m from the lens,
+        // with occasional teleports (also onto the lens and behind the camera)
+        Kinematics k;
+        forward_kinematics(model, s.q0, k);
+        auto path = std::make_shared<std::vector<Vec3>>();
+        std::normal_distribution<double> g;
+        Vec3 p = k.x + (0.3 + 3.7 * u(rng)) * Vec3(g(rng), g(rng), g(rng)).normalized();
+        Vec3 v = Vec3::Zero();
+        for (long i = 0; i <= cycles + 10; ++i) {
+            v += Vec3(g(rng), g(rng), g(rng)) * 0.05;
+            if (v.norm() > 2.0) v *= 2.0 / v.norm();
+            p += v * T;
+            if (u(rng) < 0.002) p = k.x + (u(rng) < 0.2 ? 0.01 : 0.3 + 4.0 * u(rng)) * Vec3(g(rng), g(rng), g(rng)).normalized();
+            path->push_back(p);
+        }
+        s.leader = [path, T](double t) {
+            const std::size_t i = std::min(path->size() - 1, static_cast<std::size_t>(std::max(0.0, t / T)));
+            return (*path)[i];
+        };
+        sim::FaultPlan fp;
+        fp.seed = static_cast<unsigned>(rng());
+        const double dur = cycles * T;
+        if (u(rng) < 0.5) fp.drop_feedback = 0.02 * u(rng);
+        if (u(rng) < 0.5) fp.corrupt_feedback = 0.02 * u(rng);
+        if (u(rng) < 0.5) fp.duplicate_feedback = 0.05 * u(rng);
+        if (u(rng) < 0.5) fp.drop_leader = 0.1 * u(rng);
+        if (u(rng) < 0.5) fp.corrupt_leader = 0.05 * u(rng);
+        if (u(rng) < 0.3) {
+            fp.leader_stop_from_s = u(rng) * dur;
+            fp.leader_stop_to_s = fp.leader_stop_from_s + u(rng) * 1.0;
+        }
+        if (u(rng) < 0.3) {
+            fp.silent_drive = static_cast<int>(u(rng) * 6);
+            fp.silent_from_s = u(rng) * dur;
+            fp.silent_to_s = fp.silent_from_s + u(rng) * 0.5;
+        }
+        if (u(rng) < 0.2) {
+            fp.fault_drive = static_cast<int>(u(rng) * 6);
+            fp.fault_at_s = u(rng) * dur;
+        }
+        if (u(rng) < 0.2) fp.jump_at_s = u(rng) * dur;
+        sim::PeerOptions po;
+        po.scenario = s;
+        po.model = model;
+        po.faults = fp;
+        sim::BusPeers peers(po);
+        CreepingClock clock;
+        hal::LoopbackBus fbus(&clock), pbus(&clock);
+        REQUIRE(fbus.connect(pbus));
+        Follower f;
+        REQUIRE(f.configure(model, cfg) == ConfigError::Ok);
+        const long busoff_at = u(rng) < 0.2 ? static_cast<long>(u(rng) * cycles) : -1;
+        const long busoff_len = 1 + static_cast<long>(u(rng) * 100);
+        const long overrun_at = u(rng) < 0.2 ? static_cast<long>(u(rng) * cycles) : -1;
+        for (long c = 0; c < cycles; ++c) {
+            const double t = static_cast<double>(c) * T;
+            const std::uint64_t tns = static_cast<std::uint64_t>(c) * 4000000ull;
+            clock.set(tns);
+            clock.step_ = (overrun_at >= 0 && c >= overrun_at && c < overrun_at + 5) ? 1000000 : 0;
+            if (c == busoff_at) fbus.set_state(hal::BusState::BusOff);
+            if (c == busoff_at + busoff_len) fbus.set_state(hal::BusState::ErrorActive);
+            peers.poll(t, pbus);
+            f.cycle(tns, fbus, clock);
+            if (!f.last_record().dq.allFinite() || !f.last_record().q_cmd.allFinite()) ++nonfinite;
+            ++state_cycles[static_cast<int>(f.state())];
+            hal::CanFrame fr;
+            while (pbus.receive(fr) == hal::IoResult::Ok) peers.on_frame(fr, t, pbus);
+            ++total;
+        }
+        faults_seen += f.state_changes() > 0 ? 1 : 0;
+        holds_seen += peers.stats().state_cycles[2] > 0 ? 1 : 0;
+        refused += static_cast<long>(peers.stats().commands_refused);
+        violations += static_cast<long>(peers.stats().invariant_violations);
+        for (const std::string& n : peers.violation_notes()) std::printf("episode %ld: %s\n", e, n.c_str());
+    }
+    std::printf("cycles %ld: startup %ld, tracking %ld, holding %ld, stopping %ld, fault %ld; "
+                "violations %ld, refused %ld\n",
+                total, state_cycles[0], state_cycles[1], state_cycles[2], state_cycles[3], state_cycles[4], violations,
+                refused);
+    CHECK(total == 1000000);
+    CHECK(violations == 0);
+    CHECK(refused == 0);
+    CHECK(nonfinite == 0);
+    // every state was really visited
+    for (long sc : state_cycles) CHECK(sc > 1000);
+    CHECK(holds_seen > 10);
+}
