@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# camtrack's main job: the closed loop over SocketCAN.  camtrack-follower and
+# camtrack-bus-sim (the six drives and the leader) run as separate processes
+# on vcan0 — on this host if it has vcan0, else on the emulated arm64
+# PREEMPT_RT board with the cross-compiled programs — and the results (CSV,
+# JSON summary, follower summary, candump log, PNG plots) land in a folder.
+#   bash toolchain/run-main.sh [--scenario NAME] [--out DIR] [--no-feedforward]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+SCEN=tracking OUT="" FOL_ARGS=()
+while (($#)); do
+  case "$1" in
+    -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --scenario) SCEN=$2; shift 2 ;;
+    --out) OUT=$2; shift 2 ;;
+    --no-feedforward) FOL_ARGS+=(--no-feedforward); shift ;;
+    *) echo "run-main: unknown option $1 (see --help)" >&2; exit 2 ;;
+  esac
+done
+JOBS=${CAMTRACK_JOBS:-2}
+BUILD=${CAMTRACK_BUILD_DIR:-$ROOT/build}
+[ -n "$OUT" ] || OUT=$ROOT/results/$SCEN-$(date +%Y%m%d-%H%M%S)
+bash toolchain/setup-host.sh
+echo "== host build"
+cmake -S . -B "$BUILD/host-main" -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BUILD_TESTS=OFF >/dev/null
+cmake --build "$BUILD/host-main" -j "$JOBS" --target camtrack-simulate camtrack-follower camtrack-bus-sim
+"$BUILD/host-main/platform_linux/camtrack-simulate" --list | awk -v s="$SCEN" '$1==s{f=1} END{exit !f}' || {
+  echo "run-main: unknown scenario $SCEN; scenarios:" >&2; "$BUILD/host-main/platform_linux/camtrack-simulate" --list >&2; exit 2; }
+DUR=$(case $SCEN in tracking) echo 30 ;; *) echo 6 ;; esac)
+BOARD_ARGS=()
+if ! ip link show vcan0 >/dev/null 2>&1; then
+  echo "== no vcan0 on this host: cross-building for the emulated arm64 board"
+  cmake -S . -B "$BUILD/aarch64-main" -DCMAKE_TOOLCHAIN_FILE="$ROOT/toolchain/aarch64-linux-gnu.cmake" \
+    -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BUILD_TESTS=OFF -DCAMTRACK_ARM64_SYSROOT="$(bash toolchain/arm64-sysroot.sh)" >/dev/null
+  cmake --build "$BUILD/aarch64-main" -j "$JOBS" --target camtrack-follower camtrack-bus-sim
+  bash toolchain/board/board.sh prepare >/dev/null
+  BOARD_ARGS=(--board-bin "$BUILD/aarch64-main")
+fi
+echo "== closed loop: $SCEN for $DUR s"
+bash tests/board/run_closed_loop.sh --out "$OUT" "${BOARD_ARGS[@]}" --host-bin "$BUILD/host-main/platform_linux" \
+  "$SCEN" "$DUR" ${FOL_ARGS:+-- "${FOL_ARGS[@]}"} >"$OUT.log" 2>&1 || { cat "$OUT.log"; echo "run-main: the closed loop failed (log: $OUT.log)" >&2; exit 1; }
+mv "$OUT.log" "$OUT/run.log"
+platform_linux/tools/camtrack-plot --out "$OUT" --title "$SCEN over SocketCAN" "$OUT/$SCEN.csv" >/dev/null
+grep -E "^(camtrack-follower summary|  )" "$OUT/follower.log" | head -20 || true
+grep -E "over vcan0" "$OUT/bus-sim.log" || true
+echo
+echo "run-main: results in $OUT"
+ls "$OUT" | sed 's/^/  /'
