@@ -45,3 +45,10 @@ if(CAMTRACK_SYSTEM_PYTHON)
   add_test(NAME "python: candump decoder against the DBC"
     COMMAND ${CAMTRACK_SYSTEM_PYTHON} -m unittest discover -s ${CMAKE_CURRENT_SOURCE_DIR}/tools -p "test_*.py" -v)
 endif()
+
+# Host unit tests of the Linux backend (pure parts of SocketCAN, RT runtime).
+if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_LINUX_HOST_TESTS)
+  add_executable(camtrack_linux_tests ${CAMTRACK_LINUX_HOST_TESTS})
+  target_link_libraries(camtrack_linux_tests PRIVATE camtrack_linux camtrack_catch_main)
+  catch_discover_tests(camtrack_linux_tests TEST_PREFIX "linux: " EXTRA_ARGS --warn NoTests)
+endif()
