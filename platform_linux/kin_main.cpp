@@ -4,6 +4,10 @@
 #include <sstream>
 
 #include "camtrack/controller.hpp"
+#ifdef CAMTRACK_HAVE_CONFIG  // set by platform_linux/config/config.cmake
+#include "config/app_config.hpp"
+#include "config/urdf_loader.hpp"
+#endif
 
 using namespace camtrack;
 
@@ -52,7 +56,27 @@ int main(int argc, char** argv) {
     std::string qs, ts;
     app.add_option("--q", qs, "joint angles q1,...,q6 in rad")->required();
     app.add_option("--target", ts, "target point x,y,z in m (base frame)")->required();
-    CLI11_PARSE(app, argc, argv);
+#ifdef CAMTRACK_HAVE_CONFIG
+    std::string urdf, base_link, tip_link, config_file;
+    auto* o_urdf = app.add_option("--urdf", urdf,
+                                  "robot from this URDF file instead of the built-in KR16-2 (needs --base and --tip); "
+                                  "camera 0.10 m along the tip's z, acceleration limits 2 x velocity limits");
+    auto* o_base = app.add_option("--base", base_link, "URDF link the chain starts at (with --urdf)");
+    auto* o_tip = app.add_option("--tip", tip_link, "URDF link the chain ends at, the camera's flange (with --urdf)");
+    auto* o_cfg = app.add_option("--config", config_file,
+                                 "camtrack YAML configuration: its robot (built-in or robot.urdf, camera mount, "
+                                 "acceleration limits) and its control parameters (nullspace_gain still 0)");
+    o_urdf->needs(o_base)->needs(o_tip);
+    o_base->needs(o_urdf);
+    o_tip->needs(o_urdf);
+    o_cfg->excludes(o_urdf)->excludes(o_base)->excludes(o_tip);
+#endif
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        const int rc = app.exit(e);  // help and version go to stdout with 0, errors to stderr
+        return rc == 0 ? 0 : 2;
+    }
 
     double qa[6], ta[3];
     if (!parse_list(qs, qa, 6)) {
@@ -63,14 +87,46 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "camtrack-kin: --target needs 3 comma-separated numbers, got '%s'\n", ts.c_str());
         return 2;
     }
-    RobotModel m;
-    build_model(kr16_spec(), m);
+    RobotSpec spec = kr16_spec();
     ControllerParams p;
+    std::string source = "built-in KR16-2";
+#ifdef CAMTRACK_HAVE_CONFIG
+    if (!config_file.empty()) {
+        config::AppConfig cfg;
+        std::vector<std::string> errors;
+        if (!config::load_config(config_file, cfg, errors)) {
+            for (const auto& e : errors) std::fprintf(stderr, "camtrack-kin: %s\n", e.c_str());
+            return 2;
+        }
+        spec = cfg.robot;
+        p = cfg.follower.control;
+        source = config_file;
+    } else if (!urdf.empty()) {
+        std::string error;
+        if (!config::load_urdf(urdf, base_link, tip_link, spec, error)) {
+            std::stringstream lines(error);
+            std::string l;
+            while (std::getline(lines, l)) std::fprintf(stderr, "camtrack-kin: %s\n", l.c_str());
+            return 2;
+        }
+        source = urdf;
+    }
+#endif
     p.nullspace_gain = 0.0;
+    RobotModel m;
+    int bad_joint = -1;
+    const ModelError me = build_model(spec, m, &bad_joint);
+    if (me != ModelError::Ok) {
+        std::fprintf(stderr, "camtrack-kin: %s: robot refused (joint %d): %s\n", source.c_str(), bad_joint + 1,
+                     to_string(me));
+        return 2;
+    }
     Controller c;
-    if (c.configure(m, p) != ParamError::Ok) {
-        std::fprintf(stderr, "camtrack-kin: internal: default parameters refused\n");
-        return 1;
+    const ParamError pe = c.configure(m, p);
+    if (pe != ParamError::Ok) {
+        std::fprintf(stderr, "camtrack-kin: %s: the controller refuses this robot with these parameters: %s\n",
+                     source.c_str(), to_string(pe));
+        return 2;
     }
     VecJ q;
     for (int i = 0; i < 6; ++i) q[i] = qa[i];

@@ -1,0 +1,90 @@
+# camtrack_config: the start-up configuration (one YAML file, optional URDF robot).
+#
+# Include from the main build, after the firmware targets exist:
+#   include(${PROJECT_SOURCE_DIR}/platform_linux/config/config.cmake)
+# Defines
+#   camtrack_config              static library (app_config, urdf_loader)
+#   CAMTRACK_CONFIG_URDF         option: URDF support (default: ON where urdfdom is
+#                                found and the build is native); compile definition
+#                                CAMTRACK_HAVE_URDF on camtrack_config's users
+#   CAMTRACK_CONFIG_TESTS        absolute paths of its Catch2 test sources
+#   CAMTRACK_TEST_DATA_DIR       absolute path of tests/data
+#   camtrack_config_tests(tgt)   sets the compile definitions those tests need
+# and links camtrack-kin with camtrack_config (enabling --urdf/--config) once
+# that target exists, whichever of the two is defined first.
+include_guard(GLOBAL)
+
+find_package(yaml-cpp REQUIRED)
+# URDF robots need urdfdom (Debian liburdfdom-dev).  On by default where it is
+# found and the build is native; the arm64 board build has no urdfdom in its
+# sysroot, so there robot.urdf is refused with a message saying so.
+set(_camtrack_urdf_default OFF)
+if(NOT CMAKE_CROSSCOMPILING)
+  find_package(urdfdom QUIET)
+  if(urdfdom_FOUND)
+    set(_camtrack_urdf_default ON)
+  endif()
+endif()
+option(CAMTRACK_CONFIG_URDF "URDF robot descriptions in the configuration (needs urdfdom)" ${_camtrack_urdf_default})
+if(CAMTRACK_CONFIG_URDF AND NOT urdfdom_FOUND)
+  find_package(urdfdom REQUIRED)
+endif()
+
+get_filename_component(_camtrack_cfg_root "${CMAKE_CURRENT_LIST_DIR}/../.." ABSOLUTE)
+
+add_library(camtrack_config STATIC
+  ${CMAKE_CURRENT_LIST_DIR}/app_config.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/urdf_loader.cpp
+)
+add_library(camtrack::config ALIAS camtrack_config)
+target_include_directories(camtrack_config PUBLIC ${_camtrack_cfg_root}/platform_linux)
+if(CAMTRACK_CONFIG_URDF)
+  target_compile_definitions(camtrack_config PUBLIC CAMTRACK_HAVE_URDF=1)
+  if(TARGET urdfdom::urdfdom_model)
+    target_link_libraries(camtrack_config PRIVATE urdfdom::urdfdom_model)
+  else()
+    target_include_directories(camtrack_config SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
+    target_link_libraries(camtrack_config PRIVATE ${urdfdom_LIBRARIES})
+  endif()
+endif()
+if(TARGET yaml-cpp::yaml-cpp)
+  target_link_libraries(camtrack_config PRIVATE yaml-cpp::yaml-cpp)
+elseif(TARGET yaml-cpp)
+  target_link_libraries(camtrack_config PRIVATE yaml-cpp)
+else()
+  target_include_directories(camtrack_config SYSTEM PRIVATE ${YAML_CPP_INCLUDE_DIR})
+  target_link_libraries(camtrack_config PRIVATE ${YAML_CPP_LIBRARIES})
+endif()
+target_link_libraries(camtrack_config PUBLIC camtrack_firmware)
+target_compile_options(camtrack_config PRIVATE -Wall -Wextra -Wshadow -Werror)
+
+set(CAMTRACK_CONFIG_TESTS ${_camtrack_cfg_root}/tests/test_config.cpp)
+if(CAMTRACK_CONFIG_URDF)
+  list(APPEND CAMTRACK_CONFIG_TESTS ${_camtrack_cfg_root}/tests/test_urdf.cpp)
+endif()
+set(CAMTRACK_TEST_DATA_DIR ${_camtrack_cfg_root}/tests/data)
+set(_CAMTRACK_CONFIG_DOCS_DIR ${_camtrack_cfg_root}/docs CACHE INTERNAL "")
+set(_CAMTRACK_CONFIG_DATA_DIR ${CAMTRACK_TEST_DATA_DIR} CACHE INTERNAL "")
+
+# The tests find tests/data and docs/camtrack.example.yaml through these.
+function(camtrack_config_tests target)
+  target_link_libraries(${target} PRIVATE camtrack_config)
+  target_compile_definitions(${target} PRIVATE
+    CAMTRACK_TEST_DATA_DIR="${_CAMTRACK_CONFIG_DATA_DIR}"
+    CAMTRACK_DOCS_DIR="${_CAMTRACK_CONFIG_DOCS_DIR}")
+endfunction()
+
+# camtrack-kin (platform_linux/kin_main.cpp) compiles its --urdf/--config
+# options only with CAMTRACK_HAVE_CONFIG, so that it builds with or without
+# this file.  Wire it at the end of the top-level directory, when every target exists.
+function(_camtrack_config_wire_kin)
+  if(TARGET camtrack-kin)
+    get_target_property(_done camtrack-kin _CAMTRACK_CONFIG_WIRED)
+    if(NOT _done)
+      target_link_libraries(camtrack-kin PRIVATE camtrack_config)
+      target_compile_definitions(camtrack-kin PRIVATE CAMTRACK_HAVE_CONFIG=1)
+      set_target_properties(camtrack-kin PROPERTIES _CAMTRACK_CONFIG_WIRED TRUE)
+    endif()
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${CMAKE_SOURCE_DIR} CALL _camtrack_config_wire_kin)
