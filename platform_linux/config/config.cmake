@@ -14,7 +14,41 @@
 # that target exists, whichever of the two is defined first.
 include_guard(GLOBAL)
 
-find_package(yaml-cpp REQUIRED)
+# yaml-cpp: the host's (Debian libyaml-cpp-dev), or for the static arm64 board
+# build the static library that toolchain/arm64-sysroot.sh unpacks:
+#   -DCAMTRACK_ARM64_SYSROOT="$(bash toolchain/arm64-sysroot.sh)"
+set(CAMTRACK_ARM64_SYSROOT "" CACHE PATH "arm64 sysroot with static yaml-cpp (toolchain/arm64-sysroot.sh)")
+if(CAMTRACK_ARM64_SYSROOT)
+  set(_camtrack_yaml_a "${CAMTRACK_ARM64_SYSROOT}/usr/lib/aarch64-linux-gnu/libyaml-cpp.a")
+  if(NOT EXISTS "${_camtrack_yaml_a}" OR NOT EXISTS "${CAMTRACK_ARM64_SYSROOT}/usr/include/yaml-cpp/yaml.h")
+    message(FATAL_ERROR "camtrack_config: no static yaml-cpp in CAMTRACK_ARM64_SYSROOT=${CAMTRACK_ARM64_SYSROOT} "
+                        "(expected ${_camtrack_yaml_a}); run: bash toolchain/arm64-sysroot.sh")
+  endif()
+  if(NOT TARGET camtrack_yaml_cpp_static)
+    add_library(camtrack_yaml_cpp_static STATIC IMPORTED)
+    set_target_properties(camtrack_yaml_cpp_static PROPERTIES
+      IMPORTED_LOCATION "${_camtrack_yaml_a}"
+      INTERFACE_INCLUDE_DIRECTORIES "${CAMTRACK_ARM64_SYSROOT}/usr/include")
+  endif()
+  set(_camtrack_yaml camtrack_yaml_cpp_static)
+else()
+  find_package(yaml-cpp QUIET)
+  if(NOT yaml-cpp_FOUND)
+    if(CMAKE_CROSSCOMPILING)
+      message(FATAL_ERROR "camtrack_config: yaml-cpp not found for the target; for the arm64 board pass "
+                          "-DCAMTRACK_ARM64_SYSROOT=\"$(bash toolchain/arm64-sysroot.sh)\"")
+    endif()
+    find_package(yaml-cpp REQUIRED)
+  endif()
+  if(TARGET yaml-cpp::yaml-cpp)
+    set(_camtrack_yaml yaml-cpp::yaml-cpp)
+  elseif(TARGET yaml-cpp)
+    set(_camtrack_yaml yaml-cpp)
+  else()
+    set(_camtrack_yaml ${YAML_CPP_LIBRARIES})
+    set(_camtrack_yaml_inc ${YAML_CPP_INCLUDE_DIR})
+  endif()
+endif()
 # URDF robots need urdfdom (Debian liburdfdom-dev).  On by default where it is
 # found and the build is native; the arm64 board build has no urdfdom in its
 # sysroot, so there robot.urdf is refused with a message saying so.
@@ -47,13 +81,9 @@ if(CAMTRACK_CONFIG_URDF)
     target_link_libraries(camtrack_config PRIVATE ${urdfdom_LIBRARIES})
   endif()
 endif()
-if(TARGET yaml-cpp::yaml-cpp)
-  target_link_libraries(camtrack_config PRIVATE yaml-cpp::yaml-cpp)
-elseif(TARGET yaml-cpp)
-  target_link_libraries(camtrack_config PRIVATE yaml-cpp)
-else()
-  target_include_directories(camtrack_config SYSTEM PRIVATE ${YAML_CPP_INCLUDE_DIR})
-  target_link_libraries(camtrack_config PRIVATE ${YAML_CPP_LIBRARIES})
+target_link_libraries(camtrack_config PRIVATE ${_camtrack_yaml})
+if(_camtrack_yaml_inc)
+  target_include_directories(camtrack_config SYSTEM PRIVATE ${_camtrack_yaml_inc})
 endif()
 target_link_libraries(camtrack_config PUBLIC camtrack_firmware)
 target_compile_options(camtrack_config PRIVATE -Wall -Wextra -Wshadow -Werror)
@@ -63,14 +93,17 @@ if(CAMTRACK_CONFIG_URDF)
   list(APPEND CAMTRACK_CONFIG_TESTS ${_camtrack_cfg_root}/tests/test_urdf.cpp)
 endif()
 set(CAMTRACK_TEST_DATA_DIR ${_camtrack_cfg_root}/tests/data)
+# also as (internal) cache entries: tests/CMakeLists.txt is a sibling directory
+# of the one that includes this file and would not see plain variables
+set(CAMTRACK_CONFIG_TESTS "${CAMTRACK_CONFIG_TESTS}" CACHE INTERNAL "camtrack_config test sources")
+set(CAMTRACK_TEST_DATA_DIR "${CAMTRACK_TEST_DATA_DIR}" CACHE INTERNAL "camtrack_config test data")
 set(_CAMTRACK_CONFIG_DOCS_DIR ${_camtrack_cfg_root}/docs CACHE INTERNAL "")
-set(_CAMTRACK_CONFIG_DATA_DIR ${CAMTRACK_TEST_DATA_DIR} CACHE INTERNAL "")
 
 # The tests find tests/data and docs/camtrack.example.yaml through these.
 function(camtrack_config_tests target)
   target_link_libraries(${target} PRIVATE camtrack_config)
   target_compile_definitions(${target} PRIVATE
-    CAMTRACK_TEST_DATA_DIR="${_CAMTRACK_CONFIG_DATA_DIR}"
+    CAMTRACK_TEST_DATA_DIR="${CAMTRACK_TEST_DATA_DIR}"
     CAMTRACK_DOCS_DIR="${_CAMTRACK_CONFIG_DOCS_DIR}")
 endfunction()
 
