@@ -7,7 +7,7 @@ target_link_libraries(camtrack_sim PUBLIC camtrack_firmware)
 target_compile_options(camtrack_sim PRIVATE -Wall -Wextra -Werror)
 
 add_executable(camtrack-simulate simulate_main.cpp)
-target_link_libraries(camtrack-simulate PRIVATE camtrack_sim CLI11::CLI11)
+target_link_libraries(camtrack-simulate PRIVATE camtrack_sim camtrack_config CLI11::CLI11)
 target_compile_definitions(camtrack-simulate PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 
 add_executable(camtrack-kin kin_main.cpp)

@@ -66,6 +66,7 @@ int main(int argc, char** argv) {
     app.set_version_flag("--version", std::string("camtrack-bus-sim ") + CAMTRACK_VERSION);
     std::string iface, scenario = "tracking", out_dir = "results", config_path, fault_file;
     double duration = -1, wait_s = 30, leader_period = -1, leader_delay = -1, servo_tau = -1;
+    int priority = 0, cpu = -1;
     bool list = false;
     sim::FaultPlan fp;
     std::string leader_stop, silent_drive, fault_drive;
@@ -80,6 +81,8 @@ int main(int argc, char** argv) {
     app.add_option("--leader-period", leader_period, "leader publishing period, s");
     app.add_option("--leader-delay", leader_delay, "age of each leader sample when published, s");
     app.add_option("--servo-tau", servo_tau, "drive servo lag time constant, s");
+    app.add_option("--priority", priority, "SCHED_FIFO priority 1..99 (0 = normal scheduling)")->check(CLI::Range(0, 99));
+    app.add_option("--cpu", cpu, "pin to this CPU (-1 = no pinning)")->check(CLI::Range(-1, 1023));
     auto* g = app.add_option_group("faults", "fault injection (also from --faults FILE with key = value lines)");
     g->add_option("--faults", fault_file, "fault plan file");
     g->add_option("--seed", fp.seed, "random seed of the fault plan");
@@ -194,6 +197,12 @@ int main(int argc, char** argv) {
     sigaction(SIGINT, &sa, nullptr);
     sigaction(SIGTERM, &sa, nullptr);
 
+    if (priority > 0 || cpu >= 0) {
+        platform::RtOptions rt;
+        rt.priority = priority;
+        rt.cpu = cpu;
+        platform::apply_rt(rt);
+    }
     platform::MonotonicClock clock;
     const std::uint64_t t_start = clock.now_ns();
     std::uint64_t t0 = 0;  // scenario time zero: the follower's first SYNC
@@ -224,11 +233,13 @@ int main(int argc, char** argv) {
             if (first_tracking < 0) first_tracking = peers.recorder().samples().back().t;
             last_tracking = peers.recorder().samples().back().t;
         }
-        // sleep until the next frame or the next leader sample (at most 1 ms)
-        double wait_ms = 1.0;
+        // sleep until the next frame or the next leader sample
+        double wait_ms = 50.0;
         if (started) wait_ms = std::min(wait_ms, (peers.next_due() - scen(clock.now_ns())) * 1e3);
-        pollfd pfd{bus.fd(), POLLIN, 0};
-        ::poll(&pfd, 1, wait_ms > 0 ? static_cast<int>(wait_ms + 0.999) : 0);
+        if (wait_ms > 0) {
+            pollfd pfd{bus.fd(), POLLIN, 0};
+            ::poll(&pfd, 1, static_cast<int>(wait_ms + 0.999));
+        }
     }
     ::mkdir(out_dir.c_str(), 0777);
     const std::string csv = out_dir + "/" + sc->name + ".csv", json = out_dir + "/" + sc->name + ".json";

@@ -10,9 +10,9 @@ double histogram_quantile_ns(const Histogram& h, double q) {
     std::uint64_t c = 0;
     for (int i = 0; i < Histogram::kBins; ++i) {
         c += h.count[i];
-        if (static_cast<double>(c) >= target) return static_cast<double>(i + 1) * h.bin_ns;
+        if (static_cast<double>(c) >= target) return static_cast<double>(Histogram::upper_ns(i));
     }
-    return static_cast<double>(Histogram::kBins) * h.bin_ns;
+    return static_cast<double>(Histogram::upper_ns(Histogram::kBins - 1));
 }
 
 namespace {
@@ -87,8 +87,15 @@ bool write_follower_json(const std::string& path, const Follower& fw, const hal:
     std::fprintf(f, "  \"wake_late_ns_max\": %llu,\n  \"wake_late_ns_p50\": %.0f,\n  \"wake_late_ns_p999\": %.0f,\n",
                  static_cast<unsigned long long>(t.wake_late_ns_hwm), histogram_quantile_ns(t.wake_hist, 0.5),
                  histogram_quantile_ns(t.wake_hist, 0.999));
-    std::fprintf(f, "  \"wake_late_hist_10us\": [");
-    for (int i = 0; i < Histogram::kBins; ++i) std::fprintf(f, "%s%u", i ? "," : "", t.wake_hist.count[i]);
+    std::fprintf(f, "  \"histogram_bin_lower_ns\": [");
+    for (int i = 0; i < Histogram::kBins; ++i)
+        std::fprintf(f, "%s%llu", i ? "," : "", static_cast<unsigned long long>(Histogram::lower_ns(i)));
+    const struct { const char* name; const Histogram* h; } hs[] = {
+        {"step_hist", &t.step_hist}, {"cycle_hist", &t.cycle_hist}, {"wake_late_hist", &t.wake_hist}};
+    for (const auto& x : hs) {
+        std::fprintf(f, "],\n  \"%s\": [", x.name);
+        for (int i = 0; i < Histogram::kBins; ++i) std::fprintf(f, "%s%u", i ? "," : "", x.h->count[i]);
+    }
     std::fprintf(f, "],\n  \"log_dropped\": %llu", static_cast<unsigned long long>(info.log_dropped));
     each_counter(fw, bus, [&](const char* k, std::uint64_t v) {
         std::fprintf(f, ",\n  \"%s\": %llu", k, static_cast<unsigned long long>(v));

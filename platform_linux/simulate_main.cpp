@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <sys/stat.h>
 
+#include "config/app_config.hpp"
 #include "sim/simulation.hpp"
 
 using namespace camtrack;
@@ -12,10 +13,12 @@ int main(int argc, char** argv) {
     CLI::App app{"camtrack-simulate: run a scenario of the camera-tracking controller against simulated drives "
                  "(no bus) and write DIR/NAME.csv and DIR/NAME.json"};
     app.set_version_flag("--version", std::string("camtrack-simulate ") + CAMTRACK_VERSION);
-    std::string scenario, out_dir = "results", task_name;
+    std::string scenario, out_dir = "results", task_name, config_path;
     bool list = false, no_ff = false;
     double servo_tau = -1, delay = -1, kp = -1;
     app.add_flag("--list", list, "list the scenarios and exit");
+    app.add_option("--config", config_path, "YAML configuration file (robot, control, estimator, simulator)")
+        ->check(CLI::ExistingFile);
     app.add_option("--scenario", scenario, "scenario to run (see --list)");
     app.add_option("--out", out_dir, "output directory (created if missing)")->capture_default_str();
     app.add_flag("--no-feedforward", no_ff, "the paper's variant: P omitted, latest leader position used as is");
@@ -43,7 +46,25 @@ int main(int argc, char** argv) {
     }
     sim::Scenario s = *sc;
     sim::SimOptions o;
-    o.estimator.feedforward = !no_ff;
+    if (!config_path.empty()) {
+        config::AppConfig cfg;
+        std::vector<std::string> errors;
+        if (!config::load_config(config_path, cfg, errors)) {
+            for (const std::string& e : errors) std::fprintf(stderr, "camtrack-simulate: %s\n", e.c_str());
+            return 2;
+        }
+        int bad = -1;
+        if (build_model(cfg.robot, o.model, &bad) != ModelError::Ok) {
+            std::fprintf(stderr, "camtrack-simulate: robot model refused (joint %d)\n", bad + 1);
+            return 2;
+        }
+        o.params = cfg.follower.control;
+        o.estimator = cfg.follower.estimator;
+        o.drives.servo_tau_s = cfg.simulator.servo_tau_s;
+        s.leader_period_s = cfg.simulator.leader_period_s;
+        s.delay_s = cfg.simulator.leader_delay_s;
+    }
+    if (no_ff) o.estimator.feedforward = false;
     if (!task_name.empty()) {
         if (!parse_task_kind(task_name.c_str(), o.params.task)) {
             std::fprintf(stderr, "camtrack-simulate: unknown task '%s'\n", task_name.c_str());

@@ -264,3 +264,22 @@ TEST_CASE("bad follower configuration is refused", "[follower]") {
     c.control.kp = -1;
     CHECK(f.configure(m, c) == ConfigError::Controller);
 }
+
+TEST_CASE("the timing histogram bins durations on a log scale", "[follower]") {
+    // edges: 64, 80, 96, 112, 128, 160, ... ns
+    CHECK(Histogram::bin_of(0) == 0);
+    CHECK(Histogram::bin_of(63) == 0);
+    CHECK(Histogram::bin_of(64) == 1);
+    CHECK(Histogram::bin_of(79) == 1);
+    CHECK(Histogram::bin_of(80) == 2);
+    CHECK(Histogram::bin_of(127) == 4);
+    CHECK(Histogram::bin_of(128) == 5);
+    CHECK(Histogram::lower_ns(5) == 128);
+    CHECK(Histogram::lower_ns(6) == 160);
+    for (int b = 1; b < Histogram::kBins - 1; ++b) {
+        CHECK(Histogram::bin_of(Histogram::lower_ns(b)) == b);
+        CHECK(Histogram::bin_of(Histogram::upper_ns(b) - 1) == b);
+    }
+    CHECK(Histogram::bin_of(~0ull) == Histogram::kBins - 1);
+    CHECK(Histogram::lower_ns(Histogram::kBins - 1) > 1000000000ull / 2);  // covers at least 0.5 s
+}

@@ -15,19 +15,31 @@ done
 IF=${CAMTRACK_CAN:-vcan0}
 mkdir -p "$OUT"
 rm -f "$OUT"/*.csv "$OUT"/*.json "$OUT"/*.log
-candump -L "$IF" > "$OUT/candump.log" 2>/dev/null &
+# everything is written to local memory while the loop runs (the shared folder
+# is slow) and copied over afterwards
+RUN=${TMPDIR:-/tmp}/camtrack-run.$$
+mkdir -p "$RUN"
+CPUS=$(grep -c ^processor /proc/cpuinfo 2>/dev/null || echo 1)
+if [ "$CPUS" -ge 2 ]; then SIM_CPU=0; FOL_CPU=1; else SIM_CPU=-1; FOL_CPU=-1; fi
+candump -L -r 4194304 "$IF" > "$RUN/candump.log" 2>/dev/null &
 DUMP=$!
-# the simulator answers a little longer than the follower runs
-"$BIN/camtrack-bus-sim" --can "$IF" --scenario "$SCEN" --out "$OUT" --duration "$(awk "BEGIN{print $SECS+1.5}")" $BUS_ARGS > "$OUT/bus-sim.log" 2>&1 &
+# the simulator (the drives: they answer at once, like real drives) runs at a
+# higher real-time priority than the follower, on the other CPU; it answers a
+# little longer than the follower runs
+"$BIN/camtrack-bus-sim" --can "$IF" --scenario "$SCEN" --out "$RUN" --duration "$(awk "BEGIN{print $SECS+1.5}")" \
+  --priority 85 --cpu $SIM_CPU $BUS_ARGS > "$RUN/bus-sim.log" 2>&1 &
 SIM=$!
 sleep 0.3
-"$BIN/camtrack-follower" --can "$IF" --duration "$SECS" --summary "$OUT/follower.json" --log "$OUT/follower-cycles.csv" $FOL_ARGS > "$OUT/follower.log" 2>&1
+"$BIN/camtrack-follower" --can "$IF" --duration "$SECS" --priority 80 --cpu $FOL_CPU --summary "$RUN/follower.json" \
+  --log "$RUN/follower-cycles.csv" $FOL_ARGS > "$RUN/follower.log" 2>&1
 FRC=$?
 wait $SIM
 SRC=$?
 sleep 0.2
 kill $DUMP 2>/dev/null
 wait $DUMP 2>/dev/null
+cp "$RUN"/* "$OUT"/
+rm -rf "$RUN"
 cat "$OUT/follower.log" "$OUT/bus-sim.log"
 echo "follower exit $FRC, bus-sim exit $SRC"
 [ $FRC -eq 0 ] && [ $SRC -eq 0 ]

@@ -89,16 +89,27 @@ struct RejectCounters {
     std::uint32_t not_for_us = 0;         ///< well-formed frames this node sends itself (SYNC, CMD, status) seen on RX
 };
 
-/// A fixed-size histogram of durations: bin i counts values in [i, i+1) * bin_ns, the last bin everything above.
+/// A fixed-size histogram of durations on a logarithmic scale: 4 bins per
+/// octave from 64 ns (bin 0: below 64 ns) to about 1 s (the last bin: above).
+/// Bin b >= 1 holds [lower_ns(b), upper_ns(b)); resolution about 19 %.
 struct Histogram {
-    static constexpr int kBins = 64;
-    std::uint32_t bin_ns = 1000;
+    static constexpr int kBins = 96;
     std::uint32_t count[kBins] = {};
-    void add(std::uint64_t ns) {
-        std::uint64_t b = ns / bin_ns;
-        if (b >= kBins) b = kBins - 1;
-        ++count[b];
+    static int bin_of(std::uint64_t ns) {
+        if (ns < 64) return 0;
+        const int msb = 63 - __builtin_clzll(ns);  // floor(log2(ns)) >= 6
+        const int frac = static_cast<int>((ns >> (msb - 2)) & 3u);
+        const int b = (msb - 6) * 4 + frac + 1;
+        return b < kBins ? b : kBins - 1;
     }
+    /// Lower edge of bin b (0 for bin 0).
+    static std::uint64_t lower_ns(int b) {
+        if (b <= 0) return 0;
+        const int o = (b - 1) / 4 + 6, f = (b - 1) % 4;
+        return static_cast<std::uint64_t>(4 + f) << (o - 2);
+    }
+    static std::uint64_t upper_ns(int b) { return b + 1 < kBins ? lower_ns(b + 1) : ~0ull; }
+    void add(std::uint64_t ns) { ++count[bin_of(ns)]; }
 };
 
 struct TimingStats {
@@ -108,9 +119,9 @@ struct TimingStats {
     std::uint64_t step_ns_hwm = 0;          ///< control step alone
     std::uint64_t cycle_ns_hwm = 0;         ///< receive-to-send
     std::uint64_t wake_late_ns_hwm = 0;     ///< how late the cycle started against its nominal time
-    Histogram step_hist{100};               ///< 100 ns bins
-    Histogram cycle_hist{2000};             ///< 2 us bins
-    Histogram wake_hist{10000};             ///< 10 us bins
+    Histogram step_hist;                    ///< control step alone
+    Histogram cycle_hist;                   ///< receive-to-send
+    Histogram wake_hist;                    ///< wake-up lateness (cycle jitter)
 };
 
 /// What one cycle did, for logging (a copy goes to the platform's ring buffer).
