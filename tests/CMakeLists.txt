@@ -60,3 +60,23 @@ if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_CONFIG_TESTS)
   camtrack_config_tests(camtrack_config_tests)
   catch_discover_tests(camtrack_config_tests TEST_PREFIX "config: " EXTRA_ARGS --warn NoTests)
 endif()
+
+# SocketCAN tests over vcan: on the emulated arm64 board with the cross-compiled
+# programs of CAMTRACK_BOARD_BUILD_DIR (or natively where this host has vcan0).
+# One at a time: each boots a 2-CPU board.
+set(CAMTRACK_BOARD_BUILD_DIR "" CACHE PATH "aarch64 build tree with the cross-compiled programs (enables the board tests)")
+if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_BOARD_BUILD_DIR)
+  set(_board_work ${CMAKE_BINARY_DIR}/board-tests)
+  add_test(NAME "board: SocketCAN backend self-test on vcan0"
+    COMMAND bash ${PROJECT_SOURCE_DIR}/platform_linux/tools/board_socketcan_test.sh --bin-dir ${CAMTRACK_BOARD_BUILD_DIR})
+  foreach(_t approach tracking inject faults)
+    add_test(NAME "board: closed loop over vcan: ${_t}"
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/board/board_test.sh ${CAMTRACK_BOARD_BUILD_DIR} ${CMAKE_BINARY_DIR} ${_board_work} ${_t})
+  endforeach()
+  get_property(_all DIRECTORY PROPERTY TESTS)
+  foreach(_t IN LISTS _all)
+    if(_t MATCHES "^board: ")
+      set_tests_properties("${_t}" PROPERTIES RUN_SERIAL TRUE TIMEOUT 1200)
+    endif()
+  endforeach()
+endif()

@@ -13,6 +13,15 @@ BUILD=${CAMTRACK_BUILD_DIR:-$ROOT/build}
 
 bash toolchain/setup-host.sh
 
+echo "== aarch64 build (static, for the emulated RT board)"
+SYSROOT=$(bash toolchain/arm64-sysroot.sh)
+cmake -S . -B "$BUILD/aarch64" -DCMAKE_TOOLCHAIN_FILE="$ROOT/toolchain/aarch64-linux-gnu.cmake" \
+  -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BUILD_TESTS=OFF -DCAMTRACK_ARM64_SYSROOT="$SYSROOT" >/dev/null
+cmake --build "$BUILD/aarch64" -j "$JOBS" --target camtrack-follower camtrack-bus-sim camtrack-can-inject \
+  camtrack-socketcan-selftest
+echo "== emulated board"
+bash toolchain/board/board.sh prepare
+
 echo "== host build (Release)"
 cmake -S . -B "$BUILD/host" -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BOARD_BUILD_DIR="$BUILD/aarch64" >/dev/null
 cmake --build "$BUILD/host" -j "$JOBS"

@@ -91,17 +91,77 @@ def cmd_approach(a):
     check("approach ends below 0.5 deg", r["final_error_deg"] < 0.5, "final %.4f deg" % r["final_error_deg"])
 
 
+CRC_POLY = 0x1D
+
+
+def crc8(data):
+    """CRC-8/SAE-J1850 (poly 0x1D, init 0xFF, xorout 0xFF), written here from the catalogue definition."""
+    c = 0xFF
+    for b in data:
+        c ^= b
+        for _ in range(8):
+            c = ((c << 1) ^ CRC_POLY) & 0xFF if c & 0x80 else (c << 1) & 0xFF
+    return c ^ 0xFF
+
+
+def frame_hex(can_id, payload):
+    """A frame whose byte 0 is the protocol's CRC over the data id and payload."""
+    crc = crc8([can_id & 0xFF, can_id >> 8] + list(payload))
+    return "%03X#%s" % (can_id, "".join("%02X" % b for b in [crc] + list(payload)))
+
+
+def cmd_inject_commands(a):
+    assert crc8(b"123456789") == 0x4B
+    cmds = []
+    # DRIVE_FB_1 (DLC 5) with the CRC of its payload plus one: a CRC mismatch
+    good = frame_hex(0x181, [0x15, 0x00, 0x00, 0x00])
+    bad_crc = int(good[4:6], 16) ^ 0x01
+    bad = "181#%02X%s" % (bad_crc, good[6:])
+    cmds += ["cansend vcan0 %s" % bad] * 5
+    cmds += ["cansend vcan0 %s" % frame_hex(0x187, [0x10, 0, 0, 0])] * 3   # unknown id in the 0x180 window
+    cmds += ["cansend vcan0 %s" % frame_hex(0x182, [0x10, 0, 0])] * 2      # DRIVE_FB_2 with 4 bytes
+    print("; ".join(c + "; sleep 0.05" for c in cmds))
+
+
+def cmd_inject(a):
+    f = load(os.path.join(a.dir, "follower.json"))
+    check("every bad-CRC frame counted", f["rejected_crc"] == a.crc, "%d counted, %d injected" % (f["rejected_crc"], a.crc))
+    check("every unknown-id frame counted", f["rejected_unknown_id"] == a.unknown,
+          "%d counted, %d injected" % (f["rejected_unknown_id"], a.unknown))
+    check("every wrong-length frame counted", f["rejected_wrong_length"] == a.length,
+          "%d counted, %d injected" % (f["rejected_wrong_length"], a.length))
+    s = bus_log(a.dir)
+    if s is not None:
+        msgs = s["messages"]
+        crc = msgs.get("DRIVE_FB_1", {}).get("crc_failures", 0)
+        wl = msgs.get("DRIVE_FB_2", {}).get("wrong_length", 0)
+        unk = sum(v for k, v in s.get("unknown_ids", {}).items())
+        check("the independent decoder sees the same bad frames on the bus",
+              (crc, unk, wl) == (a.crc, a.unknown, a.length), "crc %d, unknown %d, length %d" % (crc, unk, wl))
+    r = load(os.path.join(a.dir, "tracking.json"))
+    check("injection: no motion invariant violated", r["invariant_violations"] == 0)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("inject-commands")
+    ij = sub.add_parser("inject")
+    ij.add_argument("--dir", required=True)
+    ij.add_argument("--crc", type=int, required=True)
+    ij.add_argument("--unknown", type=int, required=True)
+    ij.add_argument("--length", type=int, required=True)
     t = sub.add_parser("tracking")
     t.add_argument("--noff", required=True)
     t.add_argument("--ff", required=True)
     ap = sub.add_parser("approach")
     ap.add_argument("--dir", required=True)
     a = p.parse_args()
+    if a.cmd == "inject-commands":
+        cmd_inject_commands(a)
+        return 0
     try:
-        {"tracking": cmd_tracking, "approach": cmd_approach}[a.cmd](a)
+        {"tracking": cmd_tracking, "approach": cmd_approach, "inject": cmd_inject}[a.cmd](a)
     except (OSError, KeyError, ValueError) as e:
         check("results readable", False, repr(e))
     failed = results.count(False)

@@ -13,6 +13,8 @@ while [ $# -gt 0 ]; do
   BUS_ARGS="$BUS_ARGS $1"; shift
 done
 IF=${CAMTRACK_CAN:-vcan0}
+CFG=""
+[ -n "${CAMTRACK_CONFIG:-}" ] && CFG="--config $CAMTRACK_CONFIG"
 mkdir -p "$OUT"
 rm -f "$OUT"/*.csv "$OUT"/*.json "$OUT"/*.log
 # everything is written to local memory while the loop runs (the shared folder
@@ -21,20 +23,28 @@ RUN=${TMPDIR:-/tmp}/camtrack-run.$$
 mkdir -p "$RUN"
 CPUS=$(grep -c ^processor /proc/cpuinfo 2>/dev/null || echo 1)
 if [ "$CPUS" -ge 2 ]; then SIM_CPU=0; FOL_CPU=1; else SIM_CPU=-1; FOL_CPU=-1; fi
-candump -L -r 4194304 "$IF" > "$RUN/candump.log" 2>/dev/null &
+candump -L -e -r 4194304 "$IF" > "$RUN/candump.log" 2>/dev/null &
 DUMP=$!
 # the simulator (the drives: they answer at once, like real drives) runs at a
 # higher real-time priority than the follower, on the other CPU; it answers a
 # little longer than the follower runs
-"$BIN/camtrack-bus-sim" --can "$IF" --scenario "$SCEN" --out "$RUN" --duration "$(awk "BEGIN{print $SECS+1.5}")" \
+"$BIN/camtrack-bus-sim" $CFG --can "$IF" --scenario "$SCEN" --out "$RUN" --duration "$(awk "BEGIN{print $SECS+1.5}")" \
   --priority 85 --cpu $SIM_CPU $BUS_ARGS > "$RUN/bus-sim.log" 2>&1 &
 SIM=$!
 sleep 0.3
-"$BIN/camtrack-follower" --can "$IF" --duration "$SECS" --priority 80 --cpu $FOL_CPU --summary "$RUN/follower.json" \
+if [ -n "${CAMTRACK_INJECT:-}" ]; then
+  # in-run fault injection (a shell command line), CAMTRACK_INJECT_AFTER seconds in;
+  # the injection times (CLOCK_MONOTONIC as /proc/uptime shows it) go to inject.log
+  ( sleep "${CAMTRACK_INJECT_AFTER:-3}"; echo "start $(cut -d' ' -f1 /proc/uptime)" > "$RUN/inject.log";
+    PATH="$BIN:$PATH" sh -c "$CAMTRACK_INJECT" >> "$RUN/inject.log" 2>&1; echo "end $(cut -d' ' -f1 /proc/uptime)" >> "$RUN/inject.log" ) &
+  INJ=$!
+fi
+"$BIN/camtrack-follower" $CFG --can "$IF" --duration "$SECS" --priority 80 --cpu $FOL_CPU --summary "$RUN/follower.json" \
   --log "$RUN/follower-cycles.csv" $FOL_ARGS > "$RUN/follower.log" 2>&1
 FRC=$?
 wait $SIM
 SRC=$?
+[ -n "${INJ:-}" ] && wait $INJ
 sleep 0.2
 kill $DUMP 2>/dev/null
 wait $DUMP 2>/dev/null

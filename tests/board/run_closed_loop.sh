@@ -2,22 +2,27 @@
 # Host side of a closed-loop test over SocketCAN: on the host's vcan0 if it
 # exists, else on the emulated arm64 board (toolchain/board/board.sh) with the
 # cross-compiled programs.  Leaves the results in OUT_DIR.
-#   run_closed_loop.sh --out OUT_DIR [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [bus-sim options] [-- follower options]
+#   run_closed_loop.sh --out OUT_DIR [--config FILE] [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [bus-sim options] [-- follower options]
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
-OUT="" BOARD_BIN="" HOST_BIN=""
+OUT="" BOARD_BIN="" HOST_BIN="" CONFIG=""
 while (($#)); do
   case "$1" in
+    --config) CONFIG=$2; shift 2 ;;
     --out) OUT=$2; shift 2 ;;
     --board-bin) BOARD_BIN=$2; shift 2 ;;
     --host-bin) HOST_BIN=$2; shift 2 ;;
     *) break ;;
   esac
 done
-[ -n "$OUT" ] && (($# >= 2)) || { echo "usage: $0 --out DIR [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [args]" >&2; exit 2; }
+[ -n "$OUT" ] && (($# >= 2)) || { echo "usage: $0 --out DIR [--config FILE] [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [args]" >&2; exit 2; }
 mkdir -p "$OUT"
 OUT=$(cd "$OUT" && pwd)
+if [ -n "$CONFIG" ]; then
+  cp "$CONFIG" "$OUT/camtrack.yaml"
+  export CAMTRACK_CONFIG="$OUT/camtrack.yaml"
+fi
 if [ -z "${CAMTRACK_FORCE_BOARD:-}" ] && ip link show vcan0 >/dev/null 2>&1 && [ -n "$HOST_BIN" ]; then
   echo "run_closed_loop: vcan0 exists on this host: running natively"
   sh "$HERE/guest_closed_loop.sh" "$HOST_BIN" "$OUT" "$@"
@@ -32,7 +37,11 @@ done
 cp "$HERE"/guest_*.sh "$OUT/bin/"
 [ -x "$OUT/bin/camtrack-follower" ] || { echo "run_closed_loop: $BOARD_BIN has no aarch64 camtrack-follower" >&2; exit 2; }
 set +e
-bash "$ROOT/toolchain/board/board.sh" run --share "$OUT" --timeout "${CAMTRACK_BOARD_TIMEOUT:-900}" -- \
+ENVS=()
+for v in CAMTRACK_INJECT CAMTRACK_INJECT_AFTER CAMTRACK_CONFIG; do
+  [ -n "${!v:-}" ] && ENVS+=(--env "$v=${!v}")
+done
+bash "$ROOT/toolchain/board/board.sh" run --share "$OUT" --timeout "${CAMTRACK_BOARD_TIMEOUT:-900}" "${ENVS[@]}" -- \
   sh "$OUT/bin/guest_closed_loop.sh" "$OUT/bin" "$OUT" "$@"
 rc=$?
 set -e

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# The closed-loop tests over SocketCAN (vcan0 on the emulated arm64 board, or
+# on this host where vcan0 exists), as CTest runs them:
+#   board_test.sh BOARD_BUILD_DIR HOST_BUILD_DIR WORK_DIR TEST
+# TEST: approach | tracking | inject | faults
+# Results stay in WORK_DIR/TEST; the checks print 'N passed, M failed'.
+set -euo pipefail
+HERE=$(cd "$(dirname "$0")" && pwd)
+ROOT=$(cd "$HERE/../.." && pwd)
+BOARD_BUILD=$1 HOST_BUILD=$2 WORK=$3 TEST=$4
+PY=/usr/bin/python3
+CONFIG=${CAMTRACK_BOARD_CONFIG-$HERE/board-8ms.yaml}
+run() {  # out scenario seconds [args...]
+  local out=$1; shift
+  bash "$HERE/run_closed_loop.sh" --out "$out" ${CONFIG:+--config "$CONFIG"} --board-bin "$BOARD_BUILD" \
+    --host-bin "$HOST_BUILD/platform_linux" "$@" > "$out.log" 2>&1 || { cat "$out.log"; echo "board_test: run $out failed" >&2; return 1; }
+}
+mkdir -p "$WORK/$TEST"
+D=$WORK/$TEST
+case "$TEST" in
+  approach)
+    run "$D/run" approach 6
+    "$PY" "$HERE/check_closed_loop.py" approach --dir "$D/run"
+    ;;
+  tracking)
+    run "$D/paper" tracking 30 -- --no-feedforward
+    run "$D/ff" tracking 30
+    "$PY" "$HERE/check_closed_loop.py" tracking --noff "$D/paper" --ff "$D/ff"
+    ;;
+  inject)
+    # frames nobody here wrote, injected with can-utils' cansend while the loop runs:
+    # 5 DRIVE_FB_1 with a bad CRC, 3 frames of an unknown id inside the feedback
+    # window, 2 DRIVE_FB_2 of a wrong length
+    CMDS=$("$PY" "$HERE/check_closed_loop.py" inject-commands)
+    CAMTRACK_INJECT="$CMDS" CAMTRACK_INJECT_AFTER=2 run "$D/run" tracking 6
+    "$PY" "$HERE/check_closed_loop.py" inject --dir "$D/run" --crc 5 --unknown 3 --length 2
+    ;;
+  faults)
+    "$PY" "$HERE/check_faults.py" --run "$HERE/run_closed_loop.sh" ${CONFIG:+--config "$CONFIG"} \
+      --board-bin "$BOARD_BUILD" --host-bin "$HOST_BUILD/platform_linux" --work "$D"
+    ;;
+  *) echo "board_test: unknown test $TEST" >&2; exit 2 ;;
+esac

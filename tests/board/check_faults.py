@@ -1,0 +1,219 @@
+#!/usr/bin/python3
+"""Fault injection in the closed loop over SocketCAN (issue: faults and bad input).
+
+Runs one closed loop per fault class (camtrack-follower and camtrack-bus-sim as
+separate processes on vcan0, via run_closed_loop.sh: on the emulated board or
+on a host with vcan0) and checks, from what crossed the bus (the simulated
+drives' record of every SYNC and command) and the follower's own counters:
+the state machine reacts within the bound of docs/safety.md, the motion
+invariants hold throughout, tracking resumes after recovery, and the rejection
+counters equal the number of faults injected.  Prints 'N passed, M failed'.
+"""
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+
+TRACKING, HOLDING, STOPPING, FAULT = 1, 2, 3, 4
+results = []
+summary_rows = []
+
+
+def check(name, ok, detail=""):
+    results.append(bool(ok))
+    print("%s %s%s" % ("PASS" if ok else "FAIL", name, (": " + detail) if detail else ""), flush=True)
+    return ok
+
+
+def load(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def bus_rows(d):
+    with open(os.path.join(d, "tracking.csv")) as f:
+        return [(float(r["t"]), int(r["state"])) for r in csv.DictReader(f)]
+
+
+def follower_rows(d):
+    with open(os.path.join(d, "follower-cycles.csv")) as f:
+        return [(float(r["t"]), int(r["state"]), int(r["fault"])) for r in csv.DictReader(f) if not r["cycle"].startswith("#")]
+
+
+def first(rows, pred, start=0):
+    for i in range(start, len(rows)):
+        if pred(rows[i]):
+            return i
+    return None
+
+
+def inject_time(d):
+    with open(os.path.join(d, "inject.log")) as f:
+        for line in f:
+            if line.startswith("start "):
+                return float(line.split()[1])
+    return None
+
+
+class Runner:
+    def __init__(self, a):
+        self.a = a
+
+    def run(self, name, seconds, bus_args=(), inject=None, inject_after=3):
+        d = os.path.join(self.a.work, name)
+        env = dict(os.environ)
+        env.pop("CAMTRACK_INJECT", None)
+        if inject:
+            env["CAMTRACK_INJECT"] = inject
+            env["CAMTRACK_INJECT_AFTER"] = str(inject_after)
+        cmd = ["bash", self.a.run, "--out", d, "--board-bin", self.a.board_bin, "--host-bin", self.a.host_bin]
+        if self.a.config:
+            cmd += ["--config", self.a.config]
+        cmd += ["tracking", str(seconds)] + list(bus_args)
+        with open(d + ".log", "w") as log:
+            rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+        check("%s: closed loop ran" % name, rc == 0, "exit %d (log %s.log)" % (rc, d))
+        return d
+
+    def common(self, name, d):
+        r = load(os.path.join(d, "tracking.json"))
+        f = load(os.path.join(d, "follower.json"))
+        check("%s: motion invariants hold on the bus throughout" % name, r["invariant_violations"] == 0,
+              "%d violations over %d SYNCs" % (r["invariant_violations"], r["syncs"]))
+        check("%s: no increment refused by a drive" % name, r["commands_refused"] == 0)
+        print("INFO %s: follower %d cycles, %d deadline overruns, %d missed periods, states startup/tracking/"
+              "holding/stopping/fault = %d/%d/%d/%d/%d" % (name, f["cycles"], f["deadline_overruns"], f["missed_periods"],
+                                                         r["cycles_startup"], r["cycles_tracking"], r["cycles_holding"],
+                                                         r["cycles_stopping"], r["cycles_fault"]))
+        return r, f
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--run", required=True)
+    p.add_argument("--config")
+    p.add_argument("--board-bin", default="")
+    p.add_argument("--host-bin", default="")
+    p.add_argument("--work", required=True)
+    p.add_argument("--only", help="run only this fault class")
+    a = p.parse_args()
+    os.makedirs(a.work, exist_ok=True)
+    R = Runner(a)
+    cycle = 0.004
+    if a.config:
+        for line in open(a.config):
+            if line.strip().startswith("cycle_s:"):
+                cycle = float(line.split(":")[1].split("#")[0])
+    stale, timeout, recovery = 3, 2, 250
+    want = lambda n: a.only in (None, n)
+
+    if want("loss"):
+        d = R.run("loss", 8, ["--seed", "5", "--drop-feedback", "0.01", "--drop-leader", "0.05", "--corrupt-feedback",
+                              "0.01", "--corrupt-leader", "0.02", "--duplicate-feedback", "0.02", "--duplicate-leader", "0.02"])
+        r, f = R.common("loss", d)
+        check("loss: every corrupted frame rejected as a CRC mismatch", f["rejected_crc"] == r["injected_corrupt"],
+              "%d counted, %d injected" % (f["rejected_crc"], r["injected_corrupt"]))
+        check("loss: every duplicated frame rejected as a repeated counter",
+              f["rejected_counter_repeated"] == r["injected_duplicate"],
+              "%d counted, %d injected" % (f["rejected_counter_repeated"], r["injected_duplicate"]))
+        check("loss: frames were really injected", r["injected_corrupt"] > 10 and r["injected_duplicate"] > 10
+              and r["injected_drop"] > 10, "drop %d corrupt %d duplicate %d" % (r["injected_drop"], r["injected_corrupt"],
+                                                                                  r["injected_duplicate"]))
+        summary_rows.append(("5 % leader / 1 % feedback loss, 2 % corruption and duplication",
+                             r["injected_drop"] + r["injected_corrupt"] + r["injected_duplicate"],
+                             f["rejected_crc"] + f["rejected_counter_repeated"], "counted exactly"))
+
+    if want("leader-stop"):
+        d = R.run("leader-stop", 8, ["--leader-stop", "2:3"])
+        r, f = R.common("leader-stop", d)
+        rows = bus_rows(d)
+        arrive = first(rows, lambda x: x[0] >= 2.0 + 0.008)
+        hold = first(rows, lambda x: x[1] == HOLDING, arrive or 0)
+        ok = arrive is not None and hold is not None and hold - arrive <= stale + 2
+        check("leader-stop: holding within %d cycles of the last sample" % (stale + 1), ok,
+              "after %s cycles" % (hold - arrive if ok or (hold is not None and arrive is not None) else "?"))
+        back = first(rows, lambda x: x[1] == TRACKING and x[0] > 3.0, hold or 0)
+        check("leader-stop: tracking again when the leader returns", back is not None,
+              "at %.3f s" % rows[back][0] if back is not None else "never")
+        summary_rows.append(("leader silent 1 s", 1, 1, "holding after %s cycles" % (hold - arrive if ok else "?")))
+
+    if want("silent-drive"):
+        d = R.run("silent-drive", 8, ["--silent-drive", "3:2:2.5"])
+        r, f = R.common("silent-drive", d)
+        rows = bus_rows(d)
+        gone = first(rows, lambda x: x[0] >= 2.0)
+        stop = first(rows, lambda x: x[1] in (STOPPING, FAULT), gone or 0)
+        ok = gone is not None and stop is not None and stop - gone <= timeout + 1
+        check("silent-drive: controlled stop within %d cycles" % timeout, ok,
+              "after %s cycles" % (stop - gone if gone is not None and stop is not None else "?"))
+        flt = first(rows, lambda x: x[1] == FAULT, stop or 0)
+        check("silent-drive: then fault", flt is not None)
+        back = first(rows, lambda x: x[1] == TRACKING, flt or len(rows))
+        check("silent-drive: tracking again after recovery", back is not None,
+              "at %.3f s" % rows[back][0] if back is not None else "never")
+        summary_rows.append(("drive 3 silent 0.5 s", 1, 1, "stopping after %s cycles" % (stop - gone if ok else "?")))
+
+    if want("drive-fault"):
+        d = R.run("drive-fault", 8, ["--fault-drive", "5:2"])
+        r, f = R.common("drive-fault", d)
+        rows = bus_rows(d)
+        at = first(rows, lambda x: x[0] >= 2.0)
+        stop = first(rows, lambda x: x[1] in (STOPPING, FAULT), at or 0)
+        ok = at is not None and stop is not None and stop - at <= 2
+        check("drive-fault: controlled stop within 2 cycles", ok,
+              "after %s cycles" % (stop - at if at is not None and stop is not None else "?"))
+        back = first(rows, lambda x: x[1] == TRACKING, stop or len(rows))
+        check("drive-fault: drive reset and tracking again", back is not None)
+        summary_rows.append(("drive 5 reports a fault", 1, 1, "stopping after %s cycles" % (stop - at if ok else "?")))
+
+    if want("jump"):
+        d = R.run("jump", 6, ["--leader-jump", "2"])
+        r, f = R.common("jump", d)
+        check("jump: the jump was rejected and counted once", f["rejected_leader_jump"] == r["injected_jump"] == 1,
+              "%d counted, %d injected" % (f["rejected_leader_jump"], r["injected_jump"]))
+        summary_rows.append(("leader position jumps 1 m", r["injected_jump"], f["rejected_leader_jump"], "rejected"))
+
+    if want("iface-down"):
+        d = R.run("iface-down", 10, [], inject="ip link set vcan0 down; sleep 0.5; ip link set vcan0 up")
+        r, f = R.common("iface-down", d)
+        check("iface-down: the follower saw the interface go down", f["bus_down_events"] >= 1)
+        rows = follower_rows(d)
+        t_inj = inject_time(d)
+        k = first(rows, lambda x: x[2] == 5)  # FaultCode::BusDown
+        ok = k is not None and t_inj is not None and rows[k][0] - t_inj <= 2 * cycle + 0.011
+        check("iface-down: fault within 2 cycles (+10 ms clock resolution)", ok,
+              "%.1f ms after the injection" % ((rows[k][0] - t_inj) * 1e3) if k is not None and t_inj else "never")
+        back = first(rows, lambda x: x[1] == TRACKING, k or len(rows))
+        check("iface-down: tracking again once the interface is up", back is not None)
+        summary_rows.append(("interface down 0.5 s", 1, f["bus_down_events"],
+                             "fault after %.1f ms" % ((rows[k][0] - t_inj) * 1e3) if ok else "?"))
+
+    if want("error-frames"):
+        inj = ("camtrack-can-inject --can vcan0 --type passive; sleep 0.3; "
+               "camtrack-can-inject --can vcan0 --type busoff; sleep 0.5; "
+               "camtrack-can-inject --can vcan0 --type restarted")
+        d = R.run("error-frames", 10, [], inject=inj)
+        r, f = R.common("error-frames", d)
+        check("error-frames: error-passive counted", f["bus_passive_events"] >= 1)
+        check("error-frames: bus-off counted", f["bus_off_events"] >= 1)
+        rows = follower_rows(d)
+        t_inj = inject_time(d)
+        k = first(rows, lambda x: x[2] == 4)  # FaultCode::BusOff
+        ok = k is not None and t_inj is not None and rows[k][0] - t_inj <= 0.3 + 2 * cycle + 0.011 + 0.2
+        check("error-frames: bus-off makes the follower fault at once", ok,
+              "%.1f ms after the first injection" % ((rows[k][0] - t_inj) * 1e3) if k is not None and t_inj else "never")
+        back = first(rows, lambda x: x[1] == TRACKING, k or len(rows))
+        check("error-frames: tracking again after the restart", back is not None)
+        summary_rows.append(("error-passive, bus-off, restart error frames", 3, f["bus_error_events"], "fault, recovery"))
+
+    with open(os.path.join(a.work, "summary.json"), "w") as fjs:
+        json.dump([{"fault": n, "injected": i, "detected": dd, "reaction": x} for n, i, dd, x in summary_rows], fjs, indent=1)
+    failed = results.count(False)
+    print("%d passed, %d failed" % (len(results) - failed, failed))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
