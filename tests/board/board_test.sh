@@ -2,7 +2,7 @@
 # The closed-loop tests over SocketCAN (vcan0 on the emulated arm64 board, or
 # on this host where vcan0 exists), as CTest runs them:
 #   board_test.sh BOARD_BUILD_DIR HOST_BUILD_DIR WORK_DIR TEST
-# TEST: approach | tracking | inject | faults
+# TEST: approach | tracking | inject | faults | jitter
 # Results stay in WORK_DIR/TEST; the checks print 'N passed, M failed'.
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
@@ -34,6 +34,17 @@ case "$TEST" in
     CMDS=$("$PY" "$HERE/check_closed_loop.py" inject-commands)
     CAMTRACK_INJECT="$CMDS" CAMTRACK_INJECT_AFTER=2 run "$D/run" tracking 6
     "$PY" "$HERE/check_closed_loop.py" inject --dir "$D/run" --crc 5 --unknown 3 --length 2
+    ;;
+  jitter)
+    # cyclictest and the follower's own cycle jitter on the same boot
+    mkdir -p "$D/run/bin"
+    for p in camtrack-follower camtrack-bus-sim; do cp "$BOARD_BUILD/platform_linux/$p" "$D/run/bin/"; done
+    cp "$HERE"/guest_*.sh "$D/run/bin/"
+    [ -n "$CONFIG" ] && cp "$CONFIG" "$D/run/camtrack.yaml"
+    PERIOD_US=$(awk '/cycle_s:/{printf "%d", $2*1e6}' "${CONFIG:-/dev/null}")
+    bash "$ROOT/toolchain/board/board.sh" run --share "$D/run" --timeout 600 ${CONFIG:+--env CAMTRACK_CONFIG="$D/run/camtrack.yaml"} \
+      -- sh "$D/run/bin/guest_jitter.sh" "$D/run/bin" "$D/run" "${PERIOD_US:-4000}" 10 > "$D/run.log" 2>&1 || { cat "$D/run.log"; exit 1; }
+    "$PY" "$HERE/check_closed_loop.py" jitter --dir "$D/run"
     ;;
   faults)
     "$PY" "$HERE/check_faults.py" --run "$HERE/run_closed_loop.sh" ${CONFIG:+--config "$CONFIG"} \

@@ -142,10 +142,41 @@ def cmd_inject(a):
     check("injection: no motion invariant violated", r["invariant_violations"] == 0)
 
 
+def cmd_jitter(a):
+    txt = open(os.path.join(a.dir, "cyclictest.txt")).read()
+    vals = {}
+    for line in txt.splitlines():
+        for k in ("Min", "Avg", "Max"):
+            if line.startswith("# %s Latencies:" % k):
+                vals[k] = int(line.split(":")[1].split()[0])
+    check("cyclictest ran and reported latencies", len(vals) == 3, str(vals))
+    f = report_follower(a.dir, "jitter")
+    hist = f.get("wake_late_hist", [])
+    edges = f.get("histogram_bin_lower_ns", [])
+    n = sum(hist)
+    med = None
+    c = 0
+    for i, k in enumerate(hist):
+        c += k
+        if c >= n / 2:
+            med = edges[i + 1] / 1e3 if i + 1 < len(edges) else None
+            break
+    row = {"cyclictest_min_us": vals.get("Min"), "cyclictest_avg_us": vals.get("Avg"), "cyclictest_max_us": vals.get("Max"),
+           "follower_wake_late_p50_us_upper": med, "follower_wake_late_max_us": f["wake_late_ns_max"] / 1e3,
+           "follower_cycle_max_us": f["cycle_ns_max"] / 1e3, "follower_step_max_us": f["step_ns_max"] / 1e3,
+           "follower_overruns": f["deadline_overruns"], "follower_cycles": f["cycles"]}
+    with open(os.path.join(a.dir, "jitter.json"), "w") as fo:
+        json.dump(row, fo, indent=1)
+    print("INFO " + json.dumps(row))
+    check("the follower measured its own cycle jitter", f["cycles"] > 100 and n == f["cycles"])
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
     sub.add_parser("inject-commands")
+    jt = sub.add_parser("jitter")
+    jt.add_argument("--dir", required=True)
     ij = sub.add_parser("inject")
     ij.add_argument("--dir", required=True)
     ij.add_argument("--crc", type=int, required=True)
@@ -161,7 +192,7 @@ def main():
         cmd_inject_commands(a)
         return 0
     try:
-        {"tracking": cmd_tracking, "approach": cmd_approach, "inject": cmd_inject}[a.cmd](a)
+        {"tracking": cmd_tracking, "approach": cmd_approach, "inject": cmd_inject, "jitter": cmd_jitter}[a.cmd](a)
     except (OSError, KeyError, ValueError) as e:
         check("results readable", False, repr(e))
     failed = results.count(False)

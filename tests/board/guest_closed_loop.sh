@@ -23,7 +23,7 @@ RUN=${TMPDIR:-/tmp}/camtrack-run.$$
 mkdir -p "$RUN"
 CPUS=$(grep -c ^processor /proc/cpuinfo 2>/dev/null || echo 1)
 if [ "$CPUS" -ge 2 ]; then SIM_CPU=0; FOL_CPU=1; else SIM_CPU=-1; FOL_CPU=-1; fi
-candump -L -e -r 4194304 "$IF" > "$RUN/candump.log" 2>/dev/null &
+candump -L -r 4194304 "$IF,0:0,#FFFFFFFF" > "$RUN/candump.log" 2>"$RUN/candump.err" &
 DUMP=$!
 # the simulator (the drives: they answer at once, like real drives) runs at a
 # higher real-time priority than the follower, on the other CPU; it answers a
