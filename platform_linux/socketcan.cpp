@@ -19,6 +19,17 @@
 
 namespace camtrack::platform {
 
+/// The receive batch: recvmmsg() fills up to kRxBatch frames with their
+/// control data in one system call; receive() hands them out one by one.
+struct SocketCanBus::RxBatch {
+    mmsghdr msgs[kRxBatch];
+    iovec iov[kRxBatch];
+    can_frame frames[kRxBatch];
+    alignas(cmsghdr) unsigned char control[kRxBatch][CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t)) + 64];
+    int count = 0;
+    int next = 0;
+};
+
 using hal::BusState;
 using hal::CanFrame;
 using hal::IoResult;
@@ -267,10 +278,12 @@ const char* to_string(IoResult r) noexcept {
 // ---------------------------------------------------------------------------
 // SocketCanBus: open / close
 
+SocketCanBus::SocketCanBus() noexcept = default;
 SocketCanBus::~SocketCanBus() { close(); }
 
 void SocketCanBus::close() noexcept {
     if (fd_ >= 0) ::close(fd_);
+    if (rx_) rx_->count = rx_->next = 0;
     fd_ = -1;
     ifindex_ = 0;
     state_ = BusState::Down;
@@ -280,6 +293,7 @@ int SocketCanBus::open(const char* ifname, const Filter* filters, std::size_t n,
                        std::string& error, const SocketCanOptions& options) {
     out.close();
     error.clear();
+    if (!out.rx_) out.rx_.reset(new RxBatch);  // not real-time: before the loop
     ifreq ifr{};
     if (ifname == nullptr || !copy_name(ifr, ifname)) {
         error = "socketcan: interface name must be 1..15 characters";
@@ -433,6 +447,7 @@ bool SocketCanBus::reopen(int ifindex) noexcept {
         return false;
     }
     ::close(fd_);
+    rx_->count = rx_->next = 0;  // frames of the old socket are gone with it
     fd_ = fd;
     ifindex_ = ifindex;
     binding_lost_ = false;
@@ -585,30 +600,43 @@ IoResult SocketCanBus::receive(CanFrame& out) noexcept {
         if (state_ == BusState::Down) return IoResult::Down;
     }
     for (int i = 0; i < kMaxFramesPerReceive; ++i) {
-        can_frame cf;
-        alignas(cmsghdr) unsigned char control[CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t)) + 64];
-        iovec iov{&cf, sizeof cf};
-        msghdr msg{};
-        msg.msg_iov = &iov;
-        msg.msg_iovlen = 1;
-        msg.msg_control = control;
-        msg.msg_controllen = sizeof control;
-        const ssize_t r = ::recvmsg(fd_, &msg, MSG_DONTWAIT);
-        if (r < 0) {
-            switch (errno) {
-                case EAGAIN:
-#if EWOULDBLOCK != EAGAIN
-                case EWOULDBLOCK:
-#endif
-                case EINTR:
-                    if (state_ == BusState::Down) set_state(BusState::ErrorActive);
-                    return IoResult::WouldBlock;
-                case ENETDOWN: enter_down(false); return IoResult::Down;
-                case ENODEV:
-                case ENXIO: enter_down(true); return IoResult::Down;
-                default: return IoResult::IoError;
+        // frames come from a batch that one recvmmsg() fills: one system call
+        // for all the frames pending, not one per frame
+        if (rx_->next >= rx_->count) {
+            rx_->next = rx_->count = 0;
+            for (int k = 0; k < kRxBatch; ++k) {
+                rx_->iov[k] = iovec{&rx_->frames[k], sizeof(can_frame)};
+                msghdr& msg = rx_->msgs[k].msg_hdr;
+                msg = msghdr{};
+                msg.msg_iov = &rx_->iov[k];
+                msg.msg_iovlen = 1;
+                msg.msg_control = rx_->control[k];
+                msg.msg_controllen = sizeof rx_->control[k];
+                rx_->msgs[k].msg_len = 0;
             }
+            const int r = ::recvmmsg(fd_, rx_->msgs, kRxBatch, MSG_DONTWAIT, nullptr);
+            if (r < 0) {
+                switch (errno) {
+                    case EAGAIN:
+#if EWOULDBLOCK != EAGAIN
+                    case EWOULDBLOCK:
+#endif
+                    case EINTR:
+                        if (state_ == BusState::Down) set_state(BusState::ErrorActive);
+                        return IoResult::WouldBlock;
+                    case ENETDOWN: enter_down(false); return IoResult::Down;
+                    case ENODEV:
+                    case ENXIO: enter_down(true); return IoResult::Down;
+                    default: return IoResult::IoError;
+                }
+            }
+            if (r == 0) return IoResult::WouldBlock;
+            rx_->count = r;
         }
+        const int k = rx_->next++;
+        msghdr& msg = rx_->msgs[k].msg_hdr;
+        const ssize_t r = static_cast<ssize_t>(rx_->msgs[k].msg_len);
+        const can_frame& cf = rx_->frames[k];
         if (state_ == BusState::Down) set_state(BusState::ErrorActive);
 
         std::int64_t rt_ns = 0;

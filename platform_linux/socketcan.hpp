@@ -68,6 +68,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "camtrack/hal/can.hpp"
@@ -203,8 +204,9 @@ class SocketCanBus final : public hal::CanBus {
 public:
     using Filter = CanFilter;
     static constexpr int kMaxFramesPerReceive = 16;
+    static constexpr int kRxBatch = 16;  ///< frames fetched per recvmmsg() system call
 
-    SocketCanBus() noexcept = default;
+    SocketCanBus() noexcept;
     ~SocketCanBus() override;
     SocketCanBus(const SocketCanBus&) = delete;
     SocketCanBus& operator=(const SocketCanBus&) = delete;
@@ -242,6 +244,7 @@ public:
     int fd() const noexcept { return fd_; }
 
 private:
+    struct RxBatch;  // socketcan.cpp: recvmmsg() storage (allocated by open(), before the loop)
     bool probe_due() noexcept;
     bool probe_recover() noexcept;   // Down: true once the interface is usable again
     void probe_busoff() noexcept;
@@ -252,6 +255,7 @@ private:
     std::uint64_t stamp(std::int64_t realtime_ns, bool have) noexcept;
     void refresh_offset() noexcept;
 
+    std::unique_ptr<RxBatch> rx_;
     int fd_ = -1;
     int ifindex_ = 0;
     char ifname_[16] = {};
