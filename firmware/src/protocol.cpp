@@ -30,12 +30,21 @@ void put_signed(std::uint64_t& v, unsigned start, unsigned len, std::int32_t val
     put(v, start, len, static_cast<std::uint32_t>(value));  // two's complement, masked to len
 }
 
-std::uint8_t crc_update(std::uint8_t crc, const std::uint8_t* data, std::size_t size) {
-    for (std::size_t i = 0; i < size; ++i) {
-        unsigned c = crc ^ unsigned{data[i]};
-        for (int b = 0; b < 8; ++b) c = (c & 0x80U) != 0 ? (c << 1) ^ 0x1DU : c << 1;
-        crc = static_cast<std::uint8_t>(c);
+/// CRC-8/SAE-J1850 byte table (poly 0x1D, MSB first), built at compile time.
+struct CrcTable {
+    std::uint8_t t[256];
+    constexpr CrcTable() : t{} {
+        for (unsigned i = 0; i < 256; ++i) {
+            unsigned c = i;
+            for (int b = 0; b < 8; ++b) c = (c & 0x80U) != 0 ? ((c << 1) ^ 0x1DU) & 0xFFU : (c << 1) & 0xFFU;
+            t[i] = static_cast<std::uint8_t>(c);
+        }
     }
+};
+constexpr CrcTable kCrcTable{};
+
+std::uint8_t crc_update(std::uint8_t crc, const std::uint8_t* data, std::size_t size) {
+    for (std::size_t i = 0; i < size; ++i) crc = kCrcTable.t[crc ^ data[i]];
     return crc;
 }
 
