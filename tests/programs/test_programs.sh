@@ -1,0 +1,165 @@
+#!/usr/bin/env bash
+# Behaviour of the programs on the command line (no CAN needed).
+#
+#   tests/programs/test_programs.sh BIN_DIR SOURCE_DIR
+#
+# For each of camtrack-follower, camtrack-bus-sim, camtrack-simulate,
+# camtrack-kin, camtrack-can-inject found in BIN_DIR, and camtrack-plot
+# (SOURCE_DIR/platform_linux/tools):
+#   --help            exit 0, usage text naming the program on stdout, nothing on stderr
+#   --version         exit 0, the project version (from SOURCE_DIR/CMakeLists.txt) on stdout
+#   --no-such-option  exit non-zero (not a crash or a hang), a message on stderr, nothing
+#                     on stdout; and with the program's required options given as well
+#                     (camtrack-kin: --q, --target), the message names --no-such-option
+# and the bad-input cases:
+#   camtrack-kin --q with a malformed list      exit 2, a message naming --q
+#   camtrack-simulate --scenario nosuch         exit 2, a message naming the scenario
+#   camtrack-bus-sim --scenario nosuch          exit 2, a message naming the scenario
+#   camtrack-follower --config with an unknown key  exit 2, a message naming the key (full path)
+#   camtrack-follower --can nosuch0             non-zero, a message naming the interface and
+#                                               saying what is wrong (no such interface / no CAN)
+#   camtrack-plot --out (no value), a missing CSV  exit 2, a message naming the option / file
+# Prints PASS/FAIL per check and 'N passed, M failed'; exits 1 on any failure,
+# 2 on bad usage.  Each program runs with a 20 s timeout, in a scratch directory.
+set -u
+
+if [ $# -ne 2 ]; then
+  echo "usage: $0 BIN_DIR SOURCE_DIR" >&2
+  exit 2
+fi
+BIN=$(cd "$1" && pwd) || { echo "test_programs: no directory $1" >&2; exit 2; }
+SRC=$(cd "$2" && pwd) || { echo "test_programs: no directory $2" >&2; exit 2; }
+VERSION=$(sed -n 's/^project(camtrack VERSION \([0-9][0-9.]*\).*/\1/p' "$SRC/CMakeLists.txt")
+if [ -z "$VERSION" ]; then
+  echo "test_programs: cannot read the project version from $SRC/CMakeLists.txt" >&2
+  exit 2
+fi
+SCRATCH=$(mktemp -d "${TMPDIR:-/tmp}/camtrack-programs.XXXXXX") || exit 2
+trap 'rm -rf "$SCRATCH"' EXIT
+OUT=$SCRATCH/stdout ERR=$SCRATCH/stderr
+passed=0 failed=0
+RC=0
+
+# run PROGRAM ARGS...: run it in the scratch directory; sets RC, fills $OUT and $ERR
+run() {
+  (cd "$SCRATCH" && exec timeout 20 "$@" >"$OUT" 2>"$ERR" </dev/null)
+  RC=$?
+}
+# check DESCRIPTION COMMAND...: PASS if the command (here: eval of a condition) succeeds
+check() {
+  local what=$1
+  shift
+  if "$@"; then
+    echo "PASS: $what"
+    passed=$((passed + 1))
+  else
+    echo "FAIL: $what"
+    echo "      exit status $RC$( ((RC == 124)) && echo ' (timed out)')"
+    if [ -s "$OUT" ]; then head -n 5 "$OUT" | sed 's/^/      stdout| /'; else echo "      stdout: (empty)"; fi
+    if [ -s "$ERR" ]; then head -n 5 "$ERR" | sed 's/^/      stderr| /'; else echo "      stderr: (empty)"; fi
+    failed=$((failed + 1))
+  fi
+}
+has() { grep -qiF -- "$1" "$2"; }        # has TEXT FILE: FILE contains TEXT (any case)
+empty() { [ ! -s "$1" ]; }
+# a clean refusal: exited by itself (no timeout 124, no signal) with a non-zero status
+refused() { ((RC != 0 && RC != 124 && RC < 126)); }
+version_in() { grep -qE "(^|[^0-9.])${VERSION//./\\.}([^0-9.]|$)" "$1"; }
+
+programs=()
+for p in camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtrack-can-inject; do
+  if [ -x "$BIN/$p" ] && [ -f "$BIN/$p" ]; then
+    programs+=("$BIN/$p")
+  else
+    echo "SKIP: $p (not in $BIN)"
+  fi
+done
+if [ ${#programs[@]} -eq 0 ]; then
+  echo "FAIL: no camtrack program in $BIN"
+  echo "0 passed, 1 failed"
+  exit 1
+fi
+plot=$SRC/platform_linux/tools/camtrack-plot
+if [ -f "$plot" ]; then programs+=("$plot"); else echo "SKIP: camtrack-plot (not in $SRC/platform_linux/tools)"; fi
+
+# ---------------------------------------------------------------- every program
+for prog in "${programs[@]}"; do
+  name=$(basename "$prog")
+  run "$prog" --help
+  check "$name --help: exit 0, usage naming $name on stdout, nothing on stderr" \
+    eval '((RC == 0)) && has usage "$OUT" && has "$name" "$OUT" && empty "$ERR"'
+  run "$prog" --version
+  check "$name --version: exit 0, prints $VERSION on stdout" \
+    eval '((RC == 0)) && version_in "$OUT"'
+  # camtrack-kin reports its missing required options first: give them, to see the message
+  # about the unknown option itself
+  case $name in
+    camtrack-kin) required=(--q 0,0,0,0,0,0 --target 1,0,1) ;;
+    *) required=() ;;
+  esac
+  run "$prog" --no-such-option
+  if [ ${#required[@]} -eq 0 ]; then
+    check "$name --no-such-option: non-zero exit, message naming the option on stderr, nothing on stdout" \
+      eval 'refused && has --no-such-option "$ERR" && empty "$OUT"'
+  else
+    check "$name --no-such-option: non-zero exit, a message on stderr, nothing on stdout" \
+      eval 'refused && ! empty "$ERR" && empty "$OUT"'
+    run "$prog" "${required[@]}" --no-such-option
+    check "$name ${required[*]} --no-such-option: non-zero exit, message naming the option, nothing on stdout" \
+      eval 'refused && has --no-such-option "$ERR" && empty "$OUT"'
+  fi
+done
+
+# ---------------------------------------------------------------- bad input
+if [ -x "$BIN/camtrack-kin" ]; then
+  for q in "0,0,x,0,0,0" "0,0,0,0,0" "0,0,0,0,0,0,0" "0,0,0,0,0,0junk" ""; do
+    run "$BIN/camtrack-kin" --q "$q" --target 1,0,1
+    check "camtrack-kin --q '$q' (malformed): exit 2, message naming --q on stderr, nothing on stdout" \
+      eval '((RC == 2)) && has --q "$ERR" && empty "$OUT"'
+  done
+  run "$BIN/camtrack-kin" --q 0,-1.2,1.5,0,0.8,0 --target 1.5,0.8,0.6
+  check "camtrack-kin with a good --q and --target: exit 0, JSON with qdot on stdout" \
+    eval '((RC == 0)) && has "\"qdot\"" "$OUT"'
+fi
+
+for sim in camtrack-simulate camtrack-bus-sim; do
+  if [ -x "$BIN/$sim" ]; then
+    run "$BIN/$sim" --scenario nosuch
+    check "$sim --scenario nosuch: exit 2, message naming 'nosuch' on stderr, nothing on stdout" \
+      eval '((RC == 2)) && has nosuch "$ERR" && has scenario "$ERR" && empty "$OUT"'
+  fi
+done
+if [ -x "$BIN/camtrack-simulate" ]; then
+  run "$BIN/camtrack-simulate" --list
+  check "camtrack-simulate --list: exit 0, lists the tracking scenario" eval '((RC == 0)) && has tracking "$OUT"'
+fi
+
+if [ -x "$BIN/camtrack-follower" ]; then
+  cat >"$SCRATCH/unknown-key.yaml" <<'YAML'
+version: 1
+control:
+  cycle_s: 0.004
+  kq: 20
+YAML
+  run "$BIN/camtrack-follower" --config "$SCRATCH/unknown-key.yaml" --duration 1
+  check "camtrack-follower --config with the unknown key control.kq: exit 2, message naming control.kq" \
+    eval '((RC == 2)) && has control.kq "$ERR" && empty "$OUT"'
+
+  run "$BIN/camtrack-follower" --can nosuch0 --duration 1
+  check "camtrack-follower --can nosuch0: non-zero exit, message naming nosuch0 and the reason" \
+    eval 'refused && has nosuch0 "$ERR" &&
+          grep -qiE "no such (network )?(interface|device)|no CAN support|not a CAN interface|CAN_RAW" "$ERR"'
+  if [ -s "$ERR" ]; then echo "      ($(head -n 1 "$ERR"))"; fi
+fi
+
+if [ -f "$plot" ]; then
+  run "$plot" --out
+  check "camtrack-plot --out (no value): exit 2, message naming --out, nothing on stdout" \
+    eval '((RC == 2)) && has "--out" "$ERR" && empty "$OUT"'
+  run "$plot" "$SCRATCH/nosuch.csv"
+  check "camtrack-plot with a missing CSV: exit 2, message naming the file" \
+    eval '((RC == 2)) && has nosuch.csv "$ERR" && empty "$OUT"'
+fi
+
+echo "$passed passed, $failed failed"
+((failed == 0))
