@@ -28,3 +28,6 @@ if(CAMTRACK_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# cmake --install: headers, the firmware library, the programs and find_package(camtrack)
+include(cmake/camtrack-install.cmake)

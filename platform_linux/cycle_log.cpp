@@ -12,6 +12,7 @@ bool CycleLog::open(const std::string& path, std::string& error) {
         error = "cannot create " + path + ": " + std::strerror(errno);
         return false;
     }
+    stop_.store(false);
     std::fprintf(file_, "cycle,t,state,fault,flags,step_ns,cycle_ns");
     for (int i = 1; i <= kJoints; ++i) std::fprintf(file_, ",q_cmd%d", i);
     for (int i = 1; i <= kJoints; ++i) std::fprintf(file_, ",dq%d", i);

@@ -33,9 +33,11 @@ target_compile_options(camtrack_linux PRIVATE ${CAMTRACK_LINUX_WARNINGS})
 add_executable(camtrack-can-inject ${_camtrack_linux_dir}/tools/can_inject_error.cpp)
 target_compile_options(camtrack-can-inject PRIVATE ${CAMTRACK_LINUX_WARNINGS})
 target_compile_features(camtrack-can-inject PRIVATE cxx_std_17)
+target_compile_definitions(camtrack-can-inject PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 
 add_executable(camtrack-socketcan-selftest ${_camtrack_linux_dir}/tools/socketcan_selftest.cpp)
 target_link_libraries(camtrack-socketcan-selftest PRIVATE camtrack_linux)
+target_compile_definitions(camtrack-socketcan-selftest PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 target_compile_options(camtrack-socketcan-selftest PRIVATE ${CAMTRACK_LINUX_WARNINGS})
 
 set(CAMTRACK_LINUX_HOST_TESTS

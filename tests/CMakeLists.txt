@@ -80,3 +80,38 @@ if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_BOARD_BUILD_DIR)
     endif()
   endforeach()
 endif()
+
+# The real-time cycle log (platform_linux/cycle_log.hpp): SPSC ring and CSV drain
+if(CAMTRACK_BUILD_PLATFORM AND TARGET camtrack_runtime)
+  add_executable(camtrack_cycle_log_tests test_cycle_log.cpp)
+  target_link_libraries(camtrack_cycle_log_tests PRIVATE camtrack_runtime camtrack_catch_main)
+  catch_discover_tests(camtrack_cycle_log_tests TEST_PREFIX "cycle log: " EXTRA_ARGS --warn NoTests)
+endif()
+
+# The programs on the command line: --help, --version, unknown options, bad input
+if(CAMTRACK_BUILD_PLATFORM AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME "programs: --help, --version, unknown options and bad input"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/programs/test_programs.sh
+            $<TARGET_FILE_DIR:camtrack-follower> ${PROJECT_SOURCE_DIR})
+endif()
+
+# cmake --install, then a project outside the tree with find_package(camtrack).
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME "install: cmake --install and find_package(camtrack) from another project"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh
+            ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install-test)
+  set_tests_properties("install: cmake --install and find_package(camtrack) from another project"
+    PROPERTIES TIMEOUT 3600 RUN_SERIAL TRUE LABELS install)
+endif()
+
+# The bare-metal Cortex-M7 image: builds, links without heap or exceptions, runs (qemu)
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME "baremetal: Cortex-M7 image builds, has no heap or exception symbols, runs"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/baremetal/build_and_check.sh ${CMAKE_BINARY_DIR}/cortex-m7)
+  add_test(NAME "baremetal: the symbol check rejects images with malloc, new or throw"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/baremetal/check_image_selftest.sh ${CMAKE_BINARY_DIR}/baremetal-selftest)
+  add_test(NAME "static: cppcheck is clean on firmware/"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/cppcheck.sh ${CMAKE_BINARY_DIR}/static)
+  set_tests_properties("baremetal: Cortex-M7 image builds, has no heap or exception symbols, runs"
+    PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE ENVIRONMENT CAMTRACK_REQUIRE_QEMU=1)
+endif()

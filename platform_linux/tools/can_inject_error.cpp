@@ -57,6 +57,7 @@ void usage(FILE* f) {
                  "                     kernel loops error frames back; exit 3 if it does not within 1 s\n"
                  "  --quiet            print nothing on success\n"
                  "  -h, --help         this text\n"
+                 "  --version          print the version and exit\n"
                  "\n"
                  "Prints each frame in candump -L notation (e.g. 20000004#0020000000008000).\n"
                  "Exit status: 0 written, 1 error, 2 usage, 3 --verify failed.\n",
@@ -95,6 +96,7 @@ int main(int argc, char** argv) {
         {"side", required_argument, nullptr, 's'},      {"tx-errors", required_argument, nullptr, 'T'},
         {"rx-errors", required_argument, nullptr, 'R'}, {"verify", no_argument, nullptr, 'v'},
         {"quiet", no_argument, nullptr, 'q'},           {"help", no_argument, nullptr, 'h'},
+        {"version", no_argument, nullptr, 'V'},
         {nullptr, 0, nullptr, 0}};
     int c;
     while ((c = getopt_long(argc, argv, "h", longopts, nullptr)) != -1) {
@@ -131,6 +133,7 @@ int main(int argc, char** argv) {
             case 'v': verify = true; break;
             case 'q': quiet = true; break;
             case 'h': usage(stdout); return 0;
+            case 'V': std::printf("%s %s\n", kProg, CAMTRACK_VERSION); return 0;
             default: usage(stderr); return 2;
         }
     }

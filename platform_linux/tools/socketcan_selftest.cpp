@@ -706,7 +706,8 @@ int main(int argc, char** argv) {
     static const option longopts[] = {{"can", required_argument, nullptr, 'c'},   {"injector", required_argument, nullptr, 'i'},
                                       {"frames", required_argument, nullptr, 'n'}, {"no-link", no_argument, nullptr, 'L'},
                                       {"no-rt", no_argument, nullptr, 'R'},        {"verbose", no_argument, nullptr, 'v'},
-                                      {"help", no_argument, nullptr, 'h'},         {nullptr, 0, nullptr, 0}};
+                                      {"help", no_argument, nullptr, 'h'},         {"version", no_argument, nullptr, 'V'},
+                                      {nullptr, 0, nullptr, 0}};
     int c;
     while ((c = getopt_long(argc, argv, "hv", longopts, nullptr)) != -1) {
         switch (c) {
@@ -717,6 +718,7 @@ int main(int argc, char** argv) {
             case 'R': rt = false; break;
             case 'v': g_verbose = true; break;
             case 'h': usage(stdout); return 0;
+            case 'V': std::printf("camtrack-socketcan-selftest %s\n", CAMTRACK_VERSION); return 0;
             default: usage(stderr); return 2;
         }
     }

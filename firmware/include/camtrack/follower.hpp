@@ -211,7 +211,6 @@ private:
     VecJ dq_ = VecJ::Zero();
     bool enable_ = false;
     int healthy_cycles_ = 0;
-    std::uint8_t tx_counter_ = 0;
     std::uint8_t diag_page_ = 0;
 
     RejectCounters rejects_{};
