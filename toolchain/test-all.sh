@@ -28,3 +28,13 @@ cmake --build "$BUILD/host" -j "$JOBS"
 
 echo "== host tests"
 ctest --test-dir "$BUILD/host" --output-on-failure -j "$JOBS"
+
+echo "== sanitizer build (AddressSanitizer + UndefinedBehaviorSanitizer) of the host tests"
+cmake -S . -B "$BUILD/asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCAMTRACK_SANITIZE=ON >/dev/null
+cmake --build "$BUILD/asan" -j "$JOBS"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir "$BUILD/asan" --output-on-failure -j "$JOBS" -E "^(board|install|baremetal|static|programs):"
+
+echo "== fuzzing: frame decoder and whole cycle, 60 s each"
+bash tests/fuzz/run_fuzz.sh "$BUILD/fuzz" "${CAMTRACK_FUZZ_SECONDS:-60}"
+echo "test-all: every suite passed"
