@@ -45,5 +45,5 @@ bash "$ROOT/toolchain/board/board.sh" run --share "$OUT" --timeout "${CAMTRACK_B
   sh "$OUT/bin/guest_closed_loop.sh" "$OUT/bin" "$OUT" "$@"
 rc=$?
 set -e
-cat "$OUT/board-console.log" 2>/dev/null | tail -n 40
+tail -n 40 "$OUT/board-console.log" 2>/dev/null || true
 exit $rc
