@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "camtrack/fastmath.hpp"
+
 namespace camtrack {
 
 namespace {
@@ -11,6 +13,251 @@ inline double mind(double a, double b) { return a < b ? a : b; }
 inline double trunc_to(double v, double q) {
     return static_cast<double>(static_cast<long long>(v / q)) * q;
 }
+
+// ---------------------------------------------------------------- fast path
+// The step works on pairs of doubles (d2: SSE2 on x86-64, NEON on AArch64, two
+// scalars elsewhere; see fastmath.hpp).  Six joint values are three pairs.
+using fastmath::abs2;
+using fastmath::d2;
+using fastmath::i2;
+using fastmath::max2;
+using fastmath::min2;
+using fastmath::splat;
+
+inline d2 load2(const double* p) {
+    d2 v;
+    __builtin_memcpy(&v, p, sizeof v);
+    return v;
+}
+inline void store2(double* p, d2 v) { __builtin_memcpy(p, &v, sizeof v); }
+/// flags | (c ? bit : 0) without a branch (the conditions differ from input to input)
+inline std::uint16_t flag_if(std::uint16_t flags, bool c, unsigned bit) {
+    return static_cast<std::uint16_t>(flags | (static_cast<unsigned>(c) * bit));
+}
+inline d2 lo2(d2 a) { return d2{a[0], a[0]}; }  // (a0, a0)
+inline d2 hi2(d2 a) { return d2{a[1], a[1]}; }  // (a1, a1)
+
+/// Rotation of a vector about coordinate axis `a` by the angle with cosine c
+/// and sine s (Rot_a(theta) p); T is double (one vector) or d2 (two vectors,
+/// lane by lane).
+template <typename T, typename S>
+inline void rot_axis(int a, S c, S s, T& x, T& y, T& z) {
+    if (a == 0) {
+        const T u = y, v = z;
+        y = c * u - s * v;
+        z = s * u + c * v;
+    } else if (a == 1) {
+        const T u = z, v = x;
+        z = c * u - s * v;
+        x = s * u + c * v;
+    } else {
+        const T u = x, v = y;
+        x = c * u - s * v;
+        y = s * u + c * v;
+    }
+}
+
+/// The inverse rotation, Rot_a(theta)^T p = Rot_a(-theta) p.
+template <typename T, typename S>
+inline void rot_axis_t(int a, S c, S s, T& x, T& y, T& z) {
+    if (a == 0) {
+        const T u = y, v = z;
+        y = c * u + s * v;
+        z = c * v - s * u;
+    } else if (a == 1) {
+        const T u = z, v = x;
+        z = c * u + s * v;
+        x = c * v - s * u;
+    } else {
+        const T u = x, v = y;
+        x = c * u + s * v;
+        y = c * v - s * u;
+    }
+}
+
+/// p <- M p (trans = false) or M^T p (trans = true) for a general rotation M.
+template <typename T>
+inline void mul3(const Mat3& M, bool trans, T& x, T& y, T& z) {
+    const T px = x, py = y, pz = z;
+    if (!trans) {
+        x = M(0, 0) * px + M(0, 1) * py + M(0, 2) * pz;
+        y = M(1, 0) * px + M(1, 1) * py + M(1, 2) * pz;
+        z = M(2, 0) * px + M(2, 1) * py + M(2, 2) * pz;
+    } else {
+        x = M(0, 0) * px + M(1, 0) * py + M(2, 0) * pz;
+        y = M(0, 1) * px + M(1, 1) * py + M(2, 1) * pz;
+        z = M(0, 2) * px + M(1, 2) * py + M(2, 2) * pz;
+    }
+}
+
+/// True if M is a rotation about its y axis with exact zeros where such a
+/// rotation has them (the KR16's tool0, rpy (0, pi/2, 0), is one).
+inline bool about_y(const Mat3& M) {
+    return M(0, 1) == 0.0 && M(1, 0) == 0.0 && M(1, 2) == 0.0 && M(2, 1) == 0.0 && M(1, 1) == 1.0;
+}
+
+/// mul3 for a rotation about y (about_y(M)): the same products without the
+/// zero terms (x*0 + y*1 terms are exact, so the results are identical).
+template <typename T>
+inline void mul3_y(const Mat3& M, bool trans, T& x, T& z) {
+    const T px = x, pz = z;
+    if (!trans) {
+        x = M(0, 0) * px + M(0, 2) * pz;
+        z = M(2, 0) * px + M(2, 2) * pz;
+    } else {
+        x = M(0, 0) * px + M(2, 0) * pz;
+        z = M(0, 2) * px + M(2, 2) * pz;
+    }
+}
+
+/// Component `k` of (x, y, z).
+template <typename T>
+inline T comp(int k, const T& x, const T& y, const T& z) {
+    return k == 0 ? x : (k == 1 ? y : z);
+}
+
+/// The chain's joint axes as the fast path reads them: at run time from the
+/// model, or as compile-time constants for a known axis pattern without fixed
+/// rotations (then the per-joint dispatch folds away).
+struct ModelAxes {
+    const RobotModel& m;
+    int axis(int i) const { return m.axis[i]; }
+    bool rot(int i) const { return m.has_rot[i]; }
+};
+template <int A0, int A1, int A2, int A3, int A4, int A5>
+struct FixedAxes {
+    static constexpr int axis(int i) {
+        return i == 0 ? A0 : i == 1 ? A1 : i == 2 ? A2 : i == 3 ? A3 : i == 4 ? A4 : A5;
+    }
+    static constexpr bool rot(int) { return false; }
+};
+/// Axis pattern of the KR16 and of most 6R industrial arms (KUKA, ABB, Fanuc,
+/// Staeubli): z, y, y, x, y, x, as build_model() folds them.
+using AxesZYYXYX = FixedAxes<2, 1, 1, 0, 1, 0>;
+constexpr std::uint8_t kAxesZYYXYX[kJoints] = {2, 1, 1, 0, 1, 0};
+
+/// Pass 1 for a point target: lane 0 = the point, lane 1 = its rate, into every
+/// joint frame, u_i = Rot_i^T Rfix_i^T (u_{i-1} - t_i) (translations move the
+/// point, not its rate); P[i] = lane 0 in frame i.  Ends in the last joint frame.
+template <typename Ax>
+inline void point_forward(const Ax& ax, const RobotModel& M, const d2* C, const d2* S, d2& X, d2& Y, d2& Z,
+                          double (*P)[3]) {
+#pragma GCC unroll 6
+    for (int i = 0; i < kJoints; ++i) {
+        X[0] -= M.t[i].x();
+        Y[0] -= M.t[i].y();
+        Z[0] -= M.t[i].z();
+        if (ax.rot(i)) mul3(M.Rfix[i], true, X, Y, Z);
+        rot_axis_t(ax.axis(i), C[i], S[i], X, Y, Z);
+        P[i][0] = X[0];
+        P[i][1] = Y[0];
+        P[i][2] = Z[0];
+    }
+}
+
+/// Pass 2 for a point target: (a1, a2) from the last joint frame back to the
+/// base; Jc[i] = (P_u A_v - P_v A_u) in frame i, i.e. column i of J~ / (kd s_i).
+template <typename Ax>
+inline void point_columns(const Ax& ax, const RobotModel& M, const d2* C, const d2* S, d2 X, d2 Y, d2 Z,
+                          const double (*P)[3], d2* Jc) {
+#pragma GCC unroll 6
+    for (int i = kJoints - 1; i >= 0; --i) {
+        const double* Pi = P[i];
+        const int a = ax.axis(i);
+        if (a == 0) Jc[i] = splat(Pi[1]) * Z - splat(Pi[2]) * Y;
+        else if (a == 1) Jc[i] = splat(Pi[2]) * X - splat(Pi[0]) * Z;
+        else Jc[i] = splat(Pi[0]) * Y - splat(Pi[1]) * X;
+        if (i > 0) {
+            rot_axis(a, C[i], S[i], X, Y, Z);
+            if (ax.rot(i)) mul3(M.Rfix[i], false, X, Y, Z);
+        }
+    }
+}
+
+/// Bounds of the limiter (the Controller's members), read as pairs (joints 2j, 2j+1).
+struct LimitBounds {
+    const double* dq_max;
+    const double* ddq_max;
+    const double* free_dist;
+    const double* q_lo;
+    const double* q_hi;
+    double quantum;
+};
+
+/// The limiter of Controller::limit on pairs; see there for the three stages.
+/// Branch-free except for configuration constants, so its cost does not
+/// depend on which limits are active.
+inline void limit_pairs(const LimitBounds& L, const double* q, const double* dq_prev, const double* dq_des,
+                        double* dq_out, std::uint16_t& flags, double& speed_scale) {
+    d2 des[3], dp[3];
+    for (int j = 0; j < 3; ++j) {
+        des[j] = load2(dq_des + 2 * j);
+        dp[j] = load2(dq_prev + 2 * j);
+    }
+    // 1. speed: s = min(1, min_i dq_max_i / |des_i|), one factor for the whole vector
+    // (min2(ratio, s) keeps s where a ratio is NaN, as the scalar form does)
+    // 2. acceleration: one factor for the change of increment.  Computed for
+    //    s = 1 alongside stage 1 (the usual case: its division need not wait
+    //    for s), and again only where the speed limit scaled the target.
+    d2 sv = splat(1.0), sav = splat(1.0);
+    d2 diff[3];
+    for (int j = 0; j < 3; ++j) {
+        sv = min2(load2(L.dq_max + 2 * j) / abs2(des[j]), sv);
+        diff[j] = des[j] - dp[j];
+        sav = min2(load2(L.ddq_max + 2 * j) / abs2(diff[j]), sav);
+    }
+    const double s = mind(sv[0], sv[1]);
+    flags = flag_if(flags, s < 1.0, kFlagSpeedScaled);
+    speed_scale = s;
+    if (s < 1.0) {
+        sav = splat(1.0);
+        for (int j = 0; j < 3; ++j) {
+            diff[j] = s * des[j] - dp[j];
+            sav = min2(load2(L.ddq_max + 2 * j) / abs2(diff[j]), sav);
+        }
+    }
+    const double sa = mind(sav[0], sav[1]);
+    flags = flag_if(flags, sa < 1.0, kFlagAccelLimited);
+    // 3. per joint: speed box, acceleration box around dq_prev, braking bounds
+    i2 clamped = {0, 0};
+    d2 vmax = splat(0.0);
+    for (int j = 0; j < 3; ++j) {
+        const d2 dd = load2(L.ddq_max + 2 * j);
+        const d2 dm = load2(L.dq_max + 2 * j);
+        const d2 fd = load2(L.free_dist + 2 * j);
+        const d2 qv = load2(q + 2 * j);
+        d2 hi = min2(dm, dp[j] + dd);
+        d2 lo = max2(-dm, dp[j] - dd);
+        const d2 d_hi = load2(L.q_hi + 2 * j) - qv;
+        const d2 d_lo = qv - load2(L.q_lo + 2 * j);
+        const d2 b_hi = fastmath::sqrt2(2.0 * dd * max2(d_hi, splat(0.0))) - dd;
+        const d2 b_lo = fastmath::sqrt2(2.0 * dd * max2(d_lo, splat(0.0))) - dd;
+        // only inside the free distance: beyond it the bound is lifted by adding
+        // 1e300 (exact: max2(b, 0) + 0 = max2(b, 0), and min2(hi, 1e300) = hi)
+        const d2 far_hi = reinterpret_cast<d2>(~(d_hi < fd) & reinterpret_cast<i2>(splat(1e300)));
+        const d2 far_lo = reinterpret_cast<d2>(~(d_lo < fd) & reinterpret_cast<i2>(splat(1e300)));
+        hi = min2(hi, max2(b_hi, splat(0.0)) + far_hi);
+        lo = max2(lo, -(max2(b_lo, splat(0.0)) + far_lo));
+        // v > hi (or NaN): hi; then v < lo: lo (min2/max2 are exactly these selects)
+        const d2 v0 = dp[j] + sa * diff[j];
+        const d2 v = max2(min2(v0, hi), lo);
+        clamped |= (v != v0);
+        vmax = max2(vmax, abs2(v));
+        store2(dq_out + 2 * j, v);
+    }
+    flags = flag_if(flags, (clamped[0] | clamped[1]) != 0, kFlagPositionLimited);
+    // quantise toward zero: |v| only shrinks, so no bound is crossed
+    if (L.quantum > 0.0) {
+        // |v| / quantum < 2^31: truncate two at a time through int32 (exact)
+        if (maxd(vmax[0], vmax[1]) < 2147483647.0 * L.quantum) {
+            for (int j = 0; j < 3; ++j)
+                store2(dq_out + 2 * j, fastmath::trunc2_i32(load2(dq_out + 2 * j) / L.quantum) * L.quantum);
+        } else {
+            for (int i = 0; i < kJoints; ++i) dq_out[i] = trunc_to(dq_out[i], L.quantum);
+        }
+    }
+}
+
 }  // namespace
 
 const char* to_string(ParamError e) {
@@ -113,54 +360,17 @@ VecJ Controller::resolve(const Mat2J& Jt, const Vec2& r, const VecJ& q, std::uin
 VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
                        double* speed_scale) const {
     // 1. speed: one factor for the whole vector, so the direction is kept
-    double s = 1.0;
-    for (int i = 0; i < kJoints; ++i) {
-        const double a = std::abs(dq_des[i]);
-        if (a * s > dq_max_[i]) s = dq_max_[i] / a;
-    }
-    if (s < 1.0) flags |= kFlagSpeedScaled;
-    if (speed_scale) *speed_scale = s;
-    const VecJ target = s * dq_des;
     // 2. acceleration: one factor for the change of increment
-    const VecJ diff = target - dq_prev;
-    double sa = 1.0;
-    for (int i = 0; i < kJoints; ++i) {
-        const double a = std::abs(diff[i]);
-        if (a * sa > ddq_max_[i]) sa = ddq_max_[i] / a;
-    }
-    if (sa < 1.0) flags |= kFlagAccelLimited;
-    VecJ dq = dq_prev + sa * diff;
     // 3. per joint: the intersection of the speed box, the acceleration box
     //    around dq_prev and the braking bounds that keep the joint able to stop
-    //    inside its soft limits at a_max (recursively feasible; docs/controller.md).
-    const double quantum = params_.increment_quantum;
-    for (int i = 0; i < kJoints; ++i) {
-        const double dd = ddq_max_[i];
-        double hi = mind(dq_max_[i], dq_prev[i] + dd);
-        double lo = maxd(-dq_max_[i], dq_prev[i] - dd);
-        const double d_hi = q_hi_[i] - q[i];
-        const double d_lo = q[i] - q_lo_[i];
-        if (d_hi < free_dist_[i]) {
-            const double b = std::sqrt(2.0 * dd * maxd(d_hi, 0.0)) - dd;
-            hi = mind(hi, maxd(b, 0.0));
-        }
-        if (d_lo < free_dist_[i]) {
-            const double b = std::sqrt(2.0 * dd * maxd(d_lo, 0.0)) - dd;
-            lo = maxd(lo, -maxd(b, 0.0));
-        }
-        double v = dq[i];
-        if (!(v <= hi)) {
-            v = hi;
-            flags |= kFlagPositionLimited;
-        }
-        if (!(v >= lo)) {
-            v = lo;
-            flags |= kFlagPositionLimited;
-        }
-        // quantise toward zero: |v| only shrinks, so no bound is crossed
-        if (quantum > 0.0) v = trunc_to(v, quantum);
-        dq[i] = v;
-    }
+    //    inside its soft limits at a_max (recursively feasible; docs/controller.md),
+    //    then quantisation toward zero.  limit_pairs() above does all three.
+    VecJ dq;
+    double s = 1.0;
+    const LimitBounds L{dq_max_.data(), ddq_max_.data(), free_dist_.data(), q_lo_.data(), q_hi_.data(),
+                        params_.increment_quantum};
+    limit_pairs(L, q.data(), dq_prev.data(), dq_des.data(), dq.data(), flags, s);
+    if (speed_scale) *speed_scale = s;
     return dq;
 }
 
@@ -176,71 +386,23 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     out.psi = Vec2::Zero();
     out.qdot = VecJ::Zero();
     out.speed_scale = 1.0;
-    if (!configured_ || !in.q.allFinite() || !in.dq_prev.allFinite() || !in.target.p.allFinite() ||
-        !in.target.v.allFinite()) {
+    // every input finite: x * 0 is NaN exactly for x = +-inf and NaN, so one
+    // sum tests all 18 values without a branch per value
+    // (summed first: a sum overflowing to inf, |values| ~ 1e308, counts as invalid too)
+    d2 fin = load2(in.target.p.data()) + load2(in.target.v.data()) + d2{in.target.p.z(), in.target.v.z()};
+    for (int j = 0; j < 3; ++j) fin += load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j);
+    fin *= 0.0;
+    if (!configured_ || !(fin[0] + fin[1] == 0.0)) {
         out.flags |= kFlagInputInvalid;
         const VecJ q = in.q.allFinite() ? in.q : VecJ((q_lo_ + q_hi_) * 0.5);
         const VecJ dp = in.dq_prev.allFinite() ? in.dq_prev : VecJ::Zero();
         out.dq = stop_increment(q, dp, &out.flags);
         return;
     }
-    Kinematics k;
-    forward_kinematics(model_, in.q, k);
-
-    Mat2J Jt;
-    Vec2 r;
-    if (params_.task == TaskKind::Stereographic) {
-        // fast path of the scaled stereographic task (see task.hpp / task.cpp)
-        Vec3 d, w;
-        double kd;
-        bool ok;
-        if (in.target.direction) {
-            const double n = in.target.p.norm();
-            ok = n > 0.5;
-            d = in.target.p * (1.0 / n);
-            kd = 0.0;
-            w = in.target.v;
-        } else {
-            const Vec3 z = in.target.p - k.x;
-            const double n = z.norm();
-            ok = n >= params_.geometry.min_distance;
-            kd = 1.0 / n;
-            d = z * kd;
-            w = kd * in.target.v;
-        }
-        if (!ok) {
-            out.flags |= kFlagTaskUndefined;
-            out.dq = stop_increment(in.q, in.dq_prev, &out.flags);
-            return;
-        }
-        Vec3 y = k.R.transpose() * d;
-        double rho2 = y.x() * y.x() + y.y() * y.y();
-        const double er = params_.geometry.escape_rho;
-        if (y.z() < 0.0 && rho2 < er * er) {
-            y = Vec3(er, 0.0, -std::sqrt(1.0 - er * er));
-            rho2 = er * er;
-            out.flags |= kFlagEscaped;
-        }
-        const double a = (y.z() >= 0.0) ? 1.0 / (1.0 + y.z()) : (1.0 - y.z()) / rho2;
-        const Vec3 v1(-1.0 + y.x() * y.x() * a, y.x() * y.y() * a, y.x());
-        const Vec3 v2(y.x() * y.y() * a, -1.0 + y.y() * y.y() * a, y.y());
-        const Vec3 a1 = k.R * v1;
-        const Vec3 a2 = k.R * v2;
-        for (int i = 0; i < kJoints; ++i) {
-            const Vec3 jv = k.z[i].cross(k.x - k.o[i]);
-            Jt(0, i) = kd * a1.dot(jv) + a2.dot(k.z[i]);
-            Jt(1, i) = kd * a2.dot(jv) - a1.dot(k.z[i]);
-        }
-        out.psi = Vec2(y.x(), y.y());
-        double kp = params_.kp;
-        if (params_.task_decel > 0.0) {
-            // chord c = |y - e_z|; K = min(Kp, sqrt(2 decel / c))
-            const double c2 = rho2 + (1.0 - y.z()) * (1.0 - y.z());
-            const double lim2 = 2.0 * params_.task_decel / std::sqrt(c2);  // K^2 bound (c2 > 0 here or kp*kp wins)
-            if (kp * kp > lim2) kp = std::sqrt(lim2);
-        }
-        r = Vec2(-kp * y.x() + a1.dot(w), -kp * y.y() + a2.dot(w));
-    } else {
+    if (params_.task != TaskKind::Stereographic) {
+        // generic path: any task kind (task.cpp), full 6x6 Jacobian
+        Kinematics k;
+        forward_kinematics(model_, in.q, k);
         TaskEval e;
         evaluate_task(params_.task, k, in.target, params_.geometry, e);
         if (!e.defined || !e.Jt.allFinite() || !e.psi.allFinite() || !e.P.allFinite()) {
@@ -249,16 +411,231 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
             return;
         }
         if (e.escaped) out.flags |= kFlagEscaped;
-        Jt = e.Jt;
         out.psi = e.psi;
-        r = -params_.kp * e.psi - e.P;
+        out.qdot = resolve(e.Jt, -params_.kp * e.psi - e.P, in.q, out.flags);
+        if (!out.qdot.allFinite()) {
+            out.qdot = VecJ::Zero();
+            out.flags |= kFlagTaskUndefined;
+        }
+        out.dq = limit(in.q, in.dq_prev, out.qdot * params_.cycle_s, out.flags, &out.speed_scale);
+        return;
     }
-    out.qdot = resolve(Jt, r, in.q, out.flags);
-    if (!out.qdot.allFinite()) {
-        out.qdot = VecJ::Zero();
+
+    // ---- fast path of the scaled stereographic task (task.hpp, eqs. 28-30, 41)
+    // Columns of J~ in each joint's own frame F_i, where the joint axis is the
+    // coordinate axis s_i e_a (robot.hpp).  For a point target p, with the
+    // tangent basis a1, a2 of eq. 41 (a1, a2 orthogonal to d, d x a1 = a2,
+    // d x a2 = -a1) the angular terms of
+    //   J~(0,i) = kd a1.(z_i x (x - o_i)) + a2.z_i,  J~(1,i) = kd a2.(z_i x (x - o_i)) - a1.z_i
+    // cancel against x - o_i = (p - o_i) - d / kd, which leaves
+    //   J~(k,i) = kd a_k.(z_i x (p - o_i)) = kd s_i (P_u A_v - P_v A_u)[k]
+    // with P = p in F_i, A = (a1, a2) in F_i and (a, u, v) cyclic.  Two passes
+    // over the chain, each one rotation about a coordinate axis per joint (plus
+    // the fixed rotation where the model has one): (p, p') forward into every
+    // joint frame and the camera frame (y = R^T (p - x) / |p - x|), then (a1,
+    // a2) backward from the camera, with the columns on the way.  A direction
+    // target keeps only the angular terms.  No 6x6 Jacobian, no 3x3 products
+    // of the chain, no libm call.
+    const RobotModel& M = model_;
+    const bool point = !in.target.direction;
+    d2 C[kJoints], S[kJoints];  // (c_i, c_i), (s_i, s_i)
+    for (int j = 0; j < 3; ++j) {
+        d2 s2, c2;
+        fastmath::sincos2(load2(M.sign + 2 * j) * load2(in.q.data() + 2 * j), s2, c2);
+        C[2 * j] = lo2(c2);
+        C[2 * j + 1] = hi2(c2);
+        S[2 * j] = lo2(s2);
+        S[2 * j + 1] = hi2(s2);
+    }
+    // pass 1: lane 0 = the target point (or direction), lane 1 = its rate, into
+    // each joint frame: u_i = Rot_i^T Rfix_i^T (u_{i-1} - t_i); P[i] = lane 0
+    d2 X = {in.target.p.x(), in.target.v.x()}, Y = {in.target.p.y(), in.target.v.y()},
+       Z = {in.target.p.z(), in.target.v.z()};
+    if (!point) {
+        // a direction: unit length, and it does not move with the translations
+        const double n = std::sqrt(X[0] * X[0] + Y[0] * Y[0] + Z[0] * Z[0]);
+        if (!(n > 0.5)) {
+            out.flags |= kFlagTaskUndefined;
+            out.dq = stop_increment(in.q, in.dq_prev, &out.flags);
+            return;
+        }
+        const d2 k = {1.0 / n, 1.0};
+        X *= k;
+        Y *= k;
+        Z *= k;
+    }
+    double P[kJoints][3];
+    // the KR16's axis pattern without fixed rotations: the dispatch per joint
+    // folds away (a configuration constant: the same branch every step)
+    bool any_rot = false;
+    for (int i = 0; i < kJoints; ++i) any_rot |= M.has_rot[i];
+    const bool zyyxyx = !any_rot && __builtin_memcmp(M.axis, kAxesZYYXYX, sizeof kAxesZYYXYX) == 0;
+    if (point) {
+        if (zyyxyx) point_forward(AxesZYYXYX{}, M, C, S, X, Y, Z, P);
+        else point_forward(ModelAxes{M}, M, C, S, X, Y, Z, P);
+        X[0] -= M.tool.t.x();
+        Y[0] -= M.tool.t.y();
+        Z[0] -= M.tool.t.z();
+    } else {
+        for (int i = 0; i < kJoints; ++i) {
+            if (M.has_rot[i]) mul3(M.Rfix[i], true, X, Y, Z);
+            rot_axis_t(M.axis[i], C[i], S[i], X, Y, Z);
+            P[i][0] = P[i][1] = P[i][2] = 0.0;  // not used
+        }
+    }
+    const bool tool_y = about_y(M.tool.R);
+    if (tool_y) mul3_y(M.tool.R, true, X, Z);
+    else mul3(M.tool.R, true, X, Y, Z);
+    // camera frame: lane 0 = z = R^T (p - x) (point) or y = R^T d (direction),
+    // lane 1 = R^T p'.  y = z / n; the tangent basis needs y_k^2 a etc. with
+    // a = 1 / (1 + y3) in front, (1 - y3) / rho^2 behind (no cancellation at
+    // y3 = -1), i.e. z_j z_k h with h = a / n^2 = 1 / (n (n + z3)) in front,
+    // (n - z3) / (n (z1^2 + z2^2)) behind: both divisions (kd and h) wait for
+    // the square root only, not for each other.
+    const double zx = X[0], zy = Y[0], zz = Z[0];
+    const double zr2 = zx * zx + zy * zy;
+    double n = 1.0, kd = 0.0, ky = 1.0;
+    if (point) {
+        n = std::sqrt(zr2 + zz * zz);  // |p - x|
+        if (!(n >= params_.geometry.min_distance)) {
+            out.flags |= kFlagTaskUndefined;
+            out.dq = stop_increment(in.q, in.dq_prev, &out.flags);
+            return;
+        }
+        kd = 1.0 / n;
+        ky = kd;
+    }
+    // (a pair select, so that no branch depends on the side of the target)
+    const i2 front = splat(zz) >= 0.0;
+    const d2 nd = front ? d2{1.0, n * (n + zz)} : d2{n - zz, n * zr2};
+    double h = nd[0] / nd[1];
+    double y0 = zx * ky, y1 = zy * ky, y2 = zz * ky;
+    double rho2 = y0 * y0 + y1 * y1;
+    double hx = zx, hy = zy;  // y_k^2 a = hk^2 h
+    const double er = params_.geometry.escape_rho;
+    if ((zz < 0.0) & (rho2 < er * er)) {  // one (almost never taken) branch
+        y0 = er;
+        y1 = 0.0;
+        y2 = -std::sqrt(1.0 - er * er);
+        rho2 = er * er;
+        hx = y0;
+        hy = y1;
+        h = (1.0 - y2) / rho2;
+        out.flags |= kFlagEscaped;
+    }
+    const double wk = point ? kd : 1.0;
+    const double wx = wk * X[1], wy = wk * Y[1], wz = wk * Z[1];  // R^T w
+    // tangent basis (eq. 41) in the camera frame
+    const double v1x = -1.0 + hx * hx * h, v1y = hx * hy * h, v1z = y0;
+    const double v2x = hx * hy * h, v2y = -1.0 + hy * hy * h, v2z = y1;
+    out.psi = Vec2(y0, y1);
+    double kp = params_.kp;
+    if (params_.task_decel > 0.0) {
+        // chord c = |y - e_z|; K = min(Kp, sqrt(2 decel / c))
+        const double c2 = rho2 + (1.0 - y2) * (1.0 - y2);
+        const double lim2 = 2.0 * params_.task_decel / std::sqrt(c2);  // K^2 bound (c2 > 0 here or kp*kp wins)
+        if (kp * kp > lim2) kp = std::sqrt(lim2);
+    }
+    const double r0 = -kp * y0 + (v1x * wx + v1y * wy + v1z * wz);
+    const double r1 = -kp * y1 + (v2x * wx + v2y * wy + v2z * wz);
+    // pass 2: lane 0 = a1, lane 1 = a2, from the camera back to the base;
+    // column i of J~ / (kd s_i) as the pair (row 0, row 1)
+    X = d2{v1x, v2x};
+    Y = d2{v1y, v2y};
+    Z = d2{v1z, v2z};
+    if (tool_y) mul3_y(M.tool.R, false, X, Z);
+    else mul3(M.tool.R, false, X, Y, Z);
+    d2 Jc[kJoints];
+    if (point) {
+        if (zyyxyx) point_columns(AxesZYYXYX{}, M, C, S, X, Y, Z, P, Jc);
+        else point_columns(ModelAxes{M}, M, C, S, X, Y, Z, P, Jc);
+    } else {
+        // direction: only the angular terms, s_i (a2_a, -a1_a)
+        for (int i = kJoints - 1; i >= 0; --i) {
+            const d2 Aa = comp(M.axis[i], X, Y, Z);
+            Jc[i] = d2{Aa[1], -Aa[0]};
+            if (i > 0) {
+                rot_axis(M.axis[i], C[i], S[i], X, Y, Z);
+                if (M.has_rot[i]) mul3(M.Rfix[i], false, X, Y, Z);
+            }
+        }
+    }
+    // rows of J~ as pairs of joints: J0[j] = (J~(0,2j), J~(0,2j+1)), J1[j] likewise
+    d2 J0[3], J1[3];
+    const double js = point ? kd : 1.0;
+    for (int j = 0; j < 3; ++j) {
+        const d2 k = js * load2(M.sign + 2 * j);
+        J0[j] = k * d2{Jc[2 * j][0], Jc[2 * j + 1][0]};
+        J1[j] = k * d2{Jc[2 * j][1], Jc[2 * j + 1][1]};
+    }
+
+    // ---- redundancy resolution (as resolve(), on the rows)
+    const double* m = params_.mobility.data();
+    d2 MF[3], W0[3], W1[3];
+    d2 g00 = splat(0.0), g01 = splat(0.0), g11 = splat(0.0), bj0 = splat(0.0), bj1 = splat(0.0);
+    for (int j = 0; j < 3; ++j) {
+        const d2 qv = load2(in.q.data() + 2 * j);
+        const d2 pen_hi = qv - (load2(q_hi_.data() + 2 * j) - params_.limit_band);
+        const d2 pen_lo = (load2(q_lo_.data() + 2 * j) + params_.limit_band) - qv;
+        const d2 bi = load2(band_inv_.data() + 2 * j);
+        // (pen > 0 ? pen : 0) * band_inv, as nullspace_gradient()
+        const d2 f = max2(pen_lo, splat(0.0)) * bi - max2(pen_hi, splat(0.0)) * bi;
+        const d2 mj = load2(m + 2 * j);
+        MF[j] = mj * (params_.nullspace_gain * f);
+        W0[j] = mj * J0[j];
+        W1[j] = mj * J1[j];
+        g00 += J0[j] * W0[j];
+        g01 += J0[j] * W1[j];
+        g11 += J1[j] * W1[j];
+        bj0 += J0[j] * MF[j];
+        bj1 += J1[j] * MF[j];
+    }
+    const double G00 = g00[0] + g00[1], G01 = g01[0] + g01[1], G11 = g11[0] + g11[1];
+    const double G10 = G01;
+    // smallest eigenvalue of the symmetric 2x2 G = sigma_min^2 of J~ M^1/2
+    const double tr2 = 0.5 * (G00 + G11);
+    const double det = G00 * G11 - G01 * G10;
+    const double disc = std::sqrt(maxd(tr2 * tr2 - det, 0.0));
+    const double lmin = maxd(tr2 - disc, 0.0);
+    // mu^2 = (1 - lmin / s2) mu_max^2 = mu_max^2 - lmin (mu_max^2 / s2): the
+    // division depends on the parameters only, off the critical path
+    const double s2 = params_.damping_sigma * params_.damping_sigma;
+    const double dm2 = params_.damping_max * params_.damping_max;
+    const double kmu = dm2 / s2;
+    // x = (G + mu^2 I)^-1 b = (adj(G) b + mu^2 b) / (det G + mu^2 (tr G + mu^2)):
+    // adj(G) b and det G are ready while the square root above still runs
+    const double b0 = r0 - (bj0[0] + bj0[1]), b1 = r1 - (bj1[0] + bj1[1]);
+    const d2 adjb = d2{G11 * b0 - G01 * b1, G00 * b1 - G10 * b0};
+    double mu2 = 0.0;
+    if (lmin < s2) {
+        mu2 = dm2 - lmin * kmu;
+        out.flags = flag_if(out.flags, mu2 > 0.0, kFlagDamped);
+    }
+    const double gdet = det + mu2 * ((G00 + G11) + mu2);
+    double x0 = 0.0, x1 = 0.0;
+    if (gdet > 0.0 && gdet - gdet == 0.0) {
+        const d2 xx = (adjb + mu2 * d2{b0, b1}) / gdet;  // both in one division
+        x0 = xx[0];
+        x1 = xx[1];
+    }
+    d2 qd[3];
+    d2 qfin = splat(0.0);
+    for (int j = 0; j < 3; ++j) {
+        qd[j] = MF[j] + (W0[j] * x0 + W1[j] * x1);
+        qfin += qd[j] * 0.0;
+    }
+    if (!(qfin[0] + qfin[1] == 0.0)) {
         out.flags |= kFlagTaskUndefined;
+        for (d2& v : qd) v = splat(0.0);
     }
-    out.dq = limit(in.q, in.dq_prev, out.qdot * params_.cycle_s, out.flags, &out.speed_scale);
+    double des[kJoints];
+    for (int j = 0; j < 3; ++j) {
+        store2(out.qdot.data() + 2 * j, qd[j]);
+        store2(des + 2 * j, qd[j] * params_.cycle_s);
+    }
+    const LimitBounds L{dq_max_.data(), ddq_max_.data(), free_dist_.data(), q_lo_.data(), q_hi_.data(),
+                        params_.increment_quantum};
+    limit_pairs(L, in.q.data(), in.dq_prev.data(), des, out.dq.data(), out.flags, out.speed_scale);
 }
 
 }  // namespace camtrack

@@ -1,0 +1,39 @@
+# camtrack-bench: host benchmark of the control step and the whole cycle, with
+# the KDL + dynamic Eigen + JacobiSVD peer (docs/performance.md).
+# Include from platform_linux/CMakeLists.txt:
+#   include(${CMAKE_CURRENT_SOURCE_DIR}/bench/bench.cmake)
+# Paths are relative to this file, so it works from any directory.
+set(_camtrack_bench_dir ${CMAKE_CURRENT_LIST_DIR})
+add_executable(camtrack-bench
+  ${_camtrack_bench_dir}/bench_main.cpp
+  ${_camtrack_bench_dir}/inputs.cpp
+)
+target_include_directories(camtrack-bench PRIVATE ${_camtrack_bench_dir})
+target_link_libraries(camtrack-bench PRIVATE camtrack_firmware)
+target_compile_options(camtrack-bench PRIVATE -Wall -Wextra)
+
+# The peer: Orocos KDL (Debian liborocos-kdl-dev).  Without it the bench still
+# builds and times the firmware, and says that the peer is missing.
+# The library is looked up for the target (a cross build finds the host's
+# package file but no target library, and then builds without the peer).
+find_package(orocos_kdl QUIET)
+if(orocos_kdl_FOUND)
+  find_library(CAMTRACK_BENCH_KDL_LIBRARY NAMES orocos-kdl)
+  find_path(CAMTRACK_BENCH_KDL_INCLUDE kdl/chain.hpp)
+endif()
+if(orocos_kdl_FOUND AND CAMTRACK_BENCH_KDL_LIBRARY AND CAMTRACK_BENCH_KDL_INCLUDE)
+  target_sources(camtrack-bench PRIVATE ${_camtrack_bench_dir}/peer_kdl.cpp)
+  target_include_directories(camtrack-bench SYSTEM PRIVATE ${CAMTRACK_BENCH_KDL_INCLUDE} ${orocos_kdl_INCLUDE_DIRS})
+  target_link_libraries(camtrack-bench PRIVATE ${CAMTRACK_BENCH_KDL_LIBRARY})
+  target_compile_definitions(camtrack-bench PRIVATE CAMTRACK_BENCH_HAVE_KDL)
+else()
+  message(STATUS "camtrack-bench: Orocos KDL not found for this target (host: apt-get install liborocos-kdl-dev): "
+                 "built without the peer")
+endif()
+
+# Callgrind client requests (Debian valgrind package headers) for --count-only.
+include(CheckIncludeFileCXX)
+check_include_file_cxx(valgrind/callgrind.h CAMTRACK_HAVE_CALLGRIND_H)
+if(CAMTRACK_HAVE_CALLGRIND_H)
+  target_compile_definitions(camtrack-bench PRIVATE CAMTRACK_BENCH_HAVE_CALLGRIND)
+endif()

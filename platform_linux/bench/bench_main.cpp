@@ -1,0 +1,711 @@
+// camtrack-bench: host benchmark of the control step and of the whole cycle
+// (decode 6 DRIVE_FB + LEADER_A + LEADER_B, step, encode CMD_A, CMD_B, SYNC),
+// side by side with the KDL + dynamic Eigen + JacobiSVD peer (peer_kdl.hpp).
+//
+// Each timed call is bracketed by clock_gettime(CLOCK_MONOTONIC) (vDSO); the
+// median cost of an empty bracket is measured first and subtracted from every
+// sample.  Per class: median, 99.9th percentile and maximum over --steps calls
+// (cycling through --inputs distinct inputs), and the worst case of the code
+// itself: for every input the minimum of --reps back-to-back repetitions, then
+// the maximum of those minima over the inputs.
+//
+// --count-only N executes exactly N calls of one class and mode and nothing
+// else timed: platform_linux/bench/callgrind.sh runs it under callgrind with
+// --toggle-collect on the function of the mode to count instructions per call.
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <map>
+#include <random>
+#include <sched.h>
+#include <string>
+#include <unistd.h>
+#include <vector>
+
+#include "camtrack/controller.hpp"
+#include "camtrack/fastmath.hpp"
+#include "camtrack/protocol.hpp"
+#include "inputs.hpp"
+#ifdef CAMTRACK_BENCH_HAVE_KDL
+#include "peer_kdl.hpp"
+#endif
+#ifdef CAMTRACK_BENCH_HAVE_CALLGRIND
+#include <valgrind/callgrind.h>
+#endif
+
+using namespace camtrack;
+using namespace camtrack::bench;
+
+namespace camtrack::bench {
+
+/// The received frames of one cycle, pre-encoded, and the commanded state.
+struct CycleInput {
+    hal::CanFrame rx[8];
+    VecJ q_cmd;
+    VecJ dq_prev;
+    Vec3 leader_v;
+};
+
+struct CycleOutput {
+    hal::CanFrame tx[3];
+    VecJ q_fb;
+    StepOutput step;
+    int rejected = 0;
+};
+
+/// One firmware cycle without the bus: decode what arrived, run the step on the
+/// decoded leader position, encode the commands and SYNC.
+__attribute__((noinline)) void control_cycle(const Controller& c, const proto::Ids& ids, const CycleInput& ci,
+                                             std::uint8_t counter, CycleOutput& co) {
+    proto::Message m;
+    StepInput in;
+    in.q = ci.q_cmd;
+    in.dq_prev = ci.dq_prev;
+    in.target.v = ci.leader_v;
+    co.rejected = 0;
+    for (const hal::CanFrame& f : ci.rx) {
+        if (proto::decode(ids, f, m) != proto::DecodeResult::Ok) {
+            ++co.rejected;
+            continue;
+        }
+        switch (m.kind) {
+            case proto::Kind::DriveFeedback: co.q_fb[m.feedback.drive] = m.feedback.position; break;
+            case proto::Kind::LeaderA:
+                in.target.p.x() = m.leader_a.x;
+                in.target.p.y() = m.leader_a.y;
+                break;
+            case proto::Kind::LeaderB: in.target.p.z() = m.leader_b.z; break;
+            default: ++co.rejected; break;
+        }
+    }
+    c.step(in, co.step);
+    proto::Command cmd;
+    cmd.enable = true;
+    for (int j = 0; j < 3; ++j) cmd.dq[j] = co.step.dq[j];
+    if (proto::encode_command(ids, proto::CommandGroup::A, cmd, counter, co.tx[0]) != proto::EncodeResult::Ok) ++co.rejected;
+    for (int j = 0; j < 3; ++j) cmd.dq[j] = co.step.dq[3 + j];
+    if (proto::encode_command(ids, proto::CommandGroup::B, cmd, counter, co.tx[1]) != proto::EncodeResult::Ok) ++co.rejected;
+    proto::Sync sync;
+    sync.state = proto::ControllerState::Tracking;
+    sync.cycle = counter;
+    if (proto::encode_sync(ids, sync, counter, co.tx[2]) != proto::EncodeResult::Ok) ++co.rejected;
+}
+
+}  // namespace camtrack::bench
+
+namespace {
+
+#ifdef CAMTRACK_BENCH_HAVE_KDL
+__attribute__((noinline)) void peer_step(PeerKdl& peer, const StepInput& in, Eigen::VectorXd& qdot, Eigen::VectorXd& dq) {
+    peer.step(in, qdot, dq);
+}
+#endif
+
+struct Options {
+    long steps = 100000;
+    int reps = 20;
+    int inputs = 4096;
+    std::uint64_t seed = 1;
+    std::vector<InputClass> classes;
+    long count_only = -1;
+    std::string mode = "step";  // count-only: step | cycle | peer
+    std::string json;
+    std::string ir_file;
+    int cpu = -1;
+    bool peer = true;
+    std::string model = "kr16";
+};
+
+void usage(FILE* f) {
+    std::fprintf(f,
+                 "usage: camtrack-bench [options]\n"
+                 "  --steps N        timed calls per class and mode (default 100000)\n"
+                 "  --reps K         repetitions per input for the min-of-K worst case (default 20)\n"
+                 "  --inputs M       distinct inputs per class (default 4096)\n"
+                 "  --class NAME     only this class (repeatable): random projection singular limits saturated\n"
+                 "  --seed S         input seed (default 1)\n"
+                 "  --json FILE      write the results as JSON\n"
+                 "  --ir FILE        instruction counts from callgrind.sh (class mode ir lines) to add to the table\n"
+                 "  --cpu N          pin to CPU N\n"
+                 "  --model NAME     kr16 (default) or kr16-tilted: the KR16 on a base tilted by 0.3 rad about\n"
+                 "                   (1, 2, 3) and a camera mount rotated too, so the model has fixed rotations and\n"
+                 "                   the step takes its general-model code (checks it against the peer)\n"
+                 "  --no-peer        skip the KDL peer (and its equivalence check)\n"
+                 "  --count-only N   execute exactly N calls of one --class in --mode step|cycle|peer, no timing\n"
+                 "                   (for callgrind.sh), then exit\n"
+                 "  --mode MODE      with --count-only: step (default), cycle or peer\n"
+                 "  --help           this text\n");
+}
+
+bool parse_long(const char* s, long& out) {
+    char* end = nullptr;
+    errno = 0;
+    const long v = std::strtol(s, &end, 10);
+    if (errno != 0 || end == s || *end != '\0') return false;
+    out = v;
+    return true;
+}
+
+bool parse(int argc, char** argv, Options& o) {
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        auto need = [&](long& v) {
+            if (i + 1 >= argc || !parse_long(argv[i + 1], v)) {
+                std::fprintf(stderr, "camtrack-bench: %s needs an integer\n", a.c_str());
+                return false;
+            }
+            ++i;
+            return true;
+        };
+        auto need_str = [&](std::string& v) {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "camtrack-bench: %s needs a value\n", a.c_str());
+                return false;
+            }
+            v = argv[++i];
+            return true;
+        };
+        long v = 0;
+        std::string s;
+        if (a == "--help" || a == "-h") {
+            usage(stdout);
+            std::exit(0);
+        } else if (a == "--steps") {
+            if (!need(v) || v < 1) return false;
+            o.steps = v;
+        } else if (a == "--reps") {
+            if (!need(v) || v < 1) return false;
+            o.reps = static_cast<int>(v);
+        } else if (a == "--inputs") {
+            if (!need(v) || v < 1) return false;
+            o.inputs = static_cast<int>(v);
+        } else if (a == "--seed") {
+            if (!need(v)) return false;
+            o.seed = static_cast<std::uint64_t>(v);
+        } else if (a == "--cpu") {
+            if (!need(v)) return false;
+            o.cpu = static_cast<int>(v);
+        } else if (a == "--count-only") {
+            if (!need(v) || v < 1) return false;
+            o.count_only = v;
+        } else if (a == "--class") {
+            if (!need_str(s)) return false;
+            InputClass c;
+            if (!parse_class(s, c)) {
+                std::fprintf(stderr, "camtrack-bench: unknown class '%s'\n", s.c_str());
+                return false;
+            }
+            o.classes.push_back(c);
+        } else if (a == "--mode") {
+            if (!need_str(o.mode)) return false;
+            if (o.mode != "step" && o.mode != "cycle" && o.mode != "peer") {
+                std::fprintf(stderr, "camtrack-bench: unknown mode '%s'\n", o.mode.c_str());
+                return false;
+            }
+        } else if (a == "--model") {
+            if (!need_str(o.model)) return false;
+            if (o.model != "kr16" && o.model != "kr16-tilted") {
+                std::fprintf(stderr, "camtrack-bench: unknown model '%s'\n", o.model.c_str());
+                return false;
+            }
+        } else if (a == "--json") {
+            if (!need_str(o.json)) return false;
+        } else if (a == "--ir") {
+            if (!need_str(o.ir_file)) return false;
+        } else if (a == "--no-peer") {
+            o.peer = false;
+        } else {
+            std::fprintf(stderr, "camtrack-bench: unknown option '%s'\n", a.c_str());
+            return false;
+        }
+    }
+    if (o.classes.empty())
+        for (int i = 0; i < kClasses; ++i) o.classes.push_back(static_cast<InputClass>(i));
+    return true;
+}
+
+inline std::int64_t now_ns() {
+    timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+struct Stats {
+    double median = 0, p99 = 0, p999 = 0, max = 0, min = 0, worst_min_of_k = 0;
+    double batch_median = 0;  // median over batches of kBatch back-to-back calls of the mean per call
+    bool valid = false;
+};
+constexpr int kBatch = 64;
+
+double percentile(const std::vector<double>& sorted, double p) {
+    if (sorted.empty()) return 0.0;
+    std::size_t idx = static_cast<std::size_t>(std::ceil(p * static_cast<double>(sorted.size())));
+    if (idx > 0) --idx;
+    if (idx >= sorted.size()) idx = sorted.size() - 1;
+    return sorted[idx];
+}
+
+Stats summarize(std::vector<double> v, double worst) {
+    Stats s;
+    std::sort(v.begin(), v.end());
+    s.median = percentile(v, 0.5);
+    s.p99 = percentile(v, 0.99);
+    s.p999 = percentile(v, 0.999);
+    s.max = v.back();
+    s.min = v.front();
+    s.worst_min_of_k = worst;
+    s.valid = true;
+    return s;
+}
+
+/// Time `f(i)` for `steps` calls cycling over n inputs, and the min-of-K worst case.
+template <typename F>
+Stats time_calls(long steps, int reps, int n, double overhead, F&& f) {
+    std::vector<double> t(static_cast<std::size_t>(steps));
+    // warm-up
+    for (int i = 0; i < std::min(n, 2000); ++i) f(i);
+    for (long s = 0; s < steps; ++s) {
+        const int i = static_cast<int>(s % n);
+        const std::int64_t t0 = now_ns();
+        f(i);
+        const std::int64_t t1 = now_ns();
+        t[static_cast<std::size_t>(s)] = static_cast<double>(t1 - t0) - overhead;
+    }
+    // batches: the clock's granularity (kvm-clock: ~10 ns) and the bracket's
+    // cost divide by kBatch, so their median is the sharper central figure
+    std::vector<double> b(static_cast<std::size_t>(std::max(1L, steps / kBatch)));
+    long s = 0;
+    for (double& x : b) {
+        const std::int64_t t0 = now_ns();
+        for (int k = 0; k < kBatch; ++k, ++s) f(static_cast<int>(s % n));
+        const std::int64_t t1 = now_ns();
+        x = (static_cast<double>(t1 - t0) - overhead) / kBatch;
+    }
+    std::sort(b.begin(), b.end());
+    const double batch_median = percentile(b, 0.5);
+    double worst = 0.0;
+    for (int i = 0; i < n; ++i) {
+        double best = 1e30;
+        for (int k = 0; k < reps; ++k) {
+            const std::int64_t t0 = now_ns();
+            f(i);
+            const std::int64_t t1 = now_ns();
+            best = std::min(best, static_cast<double>(t1 - t0) - overhead);
+        }
+        worst = std::max(worst, best);
+    }
+    Stats st = summarize(std::move(t), worst);
+    st.batch_median = batch_median;
+    return st;
+}
+
+/// Mean cost of an empty clock_gettime bracket (the mean, not the median: the
+/// clock ticks in steps of about 10 ns here, and only the mean of the
+/// quantised readings is unbiased); readings above 1 us (interrupts) left out.
+double timer_overhead() {
+    double sum = 0.0;
+    long cnt = 0;
+    for (int i = 0; i < 400000; ++i) {
+        const std::int64_t t0 = now_ns();
+        const std::int64_t t1 = now_ns();
+        const double d = static_cast<double>(t1 - t0);
+        if (d < 1000.0) {
+            sum += d;
+            ++cnt;
+        }
+    }
+    return cnt ? sum / static_cast<double>(cnt) : 0.0;
+}
+
+std::vector<CycleInput> make_cycle_inputs(const std::vector<StepInput>& in, const proto::Ids& ids) {
+    std::vector<CycleInput> out(in.size());
+    for (std::size_t n = 0; n < in.size(); ++n) {
+        CycleInput& c = out[n];
+        const std::uint8_t counter = static_cast<std::uint8_t>(n % proto::kCounterModulo);
+        for (int j = 0; j < kJoints; ++j) {
+            proto::DriveFeedback fb;
+            fb.drive = static_cast<std::uint8_t>(j);
+            fb.status = proto::DriveStatus::Enabled;
+            fb.position = in[n].q[j];
+            if (proto::encode_drive_feedback(ids, fb, counter, c.rx[j]) != proto::EncodeResult::Ok) {
+                std::fprintf(stderr, "camtrack-bench: cannot encode drive feedback %g\n", fb.position);
+                std::exit(3);
+            }
+        }
+        proto::LeaderA la;
+        la.valid = true;
+        la.x = in[n].target.p.x();
+        la.y = in[n].target.p.y();
+        proto::LeaderB lb;
+        lb.z = in[n].target.p.z();
+        lb.age = 0.002;
+        if (proto::encode_leader_a(ids, la, counter, c.rx[6]) != proto::EncodeResult::Ok ||
+            proto::encode_leader_b(ids, lb, counter, c.rx[7]) != proto::EncodeResult::Ok) {
+            std::fprintf(stderr, "camtrack-bench: cannot encode leader sample\n");
+            std::exit(3);
+        }
+        c.q_cmd = in[n].q;
+        c.dq_prev = in[n].dq_prev;
+        c.leader_v = in[n].target.v;
+    }
+    return out;
+}
+
+struct ClassResult {
+    InputClass cls = InputClass::Random;
+    Stats step, cycle, peer;
+    double ratio = 0.0;         // peer median / step median
+    double max_rel_diff = -1.0; // qdot, peer vs firmware
+    double max_cond_ratio = -1.0; // over the inputs above 1e-9: max of diff / (10 sens) (must be <= 1)
+    int conditioned = 0;          // inputs above 1e-9 relative, within the conditioning allowance
+    double flag_frac[7] = {};
+    double ir_step = -1, ir_cycle = -1, ir_peer = -1;
+};
+
+const char* const kFlagNames[7] = {"task_undefined", "escaped",         "damped",         "speed_scaled",
+                                   "accel_limited",  "position_limited", "input_invalid"};
+
+std::map<std::string, double> read_ir(const std::string& file) {
+    std::map<std::string, double> m;
+    if (file.empty()) return m;
+    FILE* f = std::fopen(file.c_str(), "r");
+    if (!f) {
+        std::fprintf(stderr, "camtrack-bench: cannot read %s\n", file.c_str());
+        return m;
+    }
+    char cls[64], mode[64];
+    double ir = 0;
+    while (std::fscanf(f, "%63s %63s %lf", cls, mode, &ir) == 3) m[std::string(cls) + "/" + mode] = ir;
+    std::fclose(f);
+    return m;
+}
+
+void json_stats(FILE* f, const char* name, const Stats& s, bool comma) {
+    if (!s.valid) {
+        std::fprintf(f, "      \"%s\": null%s\n", name, comma ? "," : "");
+        return;
+    }
+    std::fprintf(f,
+                 "      \"%s\": {\"median_ns\": %.1f, \"p99_ns\": %.1f, \"p999_ns\": %.1f, \"max_ns\": %.1f, "
+                 "\"min_ns\": %.1f, \"worst_min_of_k_ns\": %.1f, \"batch_median_ns\": %.2f}%s\n",
+                 name, s.median, s.p99, s.p999, s.max, s.min, s.worst_min_of_k, s.batch_median, comma ? "," : "");
+}
+
+std::string read_first_line(const char* cmd) {
+    std::string out;
+    FILE* p = popen(cmd, "r");
+    if (!p) return out;
+    char buf[256];
+    if (std::fgets(buf, sizeof buf, p)) out = buf;
+    pclose(p);
+    while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
+    return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    Options o;
+    if (!parse(argc, argv, o)) {
+        usage(stderr);
+        return 2;
+    }
+    if (o.cpu >= 0) {
+        cpu_set_t set;
+        CPU_ZERO(&set);
+        CPU_SET(o.cpu, &set);
+        if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("camtrack-bench: sched_setaffinity");
+    }
+    RobotSpec spec = kr16_spec();
+    if (o.model == "kr16-tilted") {
+        spec.base.R = Mat3(Eigen::AngleAxisd(0.3, Vec3(1, 2, 3).normalized()));
+        spec.camera.R = Mat3(Eigen::AngleAxisd(0.2, Vec3(-1, 1, 0).normalized()));
+    }
+    RobotModel model;
+    if (build_model(spec, model) != ModelError::Ok) {
+        std::fprintf(stderr, "camtrack-bench: KR16 model refused\n");
+        return 3;
+    }
+    Controller ctl;
+    const ControllerParams params{};
+    if (ctl.configure(model, params) != ParamError::Ok) {
+        std::fprintf(stderr, "camtrack-bench: default parameters refused\n");
+        return 3;
+    }
+    const proto::Ids ids{};
+#ifdef CAMTRACK_BENCH_HAVE_KDL
+    PeerKdl peer(spec, ctl);
+    Eigen::VectorXd pq(kJoints), pdq(kJoints);
+#else
+    if (o.peer) {
+        std::fprintf(stderr, "camtrack-bench: built without Orocos KDL: no peer (install liborocos-kdl-dev)\n");
+        o.peer = false;
+    }
+#endif
+
+    // ------------------------------------------------------------ count-only
+    if (o.count_only > 0) {
+        if (o.classes.size() != 1) {
+            std::fprintf(stderr, "camtrack-bench: --count-only needs exactly one --class\n");
+            return 2;
+        }
+        const std::vector<StepInput> in = make_inputs(ctl, o.classes[0], o.inputs, o.seed);
+        const std::vector<CycleInput> cin = make_cycle_inputs(in, ids);
+        const int n = static_cast<int>(in.size());
+        StepOutput out;
+        CycleOutput co;
+        double sink = 0.0;
+        // callgrind.sh: --instr-atstart=no; instrumentation starts here, and
+        // --toggle-collect counts only inside the mode's function.
+#ifdef CAMTRACK_BENCH_HAVE_CALLGRIND
+        CALLGRIND_START_INSTRUMENTATION;
+#endif
+        if (o.mode == "step") {
+            for (long s = 0; s < o.count_only; ++s) {
+                ctl.step(in[static_cast<std::size_t>(s % n)], out);
+                sink += out.dq[0];
+            }
+        } else if (o.mode == "cycle") {
+            for (long s = 0; s < o.count_only; ++s) {
+                control_cycle(ctl, ids, cin[static_cast<std::size_t>(s % n)], static_cast<std::uint8_t>(s & 15), co);
+                sink += co.step.dq[0];
+            }
+        } else {
+#ifdef CAMTRACK_BENCH_HAVE_KDL
+            for (long s = 0; s < o.count_only; ++s) {
+                peer_step(peer, in[static_cast<std::size_t>(s % n)], pq, pdq);
+                sink += pdq[0];
+            }
+#else
+            std::fprintf(stderr, "camtrack-bench: no peer in this build\n");
+            return 3;
+#endif
+        }
+#ifdef CAMTRACK_BENCH_HAVE_CALLGRIND
+        CALLGRIND_STOP_INSTRUMENTATION;
+#endif
+        std::printf("%s %s %ld calls (checksum %.9g)\n", to_string(o.classes[0]), o.mode.c_str(), o.count_only, sink);
+        return 0;
+    }
+
+    // ------------------------------------------------------------ timing run
+    {
+        // the step's two-lane sin/cos must be bit for bit fast_sincos (tests/test_fastmath.cpp
+        // checks fast_sincos against libm): up to the sign of a zero
+        std::mt19937_64 rng(o.seed);
+        std::uniform_real_distribution<double> u(-8.0, 8.0);
+        long bad = 0;
+        for (int i = 0; i < 200000; ++i) {
+            const fastmath::d2 x = {u(rng), (i % 7 == 0) ? (i % 4) * kPi / 2 : u(rng)};
+            fastmath::d2 s2, c2;
+            fastmath::sincos2(x, s2, c2);
+            for (int l = 0; l < 2; ++l) {
+                const SinCos sc = fast_sincos(x[l]);
+                if (!(sc.s == s2[l]) || !(sc.c == c2[l])) ++bad;
+            }
+        }
+        if (bad != 0) {
+            std::fprintf(stderr, "camtrack-bench: FAIL: sincos2 differs from fast_sincos on %ld of 400000 angles\n", bad);
+            return 1;
+        }
+    }
+    const double overhead = timer_overhead();
+    const std::map<std::string, double> ir = read_ir(o.ir_file);
+    std::printf("camtrack-bench: %s, default ControllerParams; %ld timed calls per class and mode, %d inputs per "
+                "class, min of %d repetitions per input; mean clock_gettime bracket %.1f ns subtracted\n",
+                o.model == "kr16" ? "KR16" : "KR16 tilted (general-model code)", o.steps, o.inputs, o.reps, overhead);
+    std::vector<ClassResult> results;
+    bool equivalence_ok = true;
+    for (InputClass cls : o.classes) {
+        ClassResult r;
+        r.cls = cls;
+        const std::vector<StepInput> in = make_inputs(ctl, cls, o.inputs, o.seed);
+        const std::vector<CycleInput> cin = make_cycle_inputs(in, ids);
+        const int n = static_cast<int>(in.size());
+        StepOutput out;
+        CycleOutput co;
+        // flags of the class (what makes it hard)
+        long fc[7] = {};
+        for (const StepInput& s : in) {
+            ctl.step(s, out);
+            for (int b = 0; b < 7; ++b)
+                if (out.flags & (1u << b)) ++fc[b];
+        }
+        for (int b = 0; b < 7; ++b) r.flag_frac[b] = static_cast<double>(fc[b]) / n;
+#ifdef CAMTRACK_BENCH_HAVE_KDL
+        if (o.peer) {
+            // equivalence first: the law's qdot, relative to its largest component.
+            // At the singular view point the law itself is ill-conditioned: there
+            // a perturbation of q by 1e-15 rad (a few ulps) already moves qdot by
+            // up to 1e-7 relative, so no two implementations can agree to 1e-9.
+            // The allowance there is the firmware's own rounding sensitivity:
+            // pass if |dqdot| <= 1e-9 |qdot| or |dqdot| <= 10 * sens, with sens =
+            // max_k |qdot(q +- 1e-15 e_k) - qdot(q)|.  Both figures are reported.
+            double worst = 0.0, worst_ratio = 0.0, worst_allow = 0.0;
+            int worst_i = -1;
+            StepOutput pert;
+            for (int i = 0; i < n; ++i) {
+                const StepInput& si = in[static_cast<std::size_t>(i)];
+                ctl.step(si, out);
+                peer.step(si, pq, pdq);
+                const double scale = std::max(out.qdot.cwiseAbs().maxCoeff(), 1e-300);
+                const double diff = (out.qdot - VecJ(pq)).cwiseAbs().maxCoeff();
+                const double d = diff / scale;
+                worst = std::max(worst, d);
+                double ratio = d / 1e-9;
+                if (ratio > 1.0) {
+                    ++r.conditioned;
+                    double sens = 0.0;
+                    for (int j = 0; j < kJoints; ++j) {
+                        for (double e : {1e-15, -1e-15}) {
+                            StepInput sp = si;
+                            sp.q[j] += e;
+                            ctl.step(sp, pert);
+                            sens = std::max(sens, (pert.qdot - out.qdot).cwiseAbs().maxCoeff());
+                        }
+                    }
+                    ratio = std::min(ratio, diff / std::max(10.0 * sens, 1e-300));
+                    worst_allow = std::max(worst_allow, diff / std::max(10.0 * sens, 1e-300));
+                }
+                if (!(ratio <= worst_ratio)) {
+                    worst_ratio = ratio;
+                    worst_i = i;
+                }
+            }
+            r.max_cond_ratio = worst_allow;
+            r.max_rel_diff = worst;
+            if (!(worst_ratio <= 1.0)) {
+                equivalence_ok = false;
+                const StepInput& s = in[static_cast<std::size_t>(worst_i)];
+                ctl.step(s, out);
+                peer.step(s, pq, pdq);
+                std::fprintf(stderr,
+                             "camtrack-bench: FAIL: class %s input %d: firmware and KDL peer qdot differ by %.3g "
+                             "of the allowance\n  q      = %s\n  target = %.17g %.17g %.17g\n",
+                             to_string(cls), worst_i, worst_ratio,
+                             [&] {
+                                 static char b[256];
+                                 std::snprintf(b, sizeof b, "%.17g %.17g %.17g %.17g %.17g %.17g", s.q[0], s.q[1],
+                                               s.q[2], s.q[3], s.q[4], s.q[5]);
+                                 return b;
+                             }(),
+                             s.target.p.x(), s.target.p.y(), s.target.p.z());
+                for (int j = 0; j < kJoints; ++j)
+                    std::fprintf(stderr, "  qdot[%d] firmware %.17g peer %.17g\n", j, out.qdot[j], pq[j]);
+            }
+        }
+#endif
+        r.step = time_calls(o.steps, o.reps, n, overhead, [&](int i) { ctl.step(in[static_cast<std::size_t>(i)], out); });
+        std::uint8_t counter = 0;
+        r.cycle = time_calls(o.steps, o.reps, n, overhead, [&](int i) {
+            control_cycle(ctl, ids, cin[static_cast<std::size_t>(i)], counter, co);
+            counter = static_cast<std::uint8_t>((counter + 1) & 15);
+        });
+        if (co.rejected != 0) {
+            std::fprintf(stderr, "camtrack-bench: FAIL: the cycle rejected %d frames\n", co.rejected);
+            return 1;
+        }
+#ifdef CAMTRACK_BENCH_HAVE_KDL
+        if (o.peer) {
+            r.peer = time_calls(o.steps, std::max(1, o.reps / 4), n, overhead,
+                                [&](int i) { peer_step(peer, in[static_cast<std::size_t>(i)], pq, pdq); });
+            r.ratio = r.peer.batch_median / r.step.batch_median;
+        }
+#endif
+        const std::string cn = to_string(cls);
+        if (ir.count(cn + "/step")) r.ir_step = ir.at(cn + "/step");
+        if (ir.count(cn + "/cycle")) r.ir_cycle = ir.at(cn + "/cycle");
+        if (ir.count(cn + "/peer")) r.ir_peer = ir.at(cn + "/peer");
+        results.push_back(r);
+    }
+
+    // ------------------------------------------------------------ table
+    auto ir_str = [](double v) {
+        static char b[8][32];
+        static int k = 0;
+        k = (k + 1) % 8;
+        if (v < 0) std::snprintf(b[k], sizeof b[k], "%s", "-");
+        else std::snprintf(b[k], sizeof b[k], "%.0f", v);
+        return b[k];
+    };
+    std::printf("\n%-11s | %-46s | %-46s | %-33s\n", "", "control step (ns)",
+                "whole cycle: decode 8, step, encode 3 (ns)", "KDL + JacobiSVD peer (ns)");
+    std::printf("%-11s | %7s %7s %7s %8s %12s | %7s %7s %7s %8s %12s | %7s %7s %8s %7s\n", "class", "median", "batch",
+                "p99.9", "max", "min-of-K max", "median", "batch", "p99.9", "max", "min-of-K max", "median", "batch",
+                "p99.9", "ratio");
+    for (const ClassResult& r : results) {
+        std::printf("%-11s | %7.1f %7.1f %7.1f %8.0f %12.1f | %7.1f %7.1f %7.1f %8.0f %12.1f | %7.1f %7.1f %8.1f %6.1fx\n",
+                    to_string(r.cls), r.step.median, r.step.batch_median, r.step.p999, r.step.max,
+                    r.step.worst_min_of_k, r.cycle.median, r.cycle.batch_median, r.cycle.p999, r.cycle.max,
+                    r.cycle.worst_min_of_k, r.peer.median, r.peer.batch_median, r.peer.p999, r.ratio);
+    }
+    std::printf("(median, p99.9, max: single calls, %ld per class; batch: median of the mean per call over batches of "
+                "%d calls; min-of-K max: the largest over the inputs of the fastest of K repetitions; ratio: peer "
+                "batch / step batch)\n",
+                o.steps, kBatch);
+    std::printf("\n%-11s | %10s %10s %10s | %12s %10s | %s\n", "class", "Ir step", "Ir cycle", "Ir peer", "qdot rel diff",
+                "> 1e-9 *", "flags (fraction of inputs)");
+    for (const ClassResult& r : results) {
+        std::string fl;
+        for (int b = 0; b < 7; ++b) {
+            if (r.flag_frac[b] <= 0.0) continue;
+            char buf[64];
+            std::snprintf(buf, sizeof buf, "%s%s %.2f", fl.empty() ? "" : ", ", kFlagNames[b], r.flag_frac[b]);
+            fl += buf;
+        }
+        char diff[32];
+        if (r.max_rel_diff < 0) std::snprintf(diff, sizeof diff, "-");
+        else std::snprintf(diff, sizeof diff, "%.2e", r.max_rel_diff);
+        std::printf("%-11s | %10s %10s %10s | %12s %10d | %s\n", to_string(r.cls), ir_str(r.ir_step), ir_str(r.ir_cycle),
+                    ir_str(r.ir_peer), diff, r.conditioned, fl.c_str());
+    }
+
+    // ------------------------------------------------------------ JSON
+    if (!o.json.empty()) {
+        FILE* f = std::fopen(o.json.c_str(), "w");
+        if (!f) {
+            std::fprintf(stderr, "camtrack-bench: cannot write %s\n", o.json.c_str());
+            return 1;
+        }
+        const std::string cpu = read_first_line("lscpu | sed -n 's/^Model name: *//p'");
+        const std::string kernel = read_first_line("uname -r");
+        std::fprintf(f, "{\n  \"benchmark\": \"camtrack-bench\",\n");
+        std::fprintf(f, "  \"machine\": {\"cpu\": \"%s\", \"kernel\": \"%s\", \"online_cpus\": %ld},\n", cpu.c_str(),
+                     kernel.c_str(), sysconf(_SC_NPROCESSORS_ONLN));
+        std::fprintf(f,
+                     "  \"config\": {\"steps\": %ld, \"reps\": %d, \"inputs\": %d, \"seed\": %llu, "
+                     "\"timer_overhead_ns\": %.1f, \"model\": \"%s\", \"params\": \"default\"},\n",
+                     o.steps, o.reps, o.inputs, static_cast<unsigned long long>(o.seed), overhead, o.model.c_str());
+        std::fprintf(f, "  \"equivalence_ok\": %s,\n  \"classes\": {\n", equivalence_ok ? "true" : "false");
+        for (std::size_t k = 0; k < results.size(); ++k) {
+            const ClassResult& r = results[k];
+            std::fprintf(f, "    \"%s\": {\n", to_string(r.cls));
+            json_stats(f, "step", r.step, true);
+            json_stats(f, "cycle", r.cycle, true);
+            json_stats(f, "peer", r.peer, true);
+            std::fprintf(f, "      \"peer_ratio\": %.2f,\n", r.ratio);
+            std::fprintf(f, "      \"peer_ratio_single_call_medians\": %.2f,\n",
+                         r.step.median > 0 ? r.peer.median / r.step.median : 0.0);
+            std::fprintf(f, "      \"qdot_max_rel_diff\": %.3e,\n", r.max_rel_diff);
+            std::fprintf(f, "      \"qdot_inputs_above_1e-9_within_conditioning\": %d,\n", r.conditioned);
+            std::fprintf(f, "      \"qdot_worst_diff_over_allowance\": %.3e,\n", r.max_cond_ratio);  // inputs above 1e-9 only
+            std::fprintf(f, "      \"ir_per_call\": {\"step\": %.1f, \"cycle\": %.1f, \"peer\": %.1f},\n", r.ir_step,
+                         r.ir_cycle, r.ir_peer);
+            std::fprintf(f, "      \"flags\": {");
+            for (int b = 0; b < 7; ++b) std::fprintf(f, "%s\"%s\": %.4f", b ? ", " : "", kFlagNames[b], r.flag_frac[b]);
+            std::fprintf(f, "}\n    }%s\n", k + 1 < results.size() ? "," : "");
+        }
+        std::fprintf(f, "  }\n}\n");
+        std::fclose(f);
+        std::printf("\nwrote %s\n", o.json.c_str());
+    }
+    if (!equivalence_ok) {
+        std::fprintf(stderr, "camtrack-bench: FAIL: the KDL peer does not reproduce the firmware's qdot (> 1e-9)\n");
+        return 1;
+    }
+    return 0;
+}

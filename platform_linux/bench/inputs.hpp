@@ -1,0 +1,30 @@
+// camtrack-bench: the input classes.  Every class is generated from a fixed
+// seed, so a class is the same list of inputs in every run (the instruction
+// counts depend on that).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "camtrack/controller.hpp"
+
+namespace camtrack::bench {
+
+enum class InputClass : std::uint8_t {
+    Random = 0,      ///< random state inside the soft limits, target 0.3-5 m away in any direction
+    Projection = 1,  ///< target behind the camera: view error 180 - 10^U(-3,0) deg (> 179 deg)
+    Singular = 2,    ///< stretched elbow, target at (within 1e-3 m of) p_s of Proposition 1
+    Limits = 3,      ///< every joint inside its avoidance band, a third of them at the soft limit
+    Saturated = 4,   ///< large view error, target 3-5 m away, moving at full speed: speed scaling active
+};
+constexpr int kClasses = 5;
+
+const char* to_string(InputClass c);
+bool parse_class(const std::string& name, InputClass& out);
+
+/// `n` inputs of class `c` for controller `ctl` (KR16 model, default params).
+/// Every target lies within the leader frame's range (|x|,|y|,|z| < 8 m).
+std::vector<StepInput> make_inputs(const Controller& ctl, InputClass c, int n, std::uint64_t seed);
+
+}  // namespace camtrack::bench
