@@ -71,14 +71,10 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
     // that sees no SYNC for 1.5 cycles stops on its own (drive watchdog)
     if (last_sync_s_ >= 0) {
         const double gap = now_s - last_sync_s_;
+        plant_.advance(gap);  // the reference stops at the end of the increment
         if (gap > 1.5 * T) {
-            plant_.advance(T);
-            plant_.hold();
-            plant_.advance(gap - T);
             have_prev_ = false;
             ++stats_.drive_watchdog_stops;
-        } else {
-            plant_.advance(gap);
         }
     }
     last_sync_s_ = now_s;

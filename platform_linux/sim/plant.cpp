@@ -1,5 +1,6 @@
 #include "plant.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace camtrack::sim {
@@ -9,7 +10,10 @@ void DrivePlant::advance(double dt) {
     const double h = dt / n;
     const double alpha = 1.0 - std::exp(-h / p_.servo_tau_s);
     for (int i = 0; i < n; ++i) {
-        ref_ += rate_ * h;
+        for (int j = 0; j < kJoints; ++j) {  // toward goal_, never past it
+            const double r = ref_[j] + rate_[j] * h;
+            ref_[j] = rate_[j] > 0 ? std::min(r, goal_[j]) : rate_[j] < 0 ? std::max(r, goal_[j]) : ref_[j];
+        }
         q_ += alpha * (ref_ - q_);
     }
 }

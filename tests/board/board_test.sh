@@ -25,7 +25,7 @@ case "$TEST" in
   tracking)
     run "$D/paper" tracking 30 -- --no-feedforward
     run "$D/ff" tracking 30
-    "$PY" "$HERE/check_closed_loop.py" tracking --noff "$D/paper" --ff "$D/ff"
+    "$PY" "$HERE/check_closed_loop.py" tracking --noff "$D/paper" --ff "$D/ff" ${CONFIG:+--config "$CONFIG"}
     ;;
   inject)
     # frames nobody here wrote, injected with can-utils' cansend while the loop runs:

@@ -15,6 +15,8 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 DECODER = os.path.join(ROOT, "tests", "tools", "candump_decode.py")
+sys.path.insert(0, HERE)
+import board_config  # noqa: E402
 
 results = []
 
@@ -76,9 +78,13 @@ def cmd_tracking(a):
             return msgs.get(m, {}).get("rate_hz", 0.0)
         def count(m, k):
             return msgs.get(m, {}).get(k, 0)
-        for m, hz in (("SYNC", 250), ("CMD_A", 250), ("CMD_B", 250), ("DRIVE_FB_1", 250), ("DRIVE_FB_6", 250),
-                      ("LEADER_A", 250), ("LEADER_B", 250), ("CTRL_STATUS", 10), ("CTRL_DIAG", 10)):
-            check("%s: candump sees %s at %d Hz" % (label, m, hz), abs(rate(m) - hz) < 0.1 * hz,
+        cfg = board_config.load(a.config)
+        cyc = 1.0 / cfg[("control", "cycle_s")]
+        lead = 1.0 / cfg[("simulator", "leader_period_s")]
+        status = cyc / cfg[("can", "status_period_cycles")]
+        for m, hz in (("SYNC", cyc), ("CMD_A", cyc), ("CMD_B", cyc), ("DRIVE_FB_1", cyc), ("DRIVE_FB_6", cyc),
+                      ("LEADER_A", lead), ("LEADER_B", lead), ("CTRL_STATUS", status), ("CTRL_DIAG", status)):
+            check("%s: candump sees %s at %g Hz" % (label, m, hz), abs(rate(m) - hz) < 0.1 * hz,
                   "%.1f Hz, %d frames" % (rate(m), count(m, "count")))
         bad = sum(count(m, "crc_failures") + count(m, "wrong_length") + count(m, "out_of_range") for m in msgs)
         check("%s: every recorded frame passes the DBC decoder's checks" % label, bad == 0, "%d bad" % bad)
@@ -185,6 +191,7 @@ def main():
     t = sub.add_parser("tracking")
     t.add_argument("--noff", required=True)
     t.add_argument("--ff", required=True)
+    t.add_argument("--config", help="the camtrack YAML file the runs used (expected frame rates)")
     ap = sub.add_parser("approach")
     ap.add_argument("--dir", required=True)
     a = p.parse_args()

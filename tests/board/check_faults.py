@@ -16,6 +16,9 @@ import os
 import subprocess
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import board_config  # noqa: E402
+
 TRACKING, HOLDING, STOPPING, FAULT = 1, 2, 3, 4
 results = []
 summary_rows = []
@@ -101,12 +104,12 @@ def main():
     a = p.parse_args()
     os.makedirs(a.work, exist_ok=True)
     R = Runner(a)
-    cycle = 0.004
-    if a.config:
-        for line in open(a.config):
-            if line.strip().startswith("cycle_s:"):
-                cycle = float(line.split(":")[1].split("#")[0])
-    stale, timeout, recovery = 3, 2, 250
+    cfg = board_config.load(a.config)
+    cycle = cfg[("control", "cycle_s")]
+    stale = int(cfg[("watchdog", "leader_stale_cycles")])
+    timeout = int(cfg[("watchdog", "drive_timeout_cycles")])
+    print("INFO bounds from %s: cycle %g s, leader stale %d cycles, drive timeout %d cycles"
+          % (a.config or "the built-in defaults", cycle, stale, timeout))
     want = lambda n: a.only in (None, n)
 
     if want("loss"):

@@ -41,7 +41,7 @@ ENVS=()
 for v in CAMTRACK_INJECT CAMTRACK_INJECT_AFTER CAMTRACK_CONFIG; do
   [ -n "${!v:-}" ] && ENVS+=(--env "$v=${!v}")
 done
-bash "$ROOT/toolchain/board/board.sh" run --share "$OUT" --timeout "${CAMTRACK_BOARD_TIMEOUT:-900}" "${ENVS[@]}" -- \
+bash "$ROOT/toolchain/board/board.sh" run --share "$OUT" --timeout "${CAMTRACK_BOARD_TIMEOUT:-900}" --smp "${CAMTRACK_BOARD_SMP:-2}" "${ENVS[@]}" -- \
   sh "$OUT/bin/guest_closed_loop.sh" "$OUT/bin" "$OUT" "$@"
 rc=$?
 set -e
