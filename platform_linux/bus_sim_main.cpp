@@ -69,7 +69,7 @@ int main(int argc, char** argv) {
     int priority = 0, cpu = -1;
     bool list = false;
     sim::FaultPlan fp;
-    std::string leader_stop, silent_drive, fault_drive;
+    std::string leader_stop, silent_drive, fault_drive, shares_window;
     app.add_option("--can", iface, "CAN interface (default: can.interface from the configuration, else vcan0)");
     app.add_option("--scenario", scenario, "scenario (see --list)")->capture_default_str();
     app.add_flag("--list", list, "list the scenarios and exit");
@@ -96,9 +96,11 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(0.0, 1.0));
     g->add_option("--duplicate-leader", fp.duplicate_leader, "share of LEADER frames sent twice")
         ->check(CLI::Range(0.0, 1.0));
+    g->add_option("--shares-window", shares_window,
+                  "FROM:TO seconds: the drop, corrupt and duplicate shares apply only then (default: always)");
     g->add_option("--leader-stop", leader_stop, "FROM:TO seconds: the leader is silent");
     g->add_option("--silent-drive", silent_drive, "N:FROM:TO: drive N (1..6) does not answer");
-    g->add_option("--fault-drive", fault_drive, "N:AT: drive N (1..6) reports a fault from AT s until disabled");
+    g->add_option("--fault-drive", fault_drive, "N:AT: drive N (1..6) reports a fault once, at AT s, until disabled (reset)");
     g->add_option("--leader-jump", fp.jump_at_s, "AT: one leader sample 1 m off");
     // a fault plan file contributes its lines as options, parsed together with the command line
     std::vector<std::string> args(argv + 1, argv + argc);
@@ -123,6 +125,11 @@ int main(int argc, char** argv) {
     if (list) {
         for (const sim::Scenario& s : sim::scenarios()) std::printf("%-22s %s\n", s.name.c_str(), s.description.c_str());
         return 0;
+    }
+    if (!shares_window.empty() && !parse_window(shares_window, fp.shares_from_s, fp.shares_to_s)) {
+        std::fprintf(stderr, "camtrack-bus-sim: --shares-window needs FROM:TO seconds, got '%s'\n",
+                     shares_window.c_str());
+        return 2;
     }
     if (!leader_stop.empty() && !parse_window(leader_stop, fp.leader_stop_from_s, fp.leader_stop_to_s)) {
         std::fprintf(stderr, "camtrack-bus-sim: --leader-stop needs FROM:TO seconds, got '%s'\n", leader_stop.c_str());

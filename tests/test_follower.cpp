@@ -151,6 +151,34 @@ TEST_CASE("a silent drive: controlled stop within 2 cycles, fault, then recovery
     CHECK(r.follower.state() == ControllerState::Tracking);
 }
 
+TEST_CASE("recovery counts cycles without a fault condition: single late feedbacks do not restart it",
+          "[follower][faults]") {
+    // after a silent drive, 2 % of the feedback frames are lost (seeded): a
+    // drive misses one cycle now and then (below drive_timeout_cycles, not a
+    // fault), so a recovery that wanted every frame of 50 cycles would almost
+    // never end ((0.98^6)^50 = 0.2 %)
+    sim::FaultPlan fp;
+    fp.seed = 7;
+    std::printf("recovery with 2 %% feedback loss: fault plan seed %u\n", fp.seed);
+    fp.silent_drive = 2;
+    fp.silent_from_s = 1.0;
+    fp.silent_to_s = 1.5;
+    fp.drop_feedback = 0.02;
+    fp.shares_from_s = 1.5;
+    FollowerConfig c = defaults();
+    c.watchdog.recovery_cycles = 50;
+    Rig r("tracking", c, fp);
+    r.run(1500);
+    const long fault = r.first(ControllerState::Fault);
+    REQUIRE(fault > 0);
+    const long again = r.first(ControllerState::Tracking, fault);
+    REQUIRE(again > 0);
+    CHECK(again * r.T >= 1.5);
+    CHECK(again * r.T <= 1.5 + 3 * 50 * r.T);
+    CHECK(r.peers.stats().injected_drop > 100);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
 TEST_CASE("a drive fault: controlled stop, fault, drive reset by disabling, recovery", "[follower][faults]") {
     sim::FaultPlan fp;
     fp.fault_drive = 4;

@@ -260,8 +260,10 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
             }
             return;
         case ControllerState::Fault: {
+            // healthy: no fault condition holds (a feedback missing for fewer than
+            // drive_timeout_cycles is not one), and every drive has answered
             bool healthy = drive_code == FaultCode::None;
-            for (int i = 0; i < kJoints; ++i) healthy = healthy && fb_seen_[i] && fb_missing_[i] == 0;
+            for (int i = 0; i < kJoints; ++i) healthy = healthy && fb_seen_[i];
             if (stop_requested_) return;
             if (healthy) {
                 if (++healthy_cycles_ >= w.recovery_cycles) {

@@ -25,7 +25,12 @@ hal::CanFrame BusPeers::corrupted(const hal::CanFrame& f, unsigned bit) {
     return c;
 }
 
-void BusPeers::send(hal::CanBus& bus, const hal::CanFrame& f, double p_drop, double p_corrupt, double p_dup) {
+void BusPeers::send(hal::CanBus& bus, const hal::CanFrame& f, double now_s, double p_drop, double p_corrupt,
+                    double p_dup) {
+    if (now_s < o_.faults.shares_from_s || now_s >= o_.faults.shares_to_s) {
+        bus.send(f);
+        return;
+    }
     if (p_drop > 0 && u_(rng_) < p_drop) {
         ++stats_.injected_drop;
         return;
@@ -107,7 +112,8 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
         ++stats_.commands_applied;
     }
     if (fp.fault_drive >= 0 && fp.fault_drive < kJoints && now_s >= fp.fault_at_s && fp.fault_at_s >= 0 &&
-        status_[fp.fault_drive] == proto::DriveStatus::Enabled) {
+        status_[fp.fault_drive] == proto::DriveStatus::Enabled && !fault_injected_) {
+        fault_injected_ = true;  // once: after the reset by disabling, the drive works again
         status_[fp.fault_drive] = proto::DriveStatus::Fault;
         fault_code_[fp.fault_drive] = 2;
     }
@@ -179,7 +185,7 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
         fb.position = plant_.actual()[i];
         hal::CanFrame f;
         if (proto::encode_drive_feedback(o_.ids, fb, m.counter, f) == proto::EncodeResult::Ok) {
-            send(bus, f, fp.drop_feedback, fp.corrupt_feedback, fp.duplicate_feedback);
+            send(bus, f, now_s, fp.drop_feedback, fp.corrupt_feedback, fp.duplicate_feedback);
             ++stats_.feedback_sent;
         }
     }
@@ -218,8 +224,8 @@ void BusPeers::poll(double now_s, hal::CanBus& bus) {
             proto::encode_leader_b(o_.ids, b, ctr, fb) != proto::EncodeResult::Ok)
             continue;
         // a dropped or corrupted half loses the whole sample
-        send(bus, fa, fp.drop_leader, fp.corrupt_leader, fp.duplicate_leader);
-        send(bus, fb, fp.drop_leader, fp.corrupt_leader, fp.duplicate_leader);
+        send(bus, fa, now_s, fp.drop_leader, fp.corrupt_leader, fp.duplicate_leader);
+        send(bus, fb, now_s, fp.drop_leader, fp.corrupt_leader, fp.duplicate_leader);
         ++stats_.leader_samples_sent;
     }
 }

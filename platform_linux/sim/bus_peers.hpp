@@ -32,11 +32,12 @@ struct FaultPlan {
     double drop_feedback = 0, drop_leader = 0;        ///< share of frames not sent
     double corrupt_feedback = 0, corrupt_leader = 0;  ///< share sent with one bit flipped in the CRC'd payload
     double duplicate_feedback = 0, duplicate_leader = 0;  ///< share sent twice
+    double shares_from_s = 0, shares_to_s = 1e300;    ///< the three shares above apply in this window only
     double leader_stop_from_s = -1, leader_stop_to_s = -1;  ///< leader silent in this window
     int silent_drive = -1;                            ///< 0..5: this drive stops answering ...
     double silent_from_s = -1, silent_to_s = -1;      ///< ... in this window
     int fault_drive = -1;                             ///< 0..5: this drive reports a fault ...
-    double fault_at_s = -1;                           ///< ... from this time until disabled
+    double fault_at_s = -1;                           ///< ... once, at this time, until disabled
     double jump_at_s = -1;                            ///< the leader publishes one sample 1 m off at this time
     bool any() const;
 };
@@ -88,10 +89,11 @@ public:
 
 private:
     void on_sync(const proto::Message& m, double now_s, hal::CanBus& bus);
-    void send(hal::CanBus& bus, const hal::CanFrame& f, double p_drop, double p_corrupt, double p_dup);
+    void send(hal::CanBus& bus, const hal::CanFrame& f, double now_s, double p_drop, double p_corrupt, double p_dup);
 
     PeerOptions o_;
     DrivePlant plant_;
+    bool fault_injected_ = false;
     Recorder rec_;
     PeerStats stats_{};
     std::mt19937_64 rng_;

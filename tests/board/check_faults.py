@@ -52,11 +52,19 @@ def first(rows, pred, start=0):
     return None
 
 
-def inject_time(d):
+def marked(name, command):
+    """COMMAND between two readings of /proc/uptime (the shell's own read: no
+    process started), logged as 'mark NAME BEFORE AFTER' in inject.log."""
+    return ("read a _ </proc/uptime; %s; read b _ </proc/uptime; echo \"mark %s $a $b\"" % (command, name))
+
+
+def mark(d, name):
+    """(before, after) of the marked command NAME: CLOCK_MONOTONIC seconds, 10 ms resolution."""
     with open(os.path.join(d, "inject.log")) as f:
         for line in f:
-            if line.startswith("start "):
-                return float(line.split()[1])
+            w = line.split()
+            if len(w) == 4 and w[0] == "mark" and w[1] == name:
+                return float(w[2]), float(w[3])
     return None
 
 
@@ -113,7 +121,7 @@ def main():
     want = lambda n: a.only in (None, n)
 
     if want("loss"):
-        d = R.run("loss", 8, ["--seed", "5", "--drop-feedback", "0.01", "--drop-leader", "0.05", "--corrupt-feedback",
+        d = R.run("loss", 8, ["--seed", "5", "--shares-window", "0.5:7", "--drop-feedback", "0.01", "--drop-leader", "0.05", "--corrupt-feedback",
                               "0.01", "--corrupt-leader", "0.02", "--duplicate-feedback", "0.02", "--duplicate-leader", "0.02"])
         r, f = R.common("loss", d)
         check("loss: every corrupted frame rejected as a CRC mismatch", f["rejected_crc"] == r["injected_corrupt"],
@@ -121,12 +129,19 @@ def main():
         check("loss: every duplicated frame rejected as a repeated counter",
               f["rejected_counter_repeated"] == r["injected_duplicate"],
               "%d counted, %d injected" % (f["rejected_counter_repeated"], r["injected_duplicate"]))
+        check("loss: every dropped or corrupted frame seen as a gap in the alive counters",
+              f["counter_gaps_frames"] == r["injected_drop"] + r["injected_corrupt"],
+              "%d gaps counted, %d dropped + %d corrupted" % (f["counter_gaps_frames"], r["injected_drop"],
+                                                              r["injected_corrupt"]))
         check("loss: frames were really injected", r["injected_corrupt"] > 10 and r["injected_duplicate"] > 10
               and r["injected_drop"] > 10, "drop %d corrupt %d duplicate %d" % (r["injected_drop"], r["injected_corrupt"],
                                                                                   r["injected_duplicate"]))
-        summary_rows.append(("5 % leader / 1 % feedback loss, 2 % corruption and duplication",
-                             r["injected_drop"] + r["injected_corrupt"] + r["injected_duplicate"],
-                             f["rejected_crc"] + f["rejected_counter_repeated"], "counted exactly"))
+        summary_rows.append(("frames dropped (5 % leader, 1 % feedback)", r["injected_drop"],
+                             f["counter_gaps_frames"] - f["rejected_crc"], "counter gaps, counted exactly"))
+        summary_rows.append(("frames corrupted, one bit (2 % leader, 1 % feedback)", r["injected_corrupt"],
+                             f["rejected_crc"], "CRC mismatch, counted exactly"))
+        summary_rows.append(("frames duplicated (2 % each)", r["injected_duplicate"], f["rejected_counter_repeated"],
+                             "repeated counter, counted exactly"))
 
     if want("leader-stop"):
         d = R.run("leader-stop", 8, ["--leader-stop", "2:3"])
@@ -178,38 +193,48 @@ def main():
               "%d counted, %d injected" % (f["rejected_leader_jump"], r["injected_jump"]))
         summary_rows.append(("leader position jumps 1 m", r["injected_jump"], f["rejected_leader_jump"], "rejected"))
 
+    # The follower's fault must come within 2 cycles of the moment the fault is
+    # on the bus.  That moment lies between the two /proc/uptime readings around
+    # the command that makes it (10 ms resolution): the check takes the later
+    # one (when the command has returned, the fault is there) and prints both.
+    def reaction(d, name, code):
+        rows = follower_rows(d)
+        m = mark(d, name)
+        k = first(rows, lambda x: x[2] == code and m is not None and x[0] >= m[0] - 0.011)
+        if k is None or m is None:
+            return None, "never (mark %s)" % (m,)
+        late = rows[k][0] - m[1]
+        return late, "fault %.1f ms after the command started, %.1f ms after it returned (it ran %.1f ms)" % (
+            (rows[k][0] - m[0]) * 1e3, late * 1e3, (m[1] - m[0]) * 1e3)
+
     if want("iface-down"):
-        d = R.run("iface-down", 10, [], inject="ip link set vcan0 down; sleep 0.5; ip link set vcan0 up")
+        d = R.run("iface-down", 10, [], inject=marked("down", "ip link set vcan0 down") + "; sleep 0.5; ip link set vcan0 up")
         r, f = R.common("iface-down", d)
         check("iface-down: the follower saw the interface go down", f["bus_down_events"] >= 1)
+        late, txt = reaction(d, "down", 5)  # FaultCode::BusDown
+        check("iface-down: fault within 2 cycles (+10 ms clock resolution)", late is not None and late <= 2 * cycle + 0.011, txt)
         rows = follower_rows(d)
-        t_inj = inject_time(d)
-        k = first(rows, lambda x: x[2] == 5)  # FaultCode::BusDown
-        ok = k is not None and t_inj is not None and rows[k][0] - t_inj <= 2 * cycle + 0.011
-        check("iface-down: fault within 2 cycles (+10 ms clock resolution)", ok,
-              "%.1f ms after the injection" % ((rows[k][0] - t_inj) * 1e3) if k is not None and t_inj else "never")
-        back = first(rows, lambda x: x[1] == TRACKING, k or len(rows))
+        k = first(rows, lambda x: x[2] == 5)
+        back = first(rows, lambda x: x[1] == TRACKING, k if k is not None else len(rows))
         check("iface-down: tracking again once the interface is up", back is not None)
-        summary_rows.append(("interface down 0.5 s", 1, f["bus_down_events"],
-                             "fault after %.1f ms" % ((rows[k][0] - t_inj) * 1e3) if ok else "?"))
+        summary_rows.append(("interface down 0.5 s", 1, f["bus_down_events"], txt))
 
     if want("error-frames"):
-        inj = ("camtrack-can-inject --can vcan0 --type passive; sleep 0.3; "
-               "camtrack-can-inject --can vcan0 --type busoff; sleep 0.5; "
+        inj = ("camtrack-can-inject --can vcan0 --type passive; sleep 0.3; " +
+               marked("busoff", "camtrack-can-inject --can vcan0 --type busoff") + "; sleep 0.5; "
                "camtrack-can-inject --can vcan0 --type restarted")
         d = R.run("error-frames", 10, [], inject=inj)
         r, f = R.common("error-frames", d)
         check("error-frames: error-passive counted", f["bus_passive_events"] >= 1)
         check("error-frames: bus-off counted", f["bus_off_events"] >= 1)
+        late, txt = reaction(d, "busoff", 4)  # FaultCode::BusOff
+        check("error-frames: bus-off makes the follower fault within 2 cycles (+10 ms clock resolution)",
+              late is not None and late <= 2 * cycle + 0.011, txt)
         rows = follower_rows(d)
-        t_inj = inject_time(d)
-        k = first(rows, lambda x: x[2] == 4)  # FaultCode::BusOff
-        ok = k is not None and t_inj is not None and rows[k][0] - t_inj <= 0.3 + 2 * cycle + 0.011 + 0.2
-        check("error-frames: bus-off makes the follower fault at once", ok,
-              "%.1f ms after the first injection" % ((rows[k][0] - t_inj) * 1e3) if k is not None and t_inj else "never")
-        back = first(rows, lambda x: x[1] == TRACKING, k or len(rows))
+        k = first(rows, lambda x: x[2] == 4)
+        back = first(rows, lambda x: x[1] == TRACKING, k if k is not None else len(rows))
         check("error-frames: tracking again after the restart", back is not None)
-        summary_rows.append(("error-passive, bus-off, restart error frames", 3, f["bus_error_events"], "fault, recovery"))
+        summary_rows.append(("error-passive, bus-off, restart error frames", 3, f["bus_error_events"], txt))
 
     with open(os.path.join(a.work, "summary.json"), "w") as fjs:
         json.dump([{"fault": n, "injected": i, "detected": dd, "reaction": x} for n, i, dd, x in summary_rows], fjs, indent=1)
