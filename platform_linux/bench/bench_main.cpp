@@ -638,10 +638,13 @@ int main(int argc, char** argv) {
                 "p99.9", "max", "min-of-K max", "median", "batch", "p99.9", "max", "min-of-K max", "median", "batch",
                 "p99.9", "ratio");
     for (const ClassResult& r : results) {
-        std::printf("%-11s | %7.1f %7.1f %7.1f %8.0f %12.1f | %7.1f %7.1f %7.1f %8.0f %12.1f | %7.1f %7.1f %8.1f %6.1fx\n",
-                    to_string(r.cls), r.step.median, r.step.batch_median, r.step.p999, r.step.max,
-                    r.step.worst_min_of_k, r.cycle.median, r.cycle.batch_median, r.cycle.p999, r.cycle.max,
-                    r.cycle.worst_min_of_k, r.peer.median, r.peer.batch_median, r.peer.p999, r.ratio);
+        std::printf("%-11s | %7.1f %7.1f %7.1f %8.0f %12.1f | %7.1f %7.1f %7.1f %8.0f %12.1f | ", to_string(r.cls),
+                    r.step.median, r.step.batch_median, r.step.p999, r.step.max, r.step.worst_min_of_k,
+                    r.cycle.median, r.cycle.batch_median, r.cycle.p999, r.cycle.max, r.cycle.worst_min_of_k);
+        if (r.ratio > 0)
+            std::printf("%7.1f %7.1f %8.1f %6.1fx\n", r.peer.median, r.peer.batch_median, r.peer.p999, r.ratio);
+        else
+            std::printf("%7s %7s %8s %7s\n", "-", "-", "-", "-");  // no peer in this build or run
     }
     std::printf("(median, p99.9, max: single calls, %ld per class; batch: median of the mean per call over batches of "
                 "%d calls; min-of-K max: the largest over the inputs of the fastest of K repetitions; ratio: peer "
@@ -671,7 +674,8 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "camtrack-bench: cannot write %s\n", o.json.c_str());
             return 1;
         }
-        const std::string cpu = read_first_line("lscpu | sed -n 's/^Model name: *//p'");
+        const std::string cpu = read_first_line(
+            "{ lscpu 2>/dev/null | sed -n 's/^Model name: *//p'; uname -m; } | head -n 1");
         const std::string kernel = read_first_line("uname -r");
         std::fprintf(f, "{\n  \"benchmark\": \"camtrack-bench\",\n");
         std::fprintf(f, "  \"machine\": {\"cpu\": \"%s\", \"kernel\": \"%s\", \"online_cpus\": %ld},\n", cpu.c_str(),

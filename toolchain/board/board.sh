@@ -70,6 +70,10 @@ Options:
   --verbose   progress messages and the guest console on stderr
   --help      this text
 
+Environment: CAMTRACK_BOARD_CACHE (see prepare), CAMTRACK_BOARD_KERNEL_ARGS (appended to the
+kernel command line), CAMTRACK_BOARD_QEMU_ARGS (extra qemu options, split at spaces; e.g.
+"-icount shift=0": one guest instruction = 1 ns of guest time, so guest clocks count instructions).
+
 Exit status of run: the command's status in the guest; 124 on timeout; 125 when the board
 itself failed (qemu did not start, the guest did not boot, no status file was written);
 130/143 when interrupted; 1 on a preparation error; 2 for bad usage.
@@ -485,6 +489,11 @@ run_board() {
     -kernel "$BOARD_DIR/vmlinuz" -initrd "$BOARD_DIR/initrd.gz" -append "$append"
     -virtfs "local,path=${share//,/,,},mount_tag=host0,security_model=none,id=host0"
     -virtfs "local,path=${ctl//,/,,},mount_tag=board,security_model=none,id=board,readonly=on")
+  # extra qemu options, e.g. CAMTRACK_BOARD_QEMU_ARGS="-icount shift=0" (1 ns of guest time per
+  # guest instruction: the guest's clock then counts instructions)
+  local -a extra=()
+  [[ -z ${CAMTRACK_BOARD_QEMU_ARGS:-} ]] || read -r -a extra <<<"$CAMTRACK_BOARD_QEMU_ARGS"
+  qemu+=("${extra[@]}")
   info "booting $kver: ${qemu[*]}"
   local t0 t1 rc=0 qpid rpid
   t0=$(date +%s.%N)
