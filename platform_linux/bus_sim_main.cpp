@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
     std::string iface, scenario = "tracking", out_dir = "results", config_path, fault_file;
     double duration = -1, wait_s = 30, leader_period = -1, leader_delay = -1, servo_tau = -1;
     int priority = 0, cpu = -1;
-    bool list = false;
+    bool list = false, no_leader = false;
     sim::FaultPlan fp;
     std::string leader_stop, silent_drive, fault_drive, shares_window;
     app.add_option("--can", iface, "CAN interface (default: can.interface from the configuration, else vcan0)");
@@ -78,6 +78,8 @@ int main(int argc, char** argv) {
         ->check(CLI::ExistingFile);
     app.add_option("--duration", duration, "seconds of scenario time to run (default: the scenario's)");
     app.add_option("--wait", wait_s, "seconds to wait for the follower's first SYNC")->capture_default_str();
+    app.add_flag("--no-leader", no_leader,
+                 "play the drives only: the leader's frames come from elsewhere (e.g. canplayer replaying a log)");
     app.add_option("--leader-period", leader_period, "leader publishing period, s");
     app.add_option("--leader-delay", leader_delay, "age of each leader sample when published, s");
     app.add_option("--servo-tau", servo_tau, "drive servo lag time constant, s");
@@ -188,6 +190,7 @@ int main(int argc, char** argv) {
     po.leader_delay_s = leader_delay >= 0 ? leader_delay : cfg.simulator.leader_delay_s;
     po.ids = cfg.follower.ids;
     po.faults = fp;
+    po.publish_leader = !no_leader;
     if (duration <= 0) duration = sc->duration_s;
     sim::BusPeers peers(po);
 

@@ -192,11 +192,13 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
 }
 
 double BusPeers::next_due() const {
+    if (!o_.publish_leader) return 1e300;  // nothing to publish: wait for frames only
     return static_cast<double>(next_sample_) * o_.leader_period_s + o_.leader_delay_s;
 }
 
 void BusPeers::poll(double now_s, hal::CanBus& bus) {
     const FaultPlan& fp = o_.faults;
+    if (!o_.publish_leader) return;
     while (next_due() <= now_s + 1e-9) {
         const double ts = static_cast<double>(next_sample_) * o_.leader_period_s;
         const std::uint8_t ctr = static_cast<std::uint8_t>(next_sample_ % proto::kCounterModulo);

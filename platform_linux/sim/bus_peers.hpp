@@ -67,6 +67,7 @@ struct PeerOptions {
     double leader_delay_s = 0.008;
     proto::Ids ids;
     FaultPlan faults;
+    bool publish_leader = true;   ///< false: drives only (the leader's frames come from elsewhere)
 };
 
 class BusPeers {

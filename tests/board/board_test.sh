@@ -2,7 +2,7 @@
 # The closed-loop tests over SocketCAN (vcan0 on the emulated arm64 board, or
 # on this host where vcan0 exists), as CTest runs them:
 #   board_test.sh BOARD_BUILD_DIR HOST_BUILD_DIR WORK_DIR TEST
-# TEST: approach | tracking | inject | faults | jitter
+# TEST: approach | tracking | inject | faults | jitter | replay | example-config
 # Results stay in WORK_DIR/TEST; the checks print 'N passed, M failed'.
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
@@ -34,6 +34,23 @@ case "$TEST" in
     CMDS=$("$PY" "$HERE/check_closed_loop.py" inject-commands)
     CAMTRACK_INJECT="$CMDS" CAMTRACK_INJECT_AFTER=2 run "$D/run" tracking 6
     "$PY" "$HERE/check_closed_loop.py" inject --dir "$D/run" --crc 5 --unknown 3 --length 2
+    ;;
+  example-config)
+    # the follower, the simulator and their timing exactly as docs/camtrack.example.yaml
+    # says (the built-in defaults: 4 ms cycle); on the emulator it runs, it is not held
+    # to the accuracy bounds (those runs use board-8ms.yaml, see there)
+    CONFIG=$ROOT/docs/camtrack.example.yaml run "$D/run" tracking 5
+    "$PY" "$HERE/check_closed_loop.py" runs --dir "$D/run" --name tracking --config "$ROOT/docs/camtrack.example.yaml"
+    ;;
+  replay)
+    # a leader recorded on the bus (candump -L) and replayed with can-utils'
+    # canplayer into a follower whose drives are simulated and whose leader is
+    # only that log (camtrack-bus-sim --no-leader)
+    run "$D/rec" tracking 6
+    mkdir -p "$D/run"
+    "$PY" "$HERE/check_closed_loop.py" replay-extract --log "$D/rec/candump.log" --out "$D/run/leader.candump"
+    CAMTRACK_INJECT="canplayer -I $D/run/leader.candump" CAMTRACK_INJECT_AFTER=0 run "$D/run" tracking 5 --no-leader
+    "$PY" "$HERE/check_closed_loop.py" replay --dir "$D/run" --log "$D/run/leader.candump"
     ;;
   jitter)
     # cyclictest and the follower's own cycle jitter on the same boot

@@ -177,6 +177,95 @@ def cmd_jitter(a):
     check("the follower measured its own cycle jitter", f["cycles"] > 100 and n == f["cycles"])
 
 
+def cmd_runs(a):
+    """The follower ran from the given configuration: it tracked, within the limits."""
+    common(a.dir, a.name, a.name)
+    f = report_follower(a.dir, a.name)
+    check("%s: the follower used the configured cycle" % a.name,
+          abs(f["duration_s"] / max(f["cycles"] + f["missed_periods"], 1) - board_config.load(a.config)[("control", "cycle_s")])
+          < 0.05 * board_config.load(a.config)[("control", "cycle_s")],
+          "%d cycles (+%d missed periods) in %.2f s" % (f["cycles"], f["missed_periods"], f["duration_s"]))
+
+
+def _leader_defs():
+    sys.path.insert(0, os.path.dirname(DECODER))
+    import candump_decode  # noqa: E402
+    msgs = candump_decode.parse_dbc(candump_decode.DEFAULT_DBC)
+    return {m.name: m for m in msgs.values() if m.name in ("LEADER_A", "LEADER_B")}
+
+
+def _candump_lines(path):
+    """(timestamp, iface, id, data bytes, line) of every data frame line of a candump -L log."""
+    out = []
+    for line in open(path):
+        w = line.split()
+        if len(w) != 3 or "#" not in w[2]:
+            continue
+        ident, data = w[2].split("#", 1)
+        if data.startswith("R") or len(ident) != 3:
+            continue
+        out.append((float(w[0].strip("()")), w[1], int(ident, 16), bytes.fromhex(data), line))
+    return out
+
+
+def cmd_replay_extract(a):
+    """Keep the leader's frames of a recorded bus log (candump -L), for canplayer."""
+    defs = _leader_defs()
+    ids = {m.id for m in defs.values()}
+    lines = [x for x in _candump_lines(a.log) if x[2] in ids]
+    with open(a.out, "w") as f:
+        f.writelines(x[4] for x in lines)
+    check("the recorded log holds leader frames", len(lines) > 500, "%d LEADER_A/B frames" % len(lines))
+
+
+def cmd_replay(a):
+    """The follower, its leader replayed by canplayer, followed that leader."""
+    defs = _leader_defs()
+    da, db = defs["LEADER_A"], defs["LEADER_B"]
+    rec = _candump_lines(a.log)
+    # the replayed positions, from the log alone (LEADER_A x, y + LEADER_B z of one alive counter)
+    pts, pend = [], {}
+    for _, _, ident, data, _ in rec:
+        if ident == da.id:
+            pend[da.signal("AliveCounter").raw(data)] = (da.signal("LeaderX").physical(da.signal("LeaderX").raw(data)),
+                                                        da.signal("LeaderY").physical(da.signal("LeaderY").raw(data)))
+        elif ident == db.id:
+            c = db.signal("AliveCounter").raw(data)
+            if c in pend:
+                x, y = pend.pop(c)
+                pts.append((x, y, db.signal("LeaderZ").physical(db.signal("LeaderZ").raw(data))))
+    f = report_follower(a.dir, "replay")
+    seen = bus_log(a.dir)
+    if seen is not None:
+        m = seen["messages"]
+        on_bus = m.get("LEADER_A", {}).get("count", 0) + m.get("LEADER_B", {}).get("count", 0)
+        check("canplayer put the recorded leader frames on the bus", on_bus >= 0.8 * len(rec),
+              "%d of %d frames seen by candump during the run" % (on_bus, len(rec)))
+    bad = f["rejected_crc"] + f["rejected_counter_repeated"] + f["rejected_leader_jump"] + f["rejected_wrong_length"]
+    check("the follower accepted the replayed frames (no CRC, counter, length or jump rejection)", bad == 0,
+          "%d rejected" % bad)
+    r = load(os.path.join(a.dir, "tracking.json"))
+    check("replay: no motion invariant violated on the bus", r["invariant_violations"] == 0,
+          "%d violations" % r["invariant_violations"])
+    check("replay: no command refused by a drive", r["commands_refused"] == 0)
+    rows = []
+    with open(os.path.join(a.dir, "follower-cycles.csv")) as fc:
+        import csv as _csv
+        for x in _csv.DictReader(fc):
+            if not x["cycle"].startswith("#") and int(x["state"]) == 1:
+                rows.append((float(x["p_x"]), float(x["p_y"]), float(x["p_z"])))
+    check("replay: the follower tracked the replayed leader", len(rows) > 0.8 * f["cycles"],
+          "%d of %d cycles tracking" % (len(rows), f["cycles"]))
+    # every leader position the follower tracked lies on the replayed path
+    # (within what it moves in 3 samples: the follower predicts ahead)
+    worst = 0.0
+    for p in rows:
+        d = min(((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2) ** 0.5 for q in pts)
+        worst = max(worst, d)
+    check("replay: the follower's leader positions lie on the replayed path", rows and worst < 0.01,
+          "worst distance %.4f m over %d cycles, %d replayed samples" % (worst, len(rows), len(pts)))
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -192,6 +281,16 @@ def main():
     t.add_argument("--noff", required=True)
     t.add_argument("--ff", required=True)
     t.add_argument("--config", help="the camtrack YAML file the runs used (expected frame rates)")
+    rn = sub.add_parser("runs")
+    rn.add_argument("--dir", required=True)
+    rn.add_argument("--name", required=True)
+    rn.add_argument("--config")
+    rx = sub.add_parser("replay-extract")
+    rx.add_argument("--log", required=True)
+    rx.add_argument("--out", required=True)
+    rp = sub.add_parser("replay")
+    rp.add_argument("--dir", required=True)
+    rp.add_argument("--log", required=True)
     ap = sub.add_parser("approach")
     ap.add_argument("--dir", required=True)
     a = p.parse_args()
@@ -199,7 +298,8 @@ def main():
         cmd_inject_commands(a)
         return 0
     try:
-        {"tracking": cmd_tracking, "approach": cmd_approach, "inject": cmd_inject, "jitter": cmd_jitter}[a.cmd](a)
+        {"tracking": cmd_tracking, "approach": cmd_approach, "inject": cmd_inject, "jitter": cmd_jitter,
+         "replay-extract": cmd_replay_extract, "replay": cmd_replay, "runs": cmd_runs}[a.cmd](a)
     except (OSError, KeyError, ValueError) as e:
         check("results readable", False, repr(e))
     failed = results.count(False)
