@@ -4,17 +4,23 @@
 # on vcan0 — on this host if it has vcan0, else on the emulated arm64
 # PREEMPT_RT board with the cross-compiled programs — and the results (CSV,
 # JSON summary, follower summary, candump log, PNG plots) land in a folder.
-#   bash toolchain/run-main.sh [--scenario NAME] [--out DIR] [--no-feedforward]
+#   bash toolchain/run-main.sh [--scenario NAME] [--out DIR] [--no-feedforward] [--config FILE]
+# On the emulated board the run uses tests/board/board-8ms.yaml (8 ms cycle and
+# watchdog timing for the emulator, which says why) unless --config is given;
+# natively on vcan0 the built-in defaults (4 ms) apply.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
-SCEN=tracking OUT="" FOL_ARGS=()
+SCEN=tracking OUT="" FOL_ARGS=() CONFIG=""
 while (($#)); do
   case "$1" in
-    -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     --scenario) SCEN=$2; shift 2 ;;
-    --out) OUT=$2; shift 2 ;;
+    --out) (($# >= 2)) || { echo "run-main: --out needs a directory" >&2; exit 2; }
+      case $2 in /*) OUT=$2 ;; *) OUT=$OLDPWD/$2 ;; esac; shift 2 ;;
     --no-feedforward) FOL_ARGS+=(--no-feedforward); shift ;;
+    --config) (($# >= 2)) || { echo "run-main: --config needs a file" >&2; exit 2; }
+      case $2 in /*) CONFIG=$2 ;; *) CONFIG=$OLDPWD/$2 ;; esac; shift 2 ;;
     *) echo "run-main: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -36,7 +42,9 @@ if ! ip link show vcan0 >/dev/null 2>&1; then
   cmake --build "$BUILD/aarch64-main" -j "$JOBS" --target camtrack-follower camtrack-bus-sim
   bash toolchain/board/board.sh prepare >/dev/null
   BOARD_ARGS=(--board-bin "$BUILD/aarch64-main")
+  [ -n "$CONFIG" ] || CONFIG=$ROOT/tests/board/board-8ms.yaml
 fi
+[ -z "$CONFIG" ] || { [ -f "$CONFIG" ] || { echo "run-main: no such configuration file: $CONFIG" >&2; exit 2; }; BOARD_ARGS+=(--config "$CONFIG"); echo "== configuration: $CONFIG"; }
 echo "== closed loop: $SCEN for $DUR s"
 bash tests/board/run_closed_loop.sh --out "$OUT" "${BOARD_ARGS[@]}" --host-bin "$BUILD/host-main/platform_linux" \
   "$SCEN" "$DUR" ${FOL_ARGS:+-- "${FOL_ARGS[@]}"} >"$OUT.log" 2>&1 || { cat "$OUT.log"; echo "run-main: the closed loop failed (log: $OUT.log)" >&2; exit 1; }
@@ -44,6 +52,13 @@ mv "$OUT.log" "$OUT/run.log"
 platform_linux/tools/camtrack-plot --out "$OUT" --title "$SCEN over SocketCAN" "$OUT/$SCEN.csv" >/dev/null
 grep -E "^(camtrack-follower summary|  )" "$OUT/follower.log" | head -20 || true
 grep -E "over vcan0" "$OUT/bus-sim.log" || true
+/usr/bin/python3 - "$OUT/$SCEN.json" <<'PY' || true
+import json, sys
+r = json.load(open(sys.argv[1]))
+print("from the bus: max error %.3f deg, rms %.3f deg, settle %s s, final %.4f deg, max joint speed %.0f %% of the limit, "
+      "%d motion invariant violations" % (r["max_error_deg"], r["rms_error_deg"], r["settle_time_s"], r["final_error_deg"],
+                                          100 * r["max_joint_speed_ratio"], r["invariant_violations"]))
+PY
 echo
 echo "run-main: results in $OUT"
 ls "$OUT" | sed 's/^/  /'
