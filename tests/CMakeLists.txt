@@ -115,3 +115,15 @@ if(NOT CMAKE_CROSSCOMPILING)
   set_tests_properties("baremetal: Cortex-M7 image builds, has no heap or exception symbols, runs"
     PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE ENVIRONMENT CAMTRACK_REQUIRE_QEMU=1)
 endif()
+
+# camtrack-bench's correctness checks (not its timings): sincos2 bit for bit
+# fast_sincos on 400,000 angles, the cycle accepts every frame it encodes, and
+# the firmware's qdot equals the KDL + JacobiSVD peer's on every input of every
+# class (exit 1 otherwise), for the KR16 and for a model with fixed rotations
+# (the step's general-model path)
+if(TARGET camtrack-bench AND CAMTRACK_BENCH_KDL_LIBRARY AND CAMTRACK_BENCH_KDL_INCLUDE)
+  foreach(_m kr16 kr16-tilted)
+    add_test(NAME "bench: the step equals the KDL + JacobiSVD peer on every input class (${_m})"
+      COMMAND camtrack-bench --model ${_m} --steps 2000 --inputs 1024 --reps 1)
+  endforeach()
+endif()
