@@ -45,6 +45,7 @@ if ! ip link show vcan0 >/dev/null 2>&1; then
   [ -n "$CONFIG" ] || CONFIG=$ROOT/tests/board/board-8ms.yaml
 fi
 [ -z "$CONFIG" ] || { [ -f "$CONFIG" ] || { echo "run-main: no such configuration file: $CONFIG" >&2; exit 2; }; BOARD_ARGS+=(--config "$CONFIG"); echo "== configuration: $CONFIG"; }
+mkdir -p "$(dirname "$OUT")"
 echo "== closed loop: $SCEN for $DUR s"
 bash tests/board/run_closed_loop.sh --out "$OUT" "${BOARD_ARGS[@]}" --host-bin "$BUILD/host-main/platform_linux" \
   "$SCEN" "$DUR" ${FOL_ARGS:+-- "${FOL_ARGS[@]}"} >"$OUT.log" 2>&1 || { cat "$OUT.log"; echo "run-main: the closed loop failed (log: $OUT.log)" >&2; exit 1; }
