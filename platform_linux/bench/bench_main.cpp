@@ -493,26 +493,6 @@ int main(int argc, char** argv) {
     }
 
     // ------------------------------------------------------------ timing run
-    {
-        // the step's two-lane sin/cos must be bit for bit fast_sincos (tests/test_fastmath.cpp
-        // checks fast_sincos against libm): up to the sign of a zero
-        std::mt19937_64 rng(o.seed);
-        std::uniform_real_distribution<double> u(-8.0, 8.0);
-        long bad = 0;
-        for (int i = 0; i < 200000; ++i) {
-            const fastmath::d2 x = {u(rng), (i % 7 == 0) ? (i % 4) * kPi / 2 : u(rng)};
-            fastmath::d2 s2, c2;
-            fastmath::sincos2(x, s2, c2);
-            for (int l = 0; l < 2; ++l) {
-                const SinCos sc = fast_sincos(x[l]);
-                if (!(sc.s == s2[l]) || !(sc.c == c2[l])) ++bad;
-            }
-        }
-        if (bad != 0) {
-            std::fprintf(stderr, "camtrack-bench: FAIL: sincos2 differs from fast_sincos on %ld of 400000 angles\n", bad);
-            return 1;
-        }
-    }
     const double overhead = timer_overhead();
     const std::map<std::string, double> ir = read_ir(o.ir_file);
     std::printf("camtrack-bench: %s, default ControllerParams; %ld timed calls per class and mode, %d inputs per "

@@ -21,38 +21,6 @@ struct SinCos {
     double c;
 };
 
-/// sin and cos of x for |x| < 1e5 (joint angles); accuracy about 1 ulp.
-/// No branches on x other than the quadrant select; never calls libm.
-inline SinCos fast_sincos(double x) {
-    constexpr double kTwoOverPi = 6.36619772367581382433e-01;
-    constexpr double kPio2Hi = 1.57079632673412561417e+00;   // first 33 bits of pi/2
-    constexpr double kPio2Lo = 6.07710050650619224932e-11;   // pi/2 - kPio2Hi
-    constexpr double kRound = 6755399441055744.0;            // 1.5 * 2^52: round to nearest
-    const double nf = (x * kTwoOverPi + kRound) - kRound;
-    const int n = static_cast<int>(nf);
-    const double r = (x - nf * kPio2Hi) - nf * kPio2Lo;
-    const double z = r * r;
-    // fdlibm __kernel_sin / __kernel_cos minimax coefficients
-    const double ps = -1.66666666666666324348e-01 +
-                      z * (8.33333333332248946124e-03 +
-                           z * (-1.98412698298579493134e-04 +
-                                z * (2.75573137070700676789e-06 +
-                                     z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10))));
-    const double pc = 4.16666666666666019037e-02 +
-                      z * (-1.38888888888741095749e-03 +
-                           z * (2.48015872894767294178e-05 +
-                                z * (-2.75573143513906633035e-07 +
-                                     z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))));
-    const double sr = r + r * z * ps;
-    const double cr = 1.0 - 0.5 * z + z * z * pc;
-    const unsigned q = static_cast<unsigned>(n) & 3u;
-    const double s = (q & 1u) ? cr : sr;
-    const double c = (q & 1u) ? sr : cr;
-    const double sign_s = (q & 2u) ? -1.0 : 1.0;
-    const double sign_c = ((q + 1u) & 2u) ? -1.0 : 1.0;
-    return {sign_s * s, sign_c * c};
-}
-
 namespace fastmath {
 
 /// Two doubles processed lane by lane (GCC/Clang vector extension): SSE2 on
@@ -102,10 +70,11 @@ inline d2 abs2(d2 a) {
 /// Lane-wise truncation toward zero for |x| < 2^31 (through int32, exact).
 inline d2 trunc2_i32(d2 x) { return __builtin_convertvector(__builtin_convertvector(x, i2x32), d2); }
 
-/// fast_sincos on two angles at once, bit for bit the same values: the same
-/// reduction and kernels, and the quadrant n = round(2x/pi) read from the low
-/// bits of the rounding constant's sum (as fast_sincos's static_cast does)
-/// selects and signs the kernels with masks instead of branches.
+/// sin and cos of two angles |x| < 1e5 (joint angles) at once, accuracy about
+/// 1 ulp: Cody-Waite reduction by pi/2, the fdlibm minimax kernels on
+/// [-pi/4, pi/4], and the quadrant n = round(2x/pi), read from the low bits
+/// of the rounding constant's sum, selects and signs the kernels with masks:
+/// no branch on x, no libm call.
 inline void sincos2(d2 x, d2& s, d2& c) {
     constexpr double kTwoOverPi = 6.36619772367581382433e-01;
     constexpr double kPio2Hi = 1.57079632673412561417e+00;
@@ -137,5 +106,13 @@ inline void sincos2(d2 x, d2& s, d2& c) {
 }
 
 }  // namespace fastmath
+
+/// sin and cos of one angle (|x| < 1e5): lane 0 of fastmath::sincos2, so
+/// the scalar and the two-lane code give the same values by construction.
+inline SinCos fast_sincos(double x) {
+    fastmath::d2 s, c;
+    fastmath::sincos2(fastmath::d2{x, x}, s, c);
+    return {s[0], c[0]};
+}
 
 }  // namespace camtrack
