@@ -37,9 +37,11 @@ case "$TEST" in
     ;;
   example-config)
     # the follower, the simulator and their timing exactly as docs/camtrack.example.yaml
-    # says (the built-in defaults: 4 ms cycle); on the emulator it runs, it is not held
-    # to the accuracy bounds (those runs use board-8ms.yaml, see there)
-    CONFIG=$ROOT/docs/camtrack.example.yaml run "$D/run" tracking 5
+    # says (the built-in defaults: 4 ms cycle).  On the emulator it runs, but the 4 ms
+    # deadline is too tight for the platform: its timing watchdogs trip now and then
+    # (the configured reaction, checked and reported); the accuracy bounds are held on
+    # runs with board-8ms.yaml (see there)
+    CONFIG=$ROOT/docs/camtrack.example.yaml run "$D/run" tracking 10
     "$PY" "$HERE/check_closed_loop.py" runs --dir "$D/run" --name tracking --config "$ROOT/docs/camtrack.example.yaml"
     ;;
   replay)

@@ -178,13 +178,37 @@ def cmd_jitter(a):
 
 
 def cmd_runs(a):
-    """The follower ran from the given configuration: it tracked, within the limits."""
-    common(a.dir, a.name, a.name)
+    """The follower ran from the given configuration: its cycle, start-up into
+    tracking, motion within the limits on the bus, and its watchdogs.  On the
+    emulated board a 4 ms cycle is too fast for the platform: there the
+    deadline and drive-timeout watchdogs trip now and then (and keep the
+    follower in fault while the platform stays too slow), which is the
+    configured reaction; any other fault is a failure."""
+    cfg = board_config.load(a.config)
+    cyc = cfg[("control", "cycle_s")]
+    r = load(os.path.join(a.dir, a.name + ".json"))
+    check("%s: no motion invariant violated on the bus" % a.name, r["invariant_violations"] == 0,
+          "%d violations" % r["invariant_violations"])
+    check("%s: no command refused by a drive" % a.name, r["commands_refused"] == 0, "%d refused" % r["commands_refused"])
     f = report_follower(a.dir, a.name)
     check("%s: the follower used the configured cycle" % a.name,
-          abs(f["duration_s"] / max(f["cycles"] + f["missed_periods"], 1) - board_config.load(a.config)[("control", "cycle_s")])
-          < 0.05 * board_config.load(a.config)[("control", "cycle_s")],
+          abs(f["duration_s"] / max(f["cycles"] + f["missed_periods"], 1) - cyc) < 0.05 * cyc,
           "%d cycles (+%d missed periods) in %.2f s" % (f["cycles"], f["missed_periods"], f["duration_s"]))
+    rows = []
+    with open(os.path.join(a.dir, "follower-cycles.csv")) as fc:
+        import csv as _csv
+        for x in _csv.DictReader(fc):
+            if not x["cycle"].startswith("#"):
+                rows.append((int(x["state"]), int(x["fault"])))
+    check("%s: the follower went from start-up to tracking" % a.name, any(st == 1 for st, _ in rows),
+          "%d tracking cycles" % sum(1 for st, _ in rows if st == 1))
+    faults = {}
+    for i, (st, code) in enumerate(rows):
+        if st == 4 and (i == 0 or rows[i - 1][0] != 4):
+            faults[code] = faults.get(code, 0) + 1
+    print("INFO %s: faults by code (1 drive timeout, 6 deadline overruns): %s" % (a.name, faults or "none"))
+    check("%s: no fault but the timing watchdogs (drive timeout, deadline overrun)" % a.name,
+          all(c in (1, 6) for c in faults), str(faults))
 
 
 def _leader_defs():
