@@ -5,9 +5,8 @@
 # PREEMPT_RT board with the cross-compiled programs — and the results (CSV,
 # JSON summary, follower summary, candump log, PNG plots) land in a folder.
 #   bash toolchain/run-main.sh [--scenario NAME] [--out DIR] [--no-feedforward] [--config FILE]
-# On the emulated board the run uses tests/board/board-8ms.yaml (8 ms cycle and
-# watchdog timing for the emulator, which says why) unless --config is given;
-# natively on vcan0 the built-in defaults (4 ms) apply.
+# The built-in defaults (4 ms cycle) apply unless --config FILE is given. The
+# emulated board runs on its instruction clock (tests/board/run_closed_loop.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -42,7 +41,6 @@ if ! ip link show vcan0 >/dev/null 2>&1; then
   cmake --build "$BUILD/aarch64-main" -j "$JOBS" --target camtrack-follower camtrack-bus-sim
   bash toolchain/board/board.sh prepare >/dev/null
   BOARD_ARGS=(--board-bin "$BUILD/aarch64-main")
-  [ -n "$CONFIG" ] || CONFIG=$ROOT/tests/board/board-8ms.yaml
 fi
 [ -z "$CONFIG" ] || { [ -f "$CONFIG" ] || { echo "run-main: no such configuration file: $CONFIG" >&2; exit 2; }; BOARD_ARGS+=(--config "$CONFIG"); echo "== configuration: $CONFIG"; }
 mkdir -p "$(dirname "$OUT")"

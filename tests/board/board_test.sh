@@ -9,7 +9,8 @@ HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
 BOARD_BUILD=$1 HOST_BUILD=$2 WORK=$3 TEST=$4
 PY=/usr/bin/python3
-CONFIG=${CAMTRACK_BOARD_CONFIG-$HERE/board-8ms.yaml}
+# the built-in defaults (4 ms cycle) unless CAMTRACK_BOARD_CONFIG names a file
+CONFIG=${CAMTRACK_BOARD_CONFIG-}
 run() {  # out scenario seconds [args...]
   local out=$1; shift
   bash "$HERE/run_closed_loop.sh" --out "$out" ${CONFIG:+--config "$CONFIG"} --board-bin "$BOARD_BUILD" \
@@ -36,11 +37,8 @@ case "$TEST" in
     "$PY" "$HERE/check_closed_loop.py" inject --dir "$D/run" --crc 5 --unknown 3 --length 2
     ;;
   example-config)
-    # the follower, the simulator and their timing exactly as docs/camtrack.example.yaml
-    # says (the built-in defaults: 4 ms cycle).  On the emulator it runs, but the 4 ms
-    # deadline is too tight for the platform: its timing watchdogs trip now and then
-    # (the configured reaction, checked and reported); the accuracy bounds are held on
-    # runs with board-8ms.yaml (see there)
+    # the follower and the simulator configured by docs/camtrack.example.yaml (the
+    # documented defaults: 4 ms cycle), on the board
     CONFIG=$ROOT/docs/camtrack.example.yaml run "$D/run" tracking 10
     "$PY" "$HERE/check_closed_loop.py" runs --dir "$D/run" --name tracking --config "$ROOT/docs/camtrack.example.yaml"
     ;;
@@ -55,15 +53,24 @@ case "$TEST" in
     "$PY" "$HERE/check_closed_loop.py" replay --dir "$D/run" --log "$D/run/leader.candump"
     ;;
   jitter)
-    # cyclictest and the follower's own cycle jitter on the same boot
-    mkdir -p "$D/run/bin"
-    for p in camtrack-follower camtrack-bus-sim; do cp "$BOARD_BUILD/platform_linux/$p" "$D/run/bin/"; done
-    cp "$HERE"/guest_*.sh "$D/run/bin/"
-    [ -n "$CONFIG" ] && cp "$CONFIG" "$D/run/camtrack.yaml"
+    # cyclictest and the follower's own cycle jitter on the same boot, twice: on
+    # the board's instruction clock (as every other board test) and on the wall
+    # clock (what the emulator on this host adds)
     PERIOD_US=$(awk '/cycle_s:/{printf "%d", $2*1e6}' "${CONFIG:-/dev/null}")
-    bash "$ROOT/toolchain/board/board.sh" run --share "$D/run" --timeout 600 ${CONFIG:+--env CAMTRACK_CONFIG="$D/run/camtrack.yaml"} \
-      -- sh "$D/run/bin/guest_jitter.sh" "$D/run/bin" "$D/run" "${PERIOD_US:-4000}" 10 > "$D/run.log" 2>&1 || { cat "$D/run.log"; exit 1; }
-    "$PY" "$HERE/check_closed_loop.py" jitter --dir "$D/run"
+    for clock in icount wallclock; do
+      R=$D/$clock
+      mkdir -p "$R/bin"
+      for p in camtrack-follower camtrack-bus-sim; do cp "$BOARD_BUILD/platform_linux/$p" "$R/bin/"; done
+      cp "$HERE"/guest_*.sh "$R/bin/"
+      [ -n "$CONFIG" ] && cp "$CONFIG" "$R/camtrack.yaml"
+      QARGS=""
+      [ $clock = icount ] && QARGS=${CAMTRACK_BOARD_QEMU_ARGS-"-icount shift=0,sleep=off"}
+      CAMTRACK_BOARD_QEMU_ARGS=$QARGS bash "$ROOT/toolchain/board/board.sh" run --share "$R" --timeout 600 \
+        ${CONFIG:+--env CAMTRACK_CONFIG="$R/camtrack.yaml"} \
+        -- sh "$R/bin/guest_jitter.sh" "$R/bin" "$R" "${PERIOD_US:-4000}" 10 > "$R.log" 2>&1 || { cat "$R.log"; exit 1; }
+      echo "== $clock"
+      "$PY" "$HERE/check_closed_loop.py" jitter --dir "$R"
+    done
     ;;
   faults)
     "$PY" "$HERE/check_faults.py" --run "$HERE/run_closed_loop.sh" ${CONFIG:+--config "$CONFIG"} \

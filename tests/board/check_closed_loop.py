@@ -179,11 +179,7 @@ def cmd_jitter(a):
 
 def cmd_runs(a):
     """The follower ran from the given configuration: its cycle, start-up into
-    tracking, motion within the limits on the bus, and its watchdogs.  On the
-    emulated board a 4 ms cycle is too fast for the platform: there the
-    deadline and drive-timeout watchdogs trip now and then (and keep the
-    follower in fault while the platform stays too slow), which is the
-    configured reaction; any other fault is a failure."""
+    tracking, motion within the limits on the bus, and no fault."""
     cfg = board_config.load(a.config)
     cyc = cfg[("control", "cycle_s")]
     r = load(os.path.join(a.dir, a.name + ".json"))
@@ -206,9 +202,10 @@ def cmd_runs(a):
     for i, (st, code) in enumerate(rows):
         if st == 4 and (i == 0 or rows[i - 1][0] != 4):
             faults[code] = faults.get(code, 0) + 1
-    print("INFO %s: faults by code (1 drive timeout, 6 deadline overruns): %s" % (a.name, faults or "none"))
-    check("%s: no fault but the timing watchdogs (drive timeout, deadline overrun)" % a.name,
-          all(c in (1, 6) for c in faults), str(faults))
+    check("%s: no fault" % a.name, not faults, "faults by code: %s" % (faults or "none"))
+    check("%s: tracking the whole run after start-up" % a.name,
+          sum(1 for st, _ in rows if st == 1) >= len(rows) - 10,
+          "%d of %d cycles tracking" % (sum(1 for st, _ in rows if st == 1), len(rows)))
 
 
 def _leader_defs():

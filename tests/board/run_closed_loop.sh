@@ -41,6 +41,13 @@ ENVS=()
 for v in CAMTRACK_INJECT CAMTRACK_INJECT_AFTER CAMTRACK_CONFIG; do
   [ -n "${!v:-}" ] && ENVS+=(--env "$v=${!v}")
 done
+# The board's clock: by default qemu's -icount shift=0,sleep=off, i.e. the
+# guest's time advances 1 ns per executed guest instruction (a CPU of 1e9
+# instructions per second) and jumps ahead while every CPU is idle, so the
+# closed loop sees the timing of its own code and kernel, not the host's load
+# (on a shared 2-core host a wall-clock emulator stalls for 10 to 40 ms now and
+# then). CAMTRACK_BOARD_QEMU_ARGS= (set, empty) runs on the wall clock instead.
+export CAMTRACK_BOARD_QEMU_ARGS=${CAMTRACK_BOARD_QEMU_ARGS-"-icount shift=0,sleep=off"}
 bash "$ROOT/toolchain/board/board.sh" run --share "$OUT" --timeout "${CAMTRACK_BOARD_TIMEOUT:-900}" --smp "${CAMTRACK_BOARD_SMP:-2}" "${ENVS[@]}" -- \
   sh "$OUT/bin/guest_closed_loop.sh" "$OUT/bin" "$OUT" "$@"
 rc=$?
