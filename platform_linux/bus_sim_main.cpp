@@ -3,10 +3,12 @@
 // DIR/NAME.json (the same format as camtrack-simulate), computed from what
 // crossed the bus.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <poll.h>
+#include <time.h>
 #include <sstream>
 #include <sys/stat.h>
 
@@ -229,9 +231,13 @@ int main(int argc, char** argv) {
         }
         if (started && scen(now) > duration) break;
         hal::CanFrame f;
+        bool bus_error = false;  // down, bus-off or an I/O error: the socket may stay readable
         for (;;) {
             const hal::IoResult r = bus.receive(f);
-            if (r != hal::IoResult::Ok) break;
+            if (r != hal::IoResult::Ok) {
+                bus_error = r != hal::IoResult::WouldBlock;
+                break;
+            }
             if (!started && f.id == po.ids.sync) {
                 started = true;
                 t0 = f.timestamp_ns ? f.timestamp_ns : now;
@@ -246,7 +252,12 @@ int main(int argc, char** argv) {
         // sleep until the next frame or the next leader sample
         double wait_ms = 50.0;
         if (started) wait_ms = std::min(wait_ms, (peers.next_due() - scen(clock.now_ns())) * 1e3);
-        if (wait_ms > 0) {
+        if (bus_error) {
+            // a socket with a pending error polls readable at once: wait 1 ms
+            // (or until the next leader sample) instead of spinning
+            const timespec ts{0, static_cast<long>(std::clamp(wait_ms, 0.0, 1.0) * 1e6)};
+            ::nanosleep(&ts, nullptr);
+        } else if (wait_ms > 0) {
             pollfd pfd{bus.fd(), POLLIN, 0};
             ::poll(&pfd, 1, static_cast<int>(wait_ms + 0.999));
         }

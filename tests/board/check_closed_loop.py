@@ -203,9 +203,13 @@ def cmd_runs(a):
         if st == 4 and (i == 0 or rows[i - 1][0] != 4):
             faults[code] = faults.get(code, 0) + 1
     check("%s: no fault" % a.name, not faults, "faults by code: %s" % (faults or "none"))
-    check("%s: tracking the whole run after start-up" % a.name,
-          sum(1 for st, _ in rows if st == 1) >= len(rows) - 10,
-          "%d of %d cycles tracking" % (sum(1 for st, _ in rows if st == 1), len(rows)))
+    # from the first tracking cycle to the operator stop at the end (stopping
+    # with code 8), every cycle tracking
+    t0 = next((i for i, (st, _) in enumerate(rows) if st == 1), len(rows))
+    t1 = next((i for i in range(t0, len(rows)) if rows[i] == (3, 8)), len(rows))
+    other = sum(1 for st, _ in rows[t0:t1] if st != 1)
+    check("%s: tracking from start-up to the stop at the end" % a.name, t0 < t1 and other == 0,
+          "cycles %d to %d: %d not tracking" % (t0, t1, other))
 
 
 def _leader_defs():

@@ -197,10 +197,10 @@ def main():
     # on the bus.  That moment lies between the two /proc/uptime readings around
     # the command that makes it (10 ms resolution): the check takes the later
     # one (when the command has returned, the fault is there) and prints both.
-    def reaction(d, name, code):
+    def reaction(d, name, codes):
         rows = follower_rows(d)
         m = mark(d, name)
-        k = first(rows, lambda x: x[2] == code and m is not None and x[0] >= m[0] - 0.011)
+        k = first(rows, lambda x: x[2] in codes and x[1] in (STOPPING, FAULT) and m is not None and x[0] >= m[0] - 0.011)
         if k is None or m is None:
             return None, "never (mark %s)" % (m,)
         late = rows[k][0] - m[1]
@@ -211,10 +211,13 @@ def main():
         d = R.run("iface-down", 10, [], inject=marked("down", "ip link set vcan0 down") + "; sleep 0.5; ip link set vcan0 up")
         r, f = R.common("iface-down", d)
         check("iface-down: the follower saw the interface go down", f["bus_down_events"] >= 1)
-        late, txt = reaction(d, "down", 5)  # FaultCode::BusDown
-        check("iface-down: fault within 2 cycles (+10 ms clock resolution)", late is not None and late <= 2 * cycle + 0.011, txt)
+        # the first symptom the cycle sees is either ENETDOWN on a send (BusDown, 5)
+        # or the drives' feedback missing (DriveTimeout, 1): the frames stop first
+        late, txt = reaction(d, "down", (5, 1))
+        check("iface-down: stopping or fault within 2 cycles (+10 ms clock resolution)",
+              late is not None and late <= 2 * cycle + 0.011, txt)
         rows = follower_rows(d)
-        k = first(rows, lambda x: x[2] == 5)
+        k = first(rows, lambda x: x[2] in (5, 1))
         back = first(rows, lambda x: x[1] == TRACKING, k if k is not None else len(rows))
         check("iface-down: tracking again once the interface is up", back is not None)
         summary_rows.append(("interface down 0.5 s", 1, f["bus_down_events"], txt))
@@ -227,7 +230,7 @@ def main():
         r, f = R.common("error-frames", d)
         check("error-frames: error-passive counted", f["bus_passive_events"] >= 1)
         check("error-frames: bus-off counted", f["bus_off_events"] >= 1)
-        late, txt = reaction(d, "busoff", 4)  # FaultCode::BusOff
+        late, txt = reaction(d, "busoff", (4,))  # FaultCode::BusOff
         check("error-frames: bus-off makes the follower fault within 2 cycles (+10 ms clock resolution)",
               late is not None and late <= 2 * cycle + 0.011, txt)
         rows = follower_rows(d)
