@@ -6,22 +6,9 @@
 
 #include "camtrack/fastmath.hpp"
 
-TEST_CASE("fast_sincos matches libm over the joint range", "[fastmath]") {
-    const unsigned seed = 20261213u;
-    std::printf("fast_sincos seed %u\n", seed);
-    std::mt19937_64 rng(seed);
-    std::uniform_real_distribution<double> u(-8.0, 8.0);
-    double worst = 0.0;
-    for (int i = 0; i < 200000; ++i) {
-        const double x = u(rng);
-        const camtrack::SinCos sc = camtrack::fast_sincos(x);
-        worst = std::fmax(worst, std::fabs(sc.s - std::sin(x)));
-        worst = std::fmax(worst, std::fabs(sc.c - std::cos(x)));
-    }
-    CHECK(worst < 5e-16);
-}
-
-TEST_CASE("fastmath::sincos2 matches libm in both lanes, and fast_sincos is its lane 0", "[fastmath]") {
+// fast_sincos is lane 0 of sincos2, so one check of both against libm covers both
+TEST_CASE("fastmath::sincos2 matches libm in both lanes over the joint range, and fast_sincos is its lane 0",
+          "[fastmath]") {
     const unsigned seed = 20261215u;
     std::printf("sincos2 seed %u\n", seed);
     std::mt19937_64 rng(seed);

@@ -198,7 +198,6 @@ double BusPeers::next_due() const {
 
 void BusPeers::poll(double now_s, hal::CanBus& bus) {
     const FaultPlan& fp = o_.faults;
-    if (!o_.publish_leader) return;
     while (next_due() <= now_s + 1e-9) {
         const double ts = static_cast<double>(next_sample_) * o_.leader_period_s;
         const std::uint8_t ctr = static_cast<std::uint8_t>(next_sample_ % proto::kCounterModulo);
