@@ -10,8 +10,8 @@ namespace {
 // plain ternaries: std::fmax/std::trunc may become libm calls on baseline x86-64
 inline double maxd(double a, double b) { return a > b ? a : b; }
 inline double mind(double a, double b) { return a < b ? a : b; }
-inline double trunc_to(double v, double q) {
-    return static_cast<double>(static_cast<long long>(v / q)) * q;
+inline double trunc_to(double v, double inv_q, double q) {
+    return static_cast<double>(static_cast<long long>(v * inv_q)) * q;
 }
 
 // ---------------------------------------------------------------- fast path
@@ -178,15 +178,30 @@ inline void point_columns(const Ax& ax, const RobotModel& M, const d2* C, const 
 struct LimitBounds {
     const double* dq_max;
     const double* ddq_max;
+    const double* inv_dq_max;   ///< 1 / dq_max
+    const double* inv_ddq_max;  ///< 1 / ddq_max
     const double* free_dist;
     const double* q_lo;
     const double* q_hi;
     double quantum;
+    double inv_quantum;  ///< 1 / quantum (0 if quantum = 0)
+    /// every joint's soft range exceeds twice its free distance, so at most the
+    /// nearer soft limit's braking bound can be below the speed box
+    bool one_side;
 };
 
+/// a where the mask m is set, b elsewhere (lane by lane)
+inline d2 select2(i2 m, d2 a, d2 b) {
+    return reinterpret_cast<d2>((m & reinterpret_cast<i2>(a)) | (~m & reinterpret_cast<i2>(b)));
+}
+
 /// The limiter of Controller::limit on pairs; see there for the three stages.
-/// Branch-free except for configuration constants, so its cost does not
-/// depend on which limits are active.
+/// Branch-free except for configuration constants and the rare speed-scaled
+/// case, so its cost hardly depends on which limits are active.  The divide
+/// and square-root unit is the step's scarcest resource (each operation blocks
+/// it for several cycles): the scale factors are found with products by the
+/// bounds' reciprocals and one division for both, and each joint takes one
+/// square root, for its nearer soft limit.
 inline void limit_pairs(const LimitBounds& L, const double* q, const double* dq_prev, const double* dq_des,
                         double* dq_out, std::uint16_t& flags, double& speed_scale) {
     d2 des[3], dp[3];
@@ -194,33 +209,37 @@ inline void limit_pairs(const LimitBounds& L, const double* q, const double* dq_
         des[j] = load2(dq_des + 2 * j);
         dp[j] = load2(dq_prev + 2 * j);
     }
-    // 1. speed: s = min(1, min_i dq_max_i / |des_i|), one factor for the whole vector
-    // (min2(ratio, s) keeps s where a ratio is NaN, as the scalar form does)
-    // 2. acceleration: one factor for the change of increment.  Computed for
-    //    s = 1 alongside stage 1 (the usual case: its division need not wait
-    //    for s), and again only where the speed limit scaled the target.
-    d2 sv = splat(1.0), sav = splat(1.0);
+    // 1. speed: s = 1 / max(1, max_i |des_i| / dq_max_i), one factor for the whole vector
+    // 2. acceleration: sa = 1 / max(1, max_i |diff_i| / ddq_max_i) for the change of
+    //    increment.  Computed for s = 1 alongside stage 1 (the usual case: one
+    //    division gives both), and again only where the speed limit scaled the target.
+    // (max2(ratio, m) keeps m where a ratio is NaN)
+    d2 ms = splat(1.0), ma = splat(1.0);
     d2 diff[3];
     for (int j = 0; j < 3; ++j) {
-        sv = min2(load2(L.dq_max + 2 * j) / abs2(des[j]), sv);
+        ms = max2(abs2(des[j]) * load2(L.inv_dq_max + 2 * j), ms);
         diff[j] = des[j] - dp[j];
-        sav = min2(load2(L.ddq_max + 2 * j) / abs2(diff[j]), sav);
+        ma = max2(abs2(diff[j]) * load2(L.inv_ddq_max + 2 * j), ma);
     }
-    const double s = mind(sv[0], sv[1]);
-    flags = flag_if(flags, s < 1.0, kFlagSpeedScaled);
+    const double m_s = maxd(ms[0], ms[1]);
+    const d2 scales = splat(1.0) / d2{m_s, maxd(ma[0], ma[1])};
+    const double s = scales[0];
+    double sa = scales[1];
+    flags = flag_if(flags, m_s > 1.0, kFlagSpeedScaled);
     speed_scale = s;
-    if (s < 1.0) {
-        sav = splat(1.0);
+    if (m_s > 1.0) {
+        ma = splat(1.0);
         for (int j = 0; j < 3; ++j) {
             diff[j] = s * des[j] - dp[j];
-            sav = min2(load2(L.ddq_max + 2 * j) / abs2(diff[j]), sav);
+            ma = max2(abs2(diff[j]) * load2(L.inv_ddq_max + 2 * j), ma);
         }
+        sa = 1.0 / maxd(ma[0], ma[1]);
     }
-    const double sa = mind(sav[0], sav[1]);
     flags = flag_if(flags, sa < 1.0, kFlagAccelLimited);
     // 3. per joint: speed box, acceleration box around dq_prev, braking bounds
     i2 clamped = {0, 0};
     d2 vmax = splat(0.0);
+    const d2 lift = splat(1e300);
     for (int j = 0; j < 3; ++j) {
         const d2 dd = load2(L.ddq_max + 2 * j);
         const d2 dm = load2(L.dq_max + 2 * j);
@@ -230,14 +249,27 @@ inline void limit_pairs(const LimitBounds& L, const double* q, const double* dq_
         d2 lo = max2(-dm, dp[j] - dd);
         const d2 d_hi = load2(L.q_hi + 2 * j) - qv;
         const d2 d_lo = qv - load2(L.q_lo + 2 * j);
-        const d2 b_hi = fastmath::sqrt2(2.0 * dd * max2(d_hi, splat(0.0))) - dd;
-        const d2 b_lo = fastmath::sqrt2(2.0 * dd * max2(d_lo, splat(0.0))) - dd;
+        // braking bound max(sqrt(2 dd D) - dd, 0) toward a limit at distance D,
         // only inside the free distance: beyond it the bound is lifted by adding
         // 1e300 (exact: max2(b, 0) + 0 = max2(b, 0), and min2(hi, 1e300) = hi)
-        const d2 far_hi = reinterpret_cast<d2>(~(d_hi < fd) & reinterpret_cast<i2>(splat(1e300)));
-        const d2 far_lo = reinterpret_cast<d2>(~(d_lo < fd) & reinterpret_cast<i2>(splat(1e300)));
-        hi = min2(hi, max2(b_hi, splat(0.0)) + far_hi);
-        lo = max2(lo, -(max2(b_lo, splat(0.0)) + far_lo));
+        if (L.one_side) {
+            // the farther limit is beyond the free distance (configure() checked
+            // that the range allows no other case), so its bound is lifted anyway
+            const i2 hi_near = d_hi < d_lo;
+            const d2 dn = min2(d_hi, d_lo);
+            const d2 b = fastmath::sqrt2(2.0 * dd * max2(dn, splat(0.0))) - dd;
+            const d2 far = reinterpret_cast<d2>(~(dn < fd) & reinterpret_cast<i2>(lift));
+            const d2 bound = max2(b, splat(0.0)) + far;
+            hi = min2(hi, select2(hi_near, bound, lift));
+            lo = max2(lo, -select2(hi_near, lift, bound));
+        } else {
+            const d2 b_hi = fastmath::sqrt2(2.0 * dd * max2(d_hi, splat(0.0))) - dd;
+            const d2 b_lo = fastmath::sqrt2(2.0 * dd * max2(d_lo, splat(0.0))) - dd;
+            const d2 far_hi = reinterpret_cast<d2>(~(d_hi < fd) & reinterpret_cast<i2>(lift));
+            const d2 far_lo = reinterpret_cast<d2>(~(d_lo < fd) & reinterpret_cast<i2>(lift));
+            hi = min2(hi, max2(b_hi, splat(0.0)) + far_hi);
+            lo = max2(lo, -(max2(b_lo, splat(0.0)) + far_lo));
+        }
         // v > hi (or NaN): hi; then v < lo: lo (min2/max2 are exactly these selects)
         const d2 v0 = dp[j] + sa * diff[j];
         const d2 v = max2(min2(v0, hi), lo);
@@ -246,14 +278,19 @@ inline void limit_pairs(const LimitBounds& L, const double* q, const double* dq_
         store2(dq_out + 2 * j, v);
     }
     flags = flag_if(flags, (clamped[0] | clamped[1]) != 0, kFlagPositionLimited);
-    // quantise toward zero: |v| only shrinks, so no bound is crossed
+    // 4. quantise toward zero, trunc(v / quantum) quantum, with the reciprocal:
+    //    where v / quantum is within rounding of a whole number the product may
+    //    round up to it, so |result| may exceed |v| by that rounding (~1e-16 |v|);
+    //    the bounds above are one quantum tighter than the true ones, so no true
+    //    bound is crossed.
     if (L.quantum > 0.0) {
         // |v| / quantum < 2^31: truncate two at a time through int32 (exact)
         if (maxd(vmax[0], vmax[1]) < 2147483647.0 * L.quantum) {
             for (int j = 0; j < 3; ++j)
-                store2(dq_out + 2 * j, fastmath::trunc2_i32(load2(dq_out + 2 * j) / L.quantum) * L.quantum);
+                store2(dq_out + 2 * j,
+                       fastmath::trunc2_i32(load2(dq_out + 2 * j) * L.inv_quantum) * L.quantum);
         } else {
-            for (int i = 0; i < kJoints; ++i) dq_out[i] = trunc_to(dq_out[i], L.quantum);
+            for (int i = 0; i < kJoints; ++i) dq_out[i] = trunc_to(dq_out[i], L.inv_quantum, L.quantum);
         }
     }
 }
@@ -292,6 +329,7 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
     if (!(p.geometry.min_distance > 0.0) || !(p.geometry.escape_rho > 0.0 && p.geometry.escape_rho <= 1e-3))
         return ParamError::BadGeometry;
     const double T = p.cycle_s;
+    bool one_side = true;
     for (int i = 0; i < kJoints; ++i) {
         const double lo = model.limits.q_min[i] + p.limit_margin;
         const double hi = model.limits.q_max[i] - p.limit_margin;
@@ -306,8 +344,16 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
         dq_max_[i] = dqm - p.increment_quantum;
         ddq_max_[i] = ddq - p.increment_quantum;
         free_dist_[i] = (dq_max_[i] + ddq_max_[i]) * (dq_max_[i] + ddq_max_[i]) / (2.0 * ddq_max_[i]);
+        inv_dq_max_[i] = 1.0 / dq_max_[i];
+        inv_ddq_max_[i] = 1.0 / ddq_max_[i];
         band_inv_[i] = 1.0 / p.limit_band;
+        // a joint can be inside the free distance of at most one soft limit when its
+        // range exceeds twice the free distance (with room for the rounding of the
+        // two distances, which are computed separately)
+        one_side &= (hi - lo) > 2.0 * free_dist_[i] * (1.0 + 1e-12) + 1e-12;
     }
+    one_side_ = one_side;
+    inv_quantum_ = p.increment_quantum > 0.0 ? 1.0 / p.increment_quantum : 0.0;
     model_ = model;
     params_ = p;
     configured_ = true;
@@ -367,8 +413,9 @@ VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, s
     //    then quantisation toward zero.  limit_pairs() above does all three.
     VecJ dq;
     double s = 1.0;
-    const LimitBounds L{dq_max_.data(), ddq_max_.data(), free_dist_.data(), q_lo_.data(), q_hi_.data(),
-                        params_.increment_quantum};
+    const LimitBounds L{dq_max_.data(),     ddq_max_.data(), inv_dq_max_.data(),        inv_ddq_max_.data(),
+                        free_dist_.data(),  q_lo_.data(),    q_hi_.data(),              params_.increment_quantum,
+                        inv_quantum_,       one_side_};
     limit_pairs(L, q.data(), dq_prev.data(), dq_des.data(), dq.data(), flags, s);
     if (speed_scale) *speed_scale = s;
     return dq;
@@ -633,8 +680,9 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         store2(out.qdot.data() + 2 * j, qd[j]);
         store2(des + 2 * j, qd[j] * params_.cycle_s);
     }
-    const LimitBounds L{dq_max_.data(), ddq_max_.data(), free_dist_.data(), q_lo_.data(), q_hi_.data(),
-                        params_.increment_quantum};
+    const LimitBounds L{dq_max_.data(),     ddq_max_.data(), inv_dq_max_.data(),        inv_ddq_max_.data(),
+                        free_dist_.data(),  q_lo_.data(),    q_hi_.data(),              params_.increment_quantum,
+                        inv_quantum_,       one_side_};
     limit_pairs(L, in.q.data(), in.dq_prev.data(), des, out.dq.data(), out.flags, out.speed_scale);
 }
 

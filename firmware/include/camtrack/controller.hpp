@@ -124,7 +124,10 @@ private:
     ControllerParams params_{};
     VecJ q_lo_ = VecJ::Zero(), q_hi_ = VecJ::Zero();
     VecJ dq_max_ = VecJ::Zero(), ddq_max_ = VecJ::Zero(), free_dist_ = VecJ::Zero();
+    VecJ inv_dq_max_ = VecJ::Zero(), inv_ddq_max_ = VecJ::Zero();  ///< reciprocals (the limiter multiplies)
     VecJ band_inv_ = VecJ::Zero();
+    double inv_quantum_ = 0.0;
+    bool one_side_ = true;  ///< every range > 2 free distances (limit_pairs in controller.cpp)
     bool configured_ = false;
 };
 
