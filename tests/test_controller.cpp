@@ -197,6 +197,79 @@ TEST_CASE("a joint driven at its limit stops inside it, within the acceleration 
     CHECK(std::abs(dq_prev[1]) < 1e-9);
 }
 
+TEST_CASE("a joint whose range is shorter than two braking distances stops inside both limits",
+          "[controller][limits]") {
+    // A5 with a 0.9 rad range and its full KR16 speed: braking from full speed
+    // takes more than half the range, so both soft limits can bind at once and
+    // the limiter must bound the joint toward the farther one too (its
+    // one-limit shortcut is only taken when every range allows it)
+    RobotSpec spec = kr16_spec();
+    spec.joints[4].lower = -0.45;
+    spec.joints[4].upper = 0.45;
+    RobotModel m;
+    REQUIRE(build_model(spec, m) == ModelError::Ok);
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const double v = m.limits.v_max[4], a = m.limits.a_max[4];
+    const double range = c.soft_max()[4] - c.soft_min()[4];
+    REQUIRE(range < 2.0 * v * v / (2.0 * a));  // the premise: shorter than two braking distances
+    for (int dir = -1; dir <= 1; dir += 2) {
+        VecJ q = VecJ::Zero();
+        q[4] = dir > 0 ? c.soft_min()[4] : c.soft_max()[4];  // from one limit at rest, toward the other
+        VecJ dq_prev = VecJ::Zero();
+        VecJ des = VecJ::Zero();
+        des[4] = dir * c.max_increment()[4];
+        double peak = 0.0;
+        for (int n = 0; n < 2000; ++n) {
+            std::uint16_t f = 0;
+            const VecJ dq = c.limit(q, dq_prev, des, f);
+            REQUIRE(std::abs(dq[4]) <= c.max_increment()[4]);
+            REQUIRE(std::abs(dq[4] - dq_prev[4]) <= c.max_increment_change()[4]);
+            q += dq;
+            dq_prev = dq;
+            peak = std::max(peak, std::abs(dq[4]));
+            REQUIRE(q[4] <= c.soft_max()[4]);
+            REQUIRE(q[4] >= c.soft_min()[4]);
+        }
+        CHECK(peak < 0.9 * c.max_increment()[4]);   // it could not reach full speed in this range
+        CHECK(std::abs(q[4] - (dir > 0 ? c.soft_max()[4] : c.soft_min()[4])) < 1e-3);  // and rests at the far limit
+        CHECK(std::abs(dq_prev[4]) < 1e-9);
+    }
+}
+
+TEST_CASE("increments are whole multiples of the quantum and inside every bound", "[controller][limits]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const double qu = c.params().increment_quantum;
+    const unsigned seed = 777u;
+    std::printf("quantum seed %u\n", seed);
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    // from rest anywhere inside the soft limits, random desired increments up to
+    // 3x the speed limit: states the limiter's own earlier steps reach
+    for (int episode = 0; episode < 400; ++episode) {
+        VecJ q = random_q_soft(c, rng);
+        VecJ dq_prev = VecJ::Zero();
+        for (int n = 0; n < 50; ++n) {
+            VecJ des;
+            for (int i = 0; i < kJoints; ++i) des[i] = 3.0 * u(rng) * c.max_increment()[i];
+            std::uint16_t f = 0;
+            const VecJ dq = c.limit(q, dq_prev, des, f);
+            for (int i = 0; i < kJoints; ++i) {
+                const double k = dq[i] / qu;
+                REQUIRE(std::abs(k - std::round(k)) < 1e-6);
+                REQUIRE(std::abs(dq[i]) <= c.max_increment()[i]);
+                REQUIRE(std::abs(dq[i] - dq_prev[i]) <= c.max_increment_change()[i]);
+                REQUIRE(q[i] + dq[i] <= c.soft_max()[i]);
+                REQUIRE(q[i] + dq[i] >= c.soft_min()[i]);
+            }
+            q += dq;
+            dq_prev = dq;
+        }
+    }
+}
+
 TEST_CASE("roll suppression: A6 stays still while the view converges", "[controller][roll]") {
     const RobotModel m = kr16();
     VecJ q0;

@@ -34,6 +34,8 @@ inline void store2(double* p, d2 v) { __builtin_memcpy(p, &v, sizeof v); }
 inline std::uint16_t flag_if(std::uint16_t flags, bool c, unsigned bit) {
     return static_cast<std::uint16_t>(flags | (static_cast<unsigned>(c) * bit));
 }
+constexpr long long kSignBit = static_cast<long long>(0x8000000000000000ULL);
+inline i2 splat_i(long long a) { return i2{a, a}; }
 inline d2 lo2(d2 a) { return d2{a[0], a[0]}; }  // (a0, a0)
 inline d2 hi2(d2 a) { return d2{a[1], a[1]}; }  // (a1, a1)
 
@@ -140,13 +142,14 @@ constexpr std::uint8_t kAxesZYYXYX[kJoints] = {2, 1, 1, 0, 1, 0};
 /// joint frame, u_i = Rot_i^T Rfix_i^T (u_{i-1} - t_i) (translations move the
 /// point, not its rate); P[i] = lane 0 in frame i.  Ends in the last joint frame.
 template <typename Ax>
-inline void point_forward(const Ax& ax, const RobotModel& M, const d2* C, const d2* S, d2& X, d2& Y, d2& Z,
-                          double (*P)[3]) {
+inline void point_forward(const Ax& ax, const RobotModel& M, const double* tz, const d2* C, const d2* S, d2& X,
+                          d2& Y, d2& Z, double (*P)[3]) {
 #pragma GCC unroll 6
     for (int i = 0; i < kJoints; ++i) {
-        X[0] -= M.t[i].x();
-        Y[0] -= M.t[i].y();
-        Z[0] -= M.t[i].z();
+        // (t, 0) pairs: one subtraction per component, no lane insert
+        X -= load2(tz + 6 * i);
+        Y -= load2(tz + 6 * i + 2);
+        Z -= load2(tz + 6 * i + 4);
         if (ax.rot(i)) mul3(M.Rfix[i], true, X, Y, Z);
         rot_axis_t(ax.axis(i), C[i], S[i], X, Y, Z);
         P[i][0] = X[0];
@@ -195,58 +198,27 @@ inline d2 select2(i2 m, d2 a, d2 b) {
     return reinterpret_cast<d2>((m & reinterpret_cast<i2>(a)) | (~m & reinterpret_cast<i2>(b)));
 }
 
-/// The limiter of Controller::limit on pairs; see there for the three stages.
-/// Branch-free except for configuration constants and the rare speed-scaled
-/// case, so its cost hardly depends on which limits are active.  The divide
-/// and square-root unit is the step's scarcest resource (each operation blocks
-/// it for several cycles): the scale factors are found with products by the
-/// bounds' reciprocals and one division for both, and each joint takes one
-/// square root, for its nearer soft limit.
-inline void limit_pairs(const LimitBounds& L, const double* q, const double* dq_prev, const double* dq_des,
-                        double* dq_out, std::uint16_t& flags, double& speed_scale) {
-    d2 des[3], dp[3];
-    for (int j = 0; j < 3; ++j) {
-        des[j] = load2(dq_des + 2 * j);
-        dp[j] = load2(dq_prev + 2 * j);
-    }
-    // 1. speed: s = 1 / max(1, max_i |des_i| / dq_max_i), one factor for the whole vector
-    // 2. acceleration: sa = 1 / max(1, max_i |diff_i| / ddq_max_i) for the change of
-    //    increment.  Computed for s = 1 alongside stage 1 (the usual case: one
-    //    division gives both), and again only where the speed limit scaled the target.
-    // (max2(ratio, m) keeps m where a ratio is NaN)
-    d2 ms = splat(1.0), ma = splat(1.0);
-    d2 diff[3];
-    for (int j = 0; j < 3; ++j) {
-        ms = max2(abs2(des[j]) * load2(L.inv_dq_max + 2 * j), ms);
-        diff[j] = des[j] - dp[j];
-        ma = max2(abs2(diff[j]) * load2(L.inv_ddq_max + 2 * j), ma);
-    }
-    const double m_s = maxd(ms[0], ms[1]);
-    const d2 scales = splat(1.0) / d2{m_s, maxd(ma[0], ma[1])};
-    const double s = scales[0];
-    double sa = scales[1];
-    flags = flag_if(flags, m_s > 1.0, kFlagSpeedScaled);
-    speed_scale = s;
-    if (m_s > 1.0) {
-        ma = splat(1.0);
-        for (int j = 0; j < 3; ++j) {
-            diff[j] = s * des[j] - dp[j];
-            ma = max2(abs2(diff[j]) * load2(L.inv_ddq_max + 2 * j), ma);
-        }
-        sa = 1.0 / maxd(ma[0], ma[1]);
-    }
-    flags = flag_if(flags, sa < 1.0, kFlagAccelLimited);
-    // 3. per joint: speed box, acceleration box around dq_prev, braking bounds
-    i2 clamped = {0, 0};
-    d2 vmax = splat(0.0);
+/// The per-joint box of the limiter's stage 3, from q and dq_prev alone: the
+/// speed box, the acceleration box around dq_prev and the braking bounds.
+/// The step computes it first, so that its square roots run while the divide
+/// and square-root unit is otherwise idle (during the sine/cosine and the
+/// first chain pass) instead of at the end, after the task's divisions.
+struct JointBox {
+    d2 dp[3];  ///< dq_prev
+    d2 lo[3];
+    d2 hi[3];
+};
+
+inline void joint_box(const LimitBounds& L, const double* q, const double* dq_prev, JointBox& B) {
     const d2 lift = splat(1e300);
     for (int j = 0; j < 3; ++j) {
+        const d2 dp = load2(dq_prev + 2 * j);
         const d2 dd = load2(L.ddq_max + 2 * j);
         const d2 dm = load2(L.dq_max + 2 * j);
         const d2 fd = load2(L.free_dist + 2 * j);
         const d2 qv = load2(q + 2 * j);
-        d2 hi = min2(dm, dp[j] + dd);
-        d2 lo = max2(-dm, dp[j] - dd);
+        d2 hi = min2(dm, dp + dd);
+        d2 lo = max2(-dm, dp - dd);
         const d2 d_hi = load2(L.q_hi + 2 * j) - qv;
         const d2 d_lo = qv - load2(L.q_lo + 2 * j);
         // braking bound max(sqrt(2 dd D) - dd, 0) toward a limit at distance D,
@@ -270,12 +242,60 @@ inline void limit_pairs(const LimitBounds& L, const double* q, const double* dq_
             hi = min2(hi, max2(b_hi, splat(0.0)) + far_hi);
             lo = max2(lo, -(max2(b_lo, splat(0.0)) + far_lo));
         }
+        B.dp[j] = dp;
+        B.lo[j] = lo;
+        B.hi[j] = hi;
+    }
+}
+
+/// The limiter of Controller::limit on pairs, given the joint box of q and
+/// dq_prev; see there for the stages.  Branch-free except for configuration
+/// constants and the rare speed-scaled case, so its cost hardly depends on
+/// which limits are active.  The divide and square-root unit is the step's
+/// scarcest resource (each operation blocks it for several cycles): the scale
+/// factors are found with products by the bounds' reciprocals and one division
+/// for both, and each joint takes one square root, for its nearer soft limit.
+inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* dq_des, double* dq_out,
+                        std::uint16_t& flags, double& speed_scale) {
+    d2 des[3];
+    for (int j = 0; j < 3; ++j) des[j] = load2(dq_des + 2 * j);
+    // 1. speed: s = 1 / max(1, max_i |des_i| / dq_max_i), one factor for the whole vector
+    // 2. acceleration: sa = 1 / max(1, max_i |diff_i| / ddq_max_i) for the change of
+    //    increment.  Computed for s = 1 alongside stage 1 (the usual case: one
+    //    division gives both), and again only where the speed limit scaled the target.
+    // (max2(ratio, m) keeps m where a ratio is NaN)
+    d2 ms = splat(1.0), ma = splat(1.0);
+    d2 diff[3];
+    for (int j = 0; j < 3; ++j) {
+        ms = max2(abs2(des[j]) * load2(L.inv_dq_max + 2 * j), ms);
+        diff[j] = des[j] - B.dp[j];
+        ma = max2(abs2(diff[j]) * load2(L.inv_ddq_max + 2 * j), ma);
+    }
+    const double m_s = maxd(ms[0], ms[1]);
+    const d2 scales = splat(1.0) / d2{m_s, maxd(ma[0], ma[1])};
+    const double s = scales[0];
+    double sa = scales[1];
+    flags = flag_if(flags, m_s > 1.0, kFlagSpeedScaled);
+    speed_scale = s;
+    if (m_s > 1.0) {
+        ma = splat(1.0);
+        for (int j = 0; j < 3; ++j) {
+            diff[j] = s * des[j] - B.dp[j];
+            ma = max2(abs2(diff[j]) * load2(L.inv_ddq_max + 2 * j), ma);
+        }
+        sa = 1.0 / maxd(ma[0], ma[1]);
+    }
+    flags = flag_if(flags, sa < 1.0, kFlagAccelLimited);
+    // 3. per joint: into the box (speed, acceleration around dq_prev, braking)
+    i2 clamped = {0, 0};
+    d2 vmax = splat(0.0);
+    d2 v[3];
+    for (int j = 0; j < 3; ++j) {
         // v > hi (or NaN): hi; then v < lo: lo (min2/max2 are exactly these selects)
-        const d2 v0 = dp[j] + sa * diff[j];
-        const d2 v = max2(min2(v0, hi), lo);
-        clamped |= (v != v0);
-        vmax = max2(vmax, abs2(v));
-        store2(dq_out + 2 * j, v);
+        const d2 v0 = B.dp[j] + sa * diff[j];
+        v[j] = max2(min2(v0, B.hi[j]), B.lo[j]);
+        clamped |= (v[j] != v0);
+        vmax = max2(vmax, abs2(v[j]));
     }
     flags = flag_if(flags, (clamped[0] | clamped[1]) != 0, kFlagPositionLimited);
     // 4. quantise toward zero, trunc(v / quantum) quantum, with the reciprocal:
@@ -283,15 +303,14 @@ inline void limit_pairs(const LimitBounds& L, const double* q, const double* dq_
     //    round up to it, so |result| may exceed |v| by that rounding (~1e-16 |v|);
     //    the bounds above are one quantum tighter than the true ones, so no true
     //    bound is crossed.
-    if (L.quantum > 0.0) {
-        // |v| / quantum < 2^31: truncate two at a time through int32 (exact)
-        if (maxd(vmax[0], vmax[1]) < 2147483647.0 * L.quantum) {
-            for (int j = 0; j < 3; ++j)
-                store2(dq_out + 2 * j,
-                       fastmath::trunc2_i32(load2(dq_out + 2 * j) * L.inv_quantum) * L.quantum);
-        } else {
+    // |v| / quantum < 2^31: truncate two at a time through int32 (exact)
+    if (L.quantum > 0.0 && maxd(vmax[0], vmax[1]) < 2147483647.0 * L.quantum) {
+        for (int j = 0; j < 3; ++j)
+            store2(dq_out + 2 * j, fastmath::trunc2_i32(v[j] * L.inv_quantum) * L.quantum);
+    } else {
+        for (int j = 0; j < 3; ++j) store2(dq_out + 2 * j, v[j]);
+        if (L.quantum > 0.0)
             for (int i = 0; i < kJoints; ++i) dq_out[i] = trunc_to(dq_out[i], L.inv_quantum, L.quantum);
-        }
     }
 }
 
@@ -354,6 +373,22 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
     }
     one_side_ = one_side;
     inv_quantum_ = p.increment_quantum > 0.0 ? 1.0 / p.increment_quantum : 0.0;
+    bool any_rot = false;
+    for (int i = 0; i < kJoints; ++i) any_rot |= model.has_rot[i];
+    zyyxyx_ = !any_rot && __builtin_memcmp(model.axis, kAxesZYYXYX, sizeof kAxesZYYXYX) == 0;
+    tool_about_y_ = about_y(model.tool.R);
+    for (int i = 0; i <= kJoints; ++i) {
+        const Vec3& t = i < kJoints ? model.t[i] : model.tool.t;
+        for (int k = 0; k < 3; ++k) {
+            trans_pairs_[i][2 * k] = t[k];
+            trans_pairs_[i][2 * k + 1] = 0.0;
+        }
+    }
+    for (int i = 0; i < kJoints; ++i) {
+        band_lo_[i] = q_lo_[i] + p.limit_band;
+        band_hi_[i] = q_hi_[i] - p.limit_band;
+        null_k_[i] = p.mobility[i] * p.nullspace_gain * band_inv_[i];
+    }
     model_ = model;
     params_ = p;
     configured_ = true;
@@ -416,7 +451,9 @@ VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, s
     const LimitBounds L{dq_max_.data(),     ddq_max_.data(), inv_dq_max_.data(),        inv_ddq_max_.data(),
                         free_dist_.data(),  q_lo_.data(),    q_hi_.data(),              params_.increment_quantum,
                         inv_quantum_,       one_side_};
-    limit_pairs(L, q.data(), dq_prev.data(), dq_des.data(), dq.data(), flags, s);
+    JointBox B;
+    joint_box(L, q.data(), dq_prev.data(), B);
+    limit_pairs(L, B, dq_des.data(), dq.data(), flags, s);
     if (speed_scale) *speed_scale = s;
     return dq;
 }
@@ -483,12 +520,20 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     // a2) backward from the camera, with the columns on the way.  A direction
     // target keeps only the angular terms.  No 6x6 Jacobian, no 3x3 products
     // of the chain, no libm call.
+    // the limiter's joint box first (from q and dq_prev alone; see joint_box())
+    const LimitBounds L{dq_max_.data(),     ddq_max_.data(), inv_dq_max_.data(),        inv_ddq_max_.data(),
+                        free_dist_.data(),  q_lo_.data(),    q_hi_.data(),              params_.increment_quantum,
+                        inv_quantum_,       one_side_};
+    JointBox B;
+    joint_box(L, in.q.data(), in.dq_prev.data(), B);
     const RobotModel& M = model_;
     const bool point = !in.target.direction;
     d2 C[kJoints], S[kJoints];  // (c_i, c_i), (s_i, s_i)
     for (int j = 0; j < 3; ++j) {
+        // sin(s_i q_i), cos(s_i q_i) for s_i = +-1: the sign bit of s_i flips the sine
         d2 s2, c2;
-        fastmath::sincos2(load2(M.sign + 2 * j) * load2(in.q.data() + 2 * j), s2, c2);
+        const i2 flip = reinterpret_cast<i2>(load2(M.sign + 2 * j)) & splat_i(kSignBit);
+        fastmath::sincos2(load2(in.q.data() + 2 * j), s2, c2, flip);
         C[2 * j] = lo2(c2);
         C[2 * j + 1] = hi2(c2);
         S[2 * j] = lo2(s2);
@@ -514,15 +559,14 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     double P[kJoints][3];
     // the KR16's axis pattern without fixed rotations: the dispatch per joint
     // folds away (a configuration constant: the same branch every step)
-    bool any_rot = false;
-    for (int i = 0; i < kJoints; ++i) any_rot |= M.has_rot[i];
-    const bool zyyxyx = !any_rot && __builtin_memcmp(M.axis, kAxesZYYXYX, sizeof kAxesZYYXYX) == 0;
+    const bool zyyxyx = zyyxyx_;
     if (point) {
-        if (zyyxyx) point_forward(AxesZYYXYX{}, M, C, S, X, Y, Z, P);
-        else point_forward(ModelAxes{M}, M, C, S, X, Y, Z, P);
-        X[0] -= M.tool.t.x();
-        Y[0] -= M.tool.t.y();
-        Z[0] -= M.tool.t.z();
+        const double* tz = &trans_pairs_[0][0];
+        if (zyyxyx) point_forward(AxesZYYXYX{}, M, tz, C, S, X, Y, Z, P);
+        else point_forward(ModelAxes{M}, M, tz, C, S, X, Y, Z, P);
+        X -= load2(tz + 6 * kJoints);
+        Y -= load2(tz + 6 * kJoints + 2);
+        Z -= load2(tz + 6 * kJoints + 4);
     } else {
         for (int i = 0; i < kJoints; ++i) {
             if (M.has_rot[i]) mul3(M.Rfix[i], true, X, Y, Z);
@@ -530,7 +574,7 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
             P[i][0] = P[i][1] = P[i][2] = 0.0;  // not used
         }
     }
-    const bool tool_y = about_y(M.tool.R);
+    const bool tool_y = tool_about_y_;
     if (tool_y) mul3_y(M.tool.R, true, X, Z);
     else mul3(M.tool.R, true, X, Y, Z);
     // camera frame: lane 0 = z = R^T (p - x) (point) or y = R^T d (direction),
@@ -622,13 +666,12 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     d2 g00 = splat(0.0), g01 = splat(0.0), g11 = splat(0.0), bj0 = splat(0.0), bj1 = splat(0.0);
     for (int j = 0; j < 3; ++j) {
         const d2 qv = load2(in.q.data() + 2 * j);
-        const d2 pen_hi = qv - (load2(q_hi_.data() + 2 * j) - params_.limit_band);
-        const d2 pen_lo = (load2(q_lo_.data() + 2 * j) + params_.limit_band) - qv;
-        const d2 bi = load2(band_inv_.data() + 2 * j);
-        // (pen > 0 ? pen : 0) * band_inv, as nullspace_gradient()
-        const d2 f = max2(pen_lo, splat(0.0)) * bi - max2(pen_hi, splat(0.0)) * bi;
+        // M F as nullspace_gradient(): the penetrations (pen > 0 ? pen : 0) into the
+        // bands, times m_i gain / band (null_k_)
+        const d2 pen_hi = qv - load2(band_hi_.data() + 2 * j);
+        const d2 pen_lo = load2(band_lo_.data() + 2 * j) - qv;
+        MF[j] = load2(null_k_.data() + 2 * j) * (max2(pen_lo, splat(0.0)) - max2(pen_hi, splat(0.0)));
         const d2 mj = load2(m + 2 * j);
-        MF[j] = mj * (params_.nullspace_gain * f);
         W0[j] = mj * J0[j];
         W1[j] = mj * J1[j];
         g00 += J0[j] * W0[j];
@@ -665,25 +708,26 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         x0 = xx[0];
         x1 = xx[1];
     }
-    d2 qd[3];
+    // q' and the desired increment q' T, each straight from x (T is folded into
+    // the rows before x is known, so the increment does not wait for q')
+    const double T = params_.cycle_s;
+    d2 qd[3], dd[3];
     d2 qfin = splat(0.0);
     for (int j = 0; j < 3; ++j) {
         qd[j] = MF[j] + (W0[j] * x0 + W1[j] * x1);
+        dd[j] = MF[j] * T + ((W0[j] * T) * x0 + (W1[j] * T) * x1);
         qfin += qd[j] * 0.0;
     }
     if (!(qfin[0] + qfin[1] == 0.0)) {
         out.flags |= kFlagTaskUndefined;
-        for (d2& v : qd) v = splat(0.0);
+        for (int j = 0; j < 3; ++j) qd[j] = dd[j] = splat(0.0);
     }
     double des[kJoints];
     for (int j = 0; j < 3; ++j) {
         store2(out.qdot.data() + 2 * j, qd[j]);
-        store2(des + 2 * j, qd[j] * params_.cycle_s);
+        store2(des + 2 * j, dd[j]);
     }
-    const LimitBounds L{dq_max_.data(),     ddq_max_.data(), inv_dq_max_.data(),        inv_ddq_max_.data(),
-                        free_dist_.data(),  q_lo_.data(),    q_hi_.data(),              params_.increment_quantum,
-                        inv_quantum_,       one_side_};
-    limit_pairs(L, in.q.data(), in.dq_prev.data(), des, out.dq.data(), out.flags, out.speed_scale);
+    limit_pairs(L, B, des, out.dq.data(), out.flags, out.speed_scale);
 }
 
 }  // namespace camtrack

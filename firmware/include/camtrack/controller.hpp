@@ -127,6 +127,13 @@ private:
     VecJ inv_dq_max_ = VecJ::Zero(), inv_ddq_max_ = VecJ::Zero();  ///< reciprocals (the limiter multiplies)
     VecJ band_inv_ = VecJ::Zero();
     double inv_quantum_ = 0.0;
+    VecJ band_lo_ = VecJ::Zero(), band_hi_ = VecJ::Zero();  ///< inner edges of the avoidance bands
+    VecJ null_k_ = VecJ::Zero();                           ///< mobility * nullspace_gain / limit_band
+    /// the joint translations t_i and the tool's as (t_x, 0, t_y, 0, t_z, 0): the
+    /// step moves (point, rate) pairs by (t, 0) in one operation per component
+    double trans_pairs_[kJoints + 1][6] = {};
+    bool zyyxyx_ = false;       ///< the KR16's axis pattern, no fixed rotations (the step's folded path)
+    bool tool_about_y_ = false; ///< tool rotation about its y axis only
     bool one_side_ = true;  ///< every range > 2 free distances (limit_pairs in controller.cpp)
     bool configured_ = false;
 };

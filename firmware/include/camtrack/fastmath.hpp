@@ -74,8 +74,12 @@ inline d2 trunc2_i32(d2 x) { return __builtin_convertvector(__builtin_convertvec
 /// 1 ulp: Cody-Waite reduction by pi/2, the fdlibm minimax kernels on
 /// [-pi/4, pi/4], and the quadrant n = round(2x/pi), read from the low bits
 /// of the rounding constant's sum, selects and signs the kernels with masks:
-/// no branch on x, no libm call.
-inline void sincos2(d2 x, d2& s, d2& c) {
+/// no branch on x, no libm call.  The polynomials are evaluated in Estrin's
+/// form (powers z^2, z^4 alongside the pairs of coefficients), which halves
+/// their dependency chain against Horner's.  `flip` (sign bits) is xor-ed into
+/// the sines: sincos2(x, s, c, sign bits of -1) gives sin(-x), cos(-x) without
+/// a multiplication before the reduction (sin is odd bit for bit here).
+inline void sincos2(d2 x, d2& s, d2& c, i2 flip = i2{0, 0}) {
     constexpr double kTwoOverPi = 6.36619772367581382433e-01;
     constexpr double kPio2Hi = 1.57079632673412561417e+00;
     constexpr double kPio2Lo = 6.07710050650619224932e-11;
@@ -86,20 +90,18 @@ inline void sincos2(d2 x, d2& s, d2& c) {
     const d2 nf = big - kRound;
     const d2 r = (x - nf * kPio2Hi) - nf * kPio2Lo;
     const d2 z = r * r;
-    const d2 ps = -1.66666666666666324348e-01 +
-                  z * (8.33333333332248946124e-03 +
-                       z * (-1.98412698298579493134e-04 +
-                            z * (2.75573137070700676789e-06 +
-                                 z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10))));
-    const d2 pc = 4.16666666666666019037e-02 +
-                  z * (-1.38888888888741095749e-03 +
-                       z * (2.48015872894767294178e-05 +
-                            z * (-2.75573143513906633035e-07 +
-                                 z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))));
-    const i2 sr = reinterpret_cast<i2>(r + r * z * ps);
-    const i2 cr = reinterpret_cast<i2>(1.0 - 0.5 * z + z * z * pc);
+    const d2 z2 = z * z;
+    const d2 z4 = z2 * z2;
+    const d2 ps = ((-1.66666666666666324348e-01 + z * 8.33333333332248946124e-03) +
+                   z2 * (-1.98412698298579493134e-04 + z * 2.75573137070700676789e-06)) +
+                  z4 * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10);
+    const d2 pc = ((4.16666666666666019037e-02 + z * -1.38888888888741095749e-03) +
+                   z2 * (2.48015872894767294178e-05 + z * -2.75573143513906633035e-07)) +
+                  z4 * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11);
+    const i2 sr = reinterpret_cast<i2>(r + (r * z) * ps);
+    const i2 cr = reinterpret_cast<i2>((1.0 - 0.5 * z) + z2 * pc);
     const i2 odd = -(n & 1);  // all ones where n is odd: swap the kernels
-    const i2 si = ((cr & odd) | (sr & ~odd)) ^ ((n << 62) & kSign);        // n & 2: sin negative
+    const i2 si = ((cr & odd) | (sr & ~odd)) ^ (((n << 62) & kSign) ^ flip);  // n & 2: sin negative
     const i2 ci = ((sr & odd) | (cr & ~odd)) ^ (((n + 1) << 62) & kSign);  // (n + 1) & 2: cos negative
     s = reinterpret_cast<d2>(si);
     c = reinterpret_cast<d2>(ci);
