@@ -7,9 +7,10 @@
 namespace camtrack {
 
 namespace {
-// plain ternaries: std::fmax/std::trunc may become libm calls on baseline x86-64
-inline double maxd(double a, double b) { return a > b ? a : b; }
-inline double mind(double a, double b) { return a < b ? a : b; }
+// not std::fmax (may become a libm call on baseline x86-64), not a plain
+// ternary (may become a data-dependent jump): fastmath's MAXSD/MINSD
+inline double maxd(double a, double b) { return fastmath::maxs(a, b); }
+inline double mind(double a, double b) { return fastmath::mins(a, b); }
 inline double trunc_to(double v, double inv_q, double q) {
     return static_cast<double>(static_cast<long long>(v * inv_q)) * q;
 }
@@ -259,33 +260,43 @@ inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* d
                         std::uint16_t& flags, double& speed_scale) {
     d2 des[3];
     for (int j = 0; j < 3; ++j) des[j] = load2(dq_des + 2 * j);
-    // 1. speed: s = 1 / max(1, max_i |des_i| / dq_max_i), one factor for the whole vector
-    // 2. acceleration: sa = 1 / max(1, max_i |diff_i| / ddq_max_i) for the change of
-    //    increment.  Computed for s = 1 alongside stage 1 (the usual case: one
-    //    division gives both), and again only where the speed limit scaled the target.
+    // 1. speed: s = 1 / max(1, m_s), m_s = max_i |des_i| / dq_max_i: one factor
+    //    for the whole vector
+    // 2. acceleration: one factor sa for the change of increment diff = s des - dq_prev,
+    //    sa = 1 / max(1, max_i |diff_i| / ddq_max_i)
     // (max2(ratio, m) keeps m where a ratio is NaN)
-    d2 ms = splat(1.0), ma = splat(1.0);
-    d2 diff[3];
-    for (int j = 0; j < 3; ++j) {
-        ms = max2(abs2(des[j]) * load2(L.inv_dq_max + 2 * j), ms);
-        diff[j] = des[j] - B.dp[j];
-        ma = max2(abs2(diff[j]) * load2(L.inv_ddq_max + 2 * j), ma);
-    }
+    d2 ms = splat(1.0);
+    for (int j = 0; j < 3; ++j) ms = max2(abs2(des[j]) * load2(L.inv_dq_max + 2 * j), ms);
     const double m_s = maxd(ms[0], ms[1]);
-    const d2 scales = splat(1.0) / d2{m_s, maxd(ma[0], ma[1])};
-    const double s = scales[0];
-    double sa = scales[1];
-    flags = flag_if(flags, m_s > 1.0, kFlagSpeedScaled);
-    speed_scale = s;
+    double s = 1.0, sa;
+    d2 diff[3];
+    bool accel;
     if (m_s > 1.0) {
-        ma = splat(1.0);
+        // speed-scaled (the saturated case): with diff' = des - m_s dq_prev = m_s diff,
+        // sa diff = min(1/m_s, 1/m_a') diff' for m_a' = max_i |diff'_i| / ddq_max_i,
+        // so both divisions are one, and it need not wait for s
+        d2 ma = splat(0.0);
         for (int j = 0; j < 3; ++j) {
-            diff[j] = s * des[j] - B.dp[j];
+            diff[j] = des[j] - m_s * B.dp[j];
+            ma = max2(abs2(diff[j]) * load2(L.inv_ddq_max + 2 * j), ma);
+        }
+        const d2 r = splat(1.0) / d2{m_s, maxd(ma[0], ma[1])};
+        s = r[0];
+        sa = mind(r[0], r[1]);
+        accel = r[1] < r[0];
+    } else {
+        // the usual case: s = 1, one division for sa
+        d2 ma = splat(1.0);
+        for (int j = 0; j < 3; ++j) {
+            diff[j] = des[j] - B.dp[j];
             ma = max2(abs2(diff[j]) * load2(L.inv_ddq_max + 2 * j), ma);
         }
         sa = 1.0 / maxd(ma[0], ma[1]);
+        accel = sa < 1.0;
     }
-    flags = flag_if(flags, sa < 1.0, kFlagAccelLimited);
+    flags = flag_if(flags, m_s > 1.0, kFlagSpeedScaled);
+    speed_scale = s;
+    flags = flag_if(flags, accel, kFlagAccelLimited);
     // 3. per joint: into the box (speed, acceleration around dq_prev, braking)
     i2 clamped = {0, 0};
     d2 vmax = splat(0.0);
@@ -604,7 +615,9 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     double rho2 = y0 * y0 + y1 * y1;
     double hx = zx, hy = zy;  // y_k^2 a = hk^2 h
     const double er = params_.geometry.escape_rho;
-    if ((zz < 0.0) & (rho2 < er * er)) {  // one (almost never taken) branch
+    // nested so that the first test, almost never true, is the only branch the
+    // usual step sees (the side of the target, zz < 0, varies from step to step)
+    if (rho2 < er * er && zz < 0.0) {
         y0 = er;
         y1 = 0.0;
         y2 = -std::sqrt(1.0 - er * er);
@@ -715,7 +728,7 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     d2 qfin = splat(0.0);
     for (int j = 0; j < 3; ++j) {
         qd[j] = MF[j] + (W0[j] * x0 + W1[j] * x1);
-        dd[j] = MF[j] * T + ((W0[j] * T) * x0 + (W1[j] * T) * x1);
+        dd[j] = qd[j] * T;
         qfin += qd[j] * 0.0;
     }
     if (!(qfin[0] + qfin[1] == 0.0)) {

@@ -61,6 +61,26 @@ inline d2 max2(d2 a, d2 b) {
 #endif
 }
 
+/// Scalar a > b ? a : b and a < b ? a : b as one instruction (MAXSD/MINSD on
+/// SSE2, the same semantics), never a branch: compilers sometimes turn the
+/// ternary into a jump, which mispredicts where the order of a and b varies.
+inline double maxs(double a, double b) {
+#if defined(__SSE2__) && defined(__GNUC__)
+    __asm__("maxsd %1, %0" : "+x"(a) : "x"(b));  // a = a > b ? a : b
+    return a;
+#else
+    return a > b ? a : b;
+#endif
+}
+inline double mins(double a, double b) {
+#if defined(__SSE2__) && defined(__GNUC__)
+    __asm__("minsd %1, %0" : "+x"(a) : "x"(b));  // a = a < b ? a : b
+    return a;
+#else
+    return a < b ? a : b;
+#endif
+}
+
 /// Lane-wise |a| (clears the sign bits).
 inline d2 abs2(d2 a) {
     constexpr long long kMag = 0x7fffffffffffffffLL;
