@@ -194,11 +194,6 @@ struct LimitBounds {
     bool one_side;
 };
 
-/// a where the mask m is set, b elsewhere (lane by lane)
-inline d2 select2(i2 m, d2 a, d2 b) {
-    return reinterpret_cast<d2>((m & reinterpret_cast<i2>(a)) | (~m & reinterpret_cast<i2>(b)));
-}
-
 /// The per-joint box of the limiter's stage 3, from q and dq_prev alone: the
 /// speed box, the acceleration box around dq_prev and the braking bounds.
 /// The step computes it first, so that its square roots run while the divide
@@ -232,9 +227,11 @@ inline void joint_box(const LimitBounds& L, const double* q, const double* dq_pr
             const d2 dn = min2(d_hi, d_lo);
             const d2 b = fastmath::sqrt2(2.0 * dd * max2(dn, splat(0.0))) - dd;
             const d2 far = reinterpret_cast<d2>(~(dn < fd) & reinterpret_cast<i2>(lift));
+            // the bound where that limit is the nearer one, lifted on the other side
+            // (bound + 1e300 is 1e300 to rounding, as above)
             const d2 bound = max2(b, splat(0.0)) + far;
-            hi = min2(hi, select2(hi_near, bound, lift));
-            lo = max2(lo, -select2(hi_near, lift, bound));
+            hi = min2(hi, bound + reinterpret_cast<d2>(~hi_near & reinterpret_cast<i2>(lift)));
+            lo = max2(lo, -(bound + reinterpret_cast<d2>(hi_near & reinterpret_cast<i2>(lift))));
         } else {
             const d2 b_hi = fastmath::sqrt2(2.0 * dd * max2(d_hi, splat(0.0))) - dd;
             const d2 b_lo = fastmath::sqrt2(2.0 * dd * max2(d_lo, splat(0.0))) - dd;

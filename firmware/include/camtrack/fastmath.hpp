@@ -120,9 +120,10 @@ inline void sincos2(d2 x, d2& s, d2& c, i2 flip = i2{0, 0}) {
                   z4 * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11);
     const i2 sr = reinterpret_cast<i2>(r + (r * z) * ps);
     const i2 cr = reinterpret_cast<i2>((1.0 - 0.5 * z) + z2 * pc);
-    const i2 odd = -(n & 1);  // all ones where n is odd: swap the kernels
-    const i2 si = ((cr & odd) | (sr & ~odd)) ^ (((n << 62) & kSign) ^ flip);  // n & 2: sin negative
-    const i2 ci = ((sr & odd) | (cr & ~odd)) ^ (((n + 1) << 62) & kSign);  // (n + 1) & 2: cos negative
+    // n odd: swap the kernels (xor swap under the mask: sr ^ t = cr, cr ^ t = sr)
+    const i2 t = (sr ^ cr) & -(n & 1);
+    const i2 si = (sr ^ t) ^ (((n << 62) & kSign) ^ flip);  // n & 2: sin negative
+    const i2 ci = (cr ^ t) ^ (((n + 1) << 62) & kSign);     // (n + 1) & 2: cos negative
     s = reinterpret_cast<d2>(si);
     c = reinterpret_cast<d2>(ci);
 }
