@@ -84,6 +84,10 @@ Follower g_follower;
 
 }  // namespace
 
+// Linker symbols (sections.ld): the top of the main stack, and its size as an address.
+extern "C" std::uint32_t _estack;
+extern "C" std::uint32_t __stack_size__;
+
 // Read by a debugger; volatile so the results of every step are kept.
 volatile std::uint32_t g_camtrack_status = 0;  // 0 running; else the failing step
 volatile double g_camtrack_sink = 0.0;
@@ -121,6 +125,30 @@ void put_int(long long v) {
     for (;;) __asm volatile("" ::: "memory");
 }
 constexpr std::uint32_t kSmokeSteps = 2500;  // 10 s of control at 4 ms
+
+// Stack high-water mark: main() paints the free part of the main stack (from
+// the bottom of its __stack_size__ region up to a little below its own stack
+// pointer) with a pattern first; at the end the lowest word that no longer
+// holds the pattern is the deepest the stack has been (the follower cycle, the
+// control steps and the checks around them; no interrupts run in this image).
+constexpr std::uint32_t kPaint = 0x5AC3A55Cu;
+std::uintptr_t stack_bottom() {
+    return reinterpret_cast<std::uintptr_t>(&_estack) - reinterpret_cast<std::uintptr_t>(&__stack_size__);
+}
+__attribute__((noinline)) void paint_stack() {
+    std::uintptr_t sp;
+    __asm volatile("mov %0, sp" : "=r"(sp));
+    // volatile: a plain loop could become a memset call, which would use the stack being painted
+    for (volatile std::uint32_t* w = reinterpret_cast<std::uint32_t*>(stack_bottom());
+         reinterpret_cast<std::uintptr_t>(w) + 256u < sp; ++w)
+        *w = kPaint;
+}
+std::uint32_t stack_used() {
+    const volatile std::uint32_t* w = reinterpret_cast<const std::uint32_t*>(stack_bottom());
+    const volatile std::uint32_t* top = reinterpret_cast<const std::uint32_t*>(&_estack);
+    while (w < top && *w == kPaint) ++w;
+    return static_cast<std::uint32_t>(reinterpret_cast<std::uintptr_t>(top) - reinterpret_cast<std::uintptr_t>(w));
+}
 #endif
 
 [[noreturn]] void halt(std::uint32_t why) {
@@ -137,6 +165,9 @@ constexpr std::uint32_t kSmokeSteps = 2500;  // 10 s of control at 4 ms
 }  // namespace
 
 int main() {
+#if defined(CAMTRACK_IMAGE_SEMIHOSTING)
+    paint_stack();
+#endif
     if (build_model(kr16_spec(), g_model) != ModelError::Ok) halt(1);
     const ControllerParams cp;
     if (g_controller.configure(g_model, cp) != ParamError::Ok) halt(2);
@@ -214,7 +245,12 @@ int main() {
             if (!(e <= err_max_late)) err_max_late = e;  // NaN is kept
         }
         if (n == kSmokeSteps) {
-            const bool ok = breaches == 0 && err_max_late < 0.5 * kPi / 180.0;
+            const std::uint32_t stack = stack_used();
+            const std::uint32_t stack_size =
+                static_cast<std::uint32_t>(reinterpret_cast<std::uintptr_t>(&__stack_size__));
+            // all of the painted region used: the stack may have overflowed it
+            const bool stack_ok = stack + 256u < stack_size;
+            const bool ok = breaches == 0 && err_max_late < 0.5 * kPi / 180.0 && stack_ok;
             put("camtrack-cortex-m7: follower cycle ok (tracking); ");
             put_int(static_cast<long long>(n));
             put(" control steps, limit breaches ");
@@ -223,7 +259,11 @@ int main() {
             put_int(static_cast<long long>(err0 * 180.0 / kPi * 1000.0));
             put(" mdeg at start, at most ");
             put_int(static_cast<long long>(err_max_late * 180.0 / kPi * 1000.0));
-            put(" mdeg over the last 5 s (limit 500): ");
+            put(" mdeg over the last 5 s (limit 500), main stack high-water ");
+            put_int(static_cast<long long>(stack));
+            put(" of ");
+            put_int(static_cast<long long>(stack_size));
+            put(" bytes: ");
             put(ok ? "PASS\n" : "FAIL\n");
             finish(ok);
         }

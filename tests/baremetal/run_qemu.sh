@@ -10,7 +10,8 @@
 # CAMTRACK_IMAGE_SEMIHOSTING: it runs through Reset_Handler (FPU on, .data,
 # .bss, static constructors), one Follower::cycle that must end in Tracking,
 # then 2500 control steps checked against the speed, acceleration and soft
-# position limits and a view error below 0.5 deg over the last 5 s; it prints
+# position limits and a view error below 0.5 deg over the last 5 s, and
+# measures its main stack's high-water mark (stack painting); it prints
 # its verdict and exits QEMU through semihosting (0 = pass).
 # Exit 0 on PASS; 1 on failure or timeout (60 s); 2 if QEMU is missing.
 set -euo pipefail
@@ -36,4 +37,11 @@ if [[ $rc -ne 0 ]] || ! grep -q ": PASS$" <<<"$out"; then
     echo "run_qemu: FAIL (QEMU exit $rc)"
     exit 1
 fi
-echo "run_qemu: PASS"
+# the stack high-water mark the image measured (stack painting) must be a
+# plausible figure: more than the few words main() itself needs
+hw=$(sed -n 's/.*main stack high-water \([0-9]*\) of \([0-9]*\) bytes.*/\1/p' <<<"$out")
+if [[ -z $hw || $hw -lt 256 ]]; then
+    echo "run_qemu: FAIL: no stack high-water mark in the output (or implausibly small: '$hw')"
+    exit 1
+fi
+echo "run_qemu: PASS (main stack high-water $hw bytes)"
