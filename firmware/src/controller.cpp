@@ -718,8 +718,8 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         x0 = xx[0];
         x1 = xx[1];
     }
-    // q' and the desired increment q' T, each straight from x (T is folded into
-    // the rows before x is known, so the increment does not wait for q')
+    // q' and the desired increment q' T (computing the increment straight from x
+    // with T folded into the rows was measured slower: more live registers)
     const double T = params_.cycle_s;
     d2 qd[3], dd[3];
     d2 qfin = splat(0.0);
