@@ -6,6 +6,24 @@
 
 namespace camtrack {
 
+namespace detail {
+/// Bounds of the limiter (the Controller's members), read as pairs (joints 2j, 2j+1).
+struct LimitBounds {
+    const double* dq_max;
+    const double* ddq_max;
+    const double* inv_dq_max;   ///< 1 / dq_max
+    const double* inv_ddq_max;  ///< 1 / ddq_max
+    const double* free_dist;
+    const double* q_lo;
+    const double* q_hi;
+    double quantum;
+    double inv_quantum;  ///< 1 / quantum (0 if quantum = 0)
+    /// every joint's soft range exceeds twice its free distance, so at most the
+    /// nearer soft limit's braking bound can be below the speed box
+    bool one_side;
+};
+}  // namespace detail
+
 namespace {
 // not std::fmax (may become a libm call on baseline x86-64), not a plain
 // ternary (may become a data-dependent jump): fastmath's MAXSD/MINSD
@@ -178,21 +196,7 @@ inline void point_columns(const Ax& ax, const RobotModel& M, const d2* C, const 
     }
 }
 
-/// Bounds of the limiter (the Controller's members), read as pairs (joints 2j, 2j+1).
-struct LimitBounds {
-    const double* dq_max;
-    const double* ddq_max;
-    const double* inv_dq_max;   ///< 1 / dq_max
-    const double* inv_ddq_max;  ///< 1 / ddq_max
-    const double* free_dist;
-    const double* q_lo;
-    const double* q_hi;
-    double quantum;
-    double inv_quantum;  ///< 1 / quantum (0 if quantum = 0)
-    /// every joint's soft range exceeds twice its free distance, so at most the
-    /// nearer soft limit's braking bound can be below the speed box
-    bool one_side;
-};
+using detail::LimitBounds;
 
 /// The per-joint box of the limiter's stage 3, from q and dq_prev alone: the
 /// speed box, the acceleration box around dq_prev and the braking bounds.
@@ -446,6 +450,11 @@ VecJ Controller::resolve(const Mat2J& Jt, const Vec2& r, const VecJ& q, std::uin
     return MF + MJt * x;
 }
 
+detail::LimitBounds Controller::limit_bounds() const {
+    return {dq_max_.data(), ddq_max_.data(), inv_dq_max_.data(), inv_ddq_max_.data(), free_dist_.data(),
+            q_lo_.data(),   q_hi_.data(),    params_.increment_quantum, inv_quantum_,  one_side_};
+}
+
 VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
                        double* speed_scale) const {
     // 1. speed: one factor for the whole vector, so the direction is kept
@@ -456,9 +465,7 @@ VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, s
     //    then quantisation toward zero.  limit_pairs() above does all three.
     VecJ dq;
     double s = 1.0;
-    const LimitBounds L{dq_max_.data(),     ddq_max_.data(), inv_dq_max_.data(),        inv_ddq_max_.data(),
-                        free_dist_.data(),  q_lo_.data(),    q_hi_.data(),              params_.increment_quantum,
-                        inv_quantum_,       one_side_};
+    const LimitBounds L = limit_bounds();
     JointBox B;
     joint_box(L, q.data(), dq_prev.data(), B);
     limit_pairs(L, B, dq_des.data(), dq.data(), flags, s);
@@ -529,9 +536,7 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     // target keeps only the angular terms.  No 6x6 Jacobian, no 3x3 products
     // of the chain, no libm call.
     // the limiter's joint box first (from q and dq_prev alone; see joint_box())
-    const LimitBounds L{dq_max_.data(),     ddq_max_.data(), inv_dq_max_.data(),        inv_ddq_max_.data(),
-                        free_dist_.data(),  q_lo_.data(),    q_hi_.data(),              params_.increment_quantum,
-                        inv_quantum_,       one_side_};
+    const LimitBounds L = limit_bounds();
     JointBox B;
     joint_box(L, in.q.data(), in.dq_prev.data(), B);
     const RobotModel& M = model_;

@@ -82,6 +82,10 @@ struct StepOutput {
     std::uint16_t flags = 0;
 };
 
+namespace detail {
+struct LimitBounds;  ///< the limiter's view of a Controller's bounds (controller.cpp)
+}
+
 class Controller {
 public:
     /// Check and take a model and parameters; returns the first error found.
@@ -119,6 +123,7 @@ public:
 
 private:
     VecJ nullspace_gradient(const VecJ& q) const;
+    detail::LimitBounds limit_bounds() const;
 
     RobotModel model_{};
     ControllerParams params_{};
