@@ -110,6 +110,10 @@ if(NOT CMAKE_CROSSCOMPILING)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/baremetal/build_and_check.sh ${CMAKE_BINARY_DIR}/cortex-m7)
   add_test(NAME "baremetal: the symbol check rejects images with malloc, new or throw"
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/baremetal/check_image_selftest.sh ${CMAKE_BINARY_DIR}/baremetal-selftest)
+  add_test(NAME "static: no pipeline under pipefail ends in grep -q or head (and the check finds the old self-test)"
+    COMMAND bash -c "python3 '${CMAKE_CURRENT_SOURCE_DIR}/static/pipe_readers.py' --self-test && python3 '${CMAKE_CURRENT_SOURCE_DIR}/static/pipe_readers.py' '${PROJECT_SOURCE_DIR}'")
+  add_test(NAME "static: shellcheck is clean on every shell script"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/shellcheck.sh ${PROJECT_SOURCE_DIR})
   add_test(NAME "static: cppcheck is clean on firmware/"
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/cppcheck.sh ${CMAKE_BINARY_DIR}/static)
   set_tests_properties("baremetal: Cortex-M7 image builds, has no heap or exception symbols, runs"

@@ -31,7 +31,7 @@ for s in orthographic-behind perspective-plane euler-up inertial-down; do
   $P --out "$FIG" --title "$s" --label "$(sed -n 's/.*"task": "\(.*\)".*/\1/p' "$OUT/compared/$s.json")" \
      "$OUT/compared/$s.csv" "$OUT/stereographic/$s.csv" --label2 "stereographic" >/dev/null
 done
-num() { sed -n "s/.*\"$2\": \([^,]*\),*/\1/p" "$1" | head -1; }
+num() { sed -n "/.*\"$2\": /{s/.*\"$2\": \([^,]*\),*/\1/p;q}" "$1"; }
 {
   echo "# Host simulation results"
   echo

@@ -49,7 +49,7 @@ bash tests/board/run_closed_loop.sh --out "$OUT" "${BOARD_ARGS[@]}" --host-bin "
   "$SCEN" "$DUR" ${FOL_ARGS:+-- "${FOL_ARGS[@]}"} >"$OUT.log" 2>&1 || { cat "$OUT.log"; echo "run-main: the closed loop failed (log: $OUT.log)" >&2; exit 1; }
 mv "$OUT.log" "$OUT/run.log"
 platform_linux/tools/camtrack-plot --out "$OUT" --title "$SCEN over SocketCAN" "$OUT/$SCEN.csv" >/dev/null
-grep -E "^(camtrack-follower summary|  )" "$OUT/follower.log" | head -20 || true
+grep -E "^(camtrack-follower summary|  )" "$OUT/follower.log" | sed -n '1,20p' || true
 grep -E "over vcan0" "$OUT/bus-sim.log" || true
 /usr/bin/python3 - "$OUT/$SCEN.json" <<'PY' || true
 import json, sys

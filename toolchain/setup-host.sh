@@ -7,11 +7,11 @@ PACKAGES=(
   libeigen3-dev catch2 libcli11-dev liburdfdom-dev libyaml-cpp-dev liborocos-kdl-dev
   can-utils g++-aarch64-linux-gnu qemu-system-arm cpio
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
-  clang-14 libfuzzer-14-dev libclang-rt-14-dev cppcheck valgrind gnuplot
+  clang-14 libfuzzer-14-dev libclang-rt-14-dev cppcheck shellcheck valgrind gnuplot
 )
 missing=()
 for p in "${PACKAGES[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  [[ $(dpkg-query -W -f='${Status}' "$p" 2>/dev/null) == "install ok installed" ]] || missing+=("$p")
 done
 if ((${#missing[@]})); then
   echo "setup-host: installing ${missing[*]}"

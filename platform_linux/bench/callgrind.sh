@@ -35,8 +35,12 @@ done
 [[ -n $bench ]] || { echo "callgrind.sh: no camtrack-bench in $build (build the camtrack-bench target)" >&2; exit 1; }
 command -v valgrind >/dev/null || { echo "callgrind.sh: valgrind not installed (apt-get install valgrind)" >&2; exit 1; }
 
+# read through ${!fnvar} below
+# shellcheck disable=SC2034
 fn_step='camtrack::Controller::step(*'
+# shellcheck disable=SC2034
 fn_cycle='camtrack::bench::control_cycle(*'
+# shellcheck disable=SC2034
 fn_peer='*peer_step(*'
 classes="random projection singular limits saturated"
 tmp=$(mktemp -d)
@@ -50,7 +54,7 @@ for m in $modes; do
     valgrind --tool=callgrind --instr-atstart=no --collect-atstart=no --toggle-collect="${!fnvar}" \
       --callgrind-out-file="$f" "$bench" --class "$c" --count-only "$calls" --mode "$m" >"$tmp/log" 2>&1 ||
       { cat "$tmp/log" >&2; echo "callgrind.sh: run failed ($c $m)" >&2; exit 1; }
-    total=$(sed -n 's/^totals: *\([0-9]*\).*/\1/p' "$f" | head -1)
+    total=$(sed -n '/^totals: */{s/^totals: *\([0-9]*\).*/\1/p;q}' "$f")
     [[ -n $total && $total -gt 0 ]] || { echo "callgrind.sh: no instructions collected ($c $m)" >&2; exit 1; }
     ir[$c.$m]=$(awk -v t="$total" -v n="$calls" 'BEGIN { printf "%.1f", t / n }')
     [[ -n $out ]] && echo "$c $m ${ir[$c.$m]}" >> "$out"

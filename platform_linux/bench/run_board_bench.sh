@@ -24,7 +24,7 @@ case "$1" in -h|--help) usage; exit 0 ;; esac
 build=$1; shift
 bench=$build/platform_linux/camtrack-bench
 [[ -x $bench ]] || { echo "run_board_bench.sh: no $bench (cmake --build $build --target camtrack-bench)" >&2; exit 1; }
-file "$bench" 2>/dev/null | grep -q aarch64 || { echo "run_board_bench.sh: $bench is not an aarch64 program" >&2; exit 1; }
+[[ $(file "$bench" 2>/dev/null) == *aarch64* ]] || { echo "run_board_bench.sh: $bench is not an aarch64 program" >&2; exit 1; }
 out="$repo/docs/results"
 mkdir -p "$out"
 share=$(mktemp -d)

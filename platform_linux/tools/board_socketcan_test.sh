@@ -127,7 +127,7 @@ else
   build cross "$build_dir"
   bins=$build_dir
 fi
-if command -v file >/dev/null && ! file -L "$bins/camtrack-socketcan-selftest" | grep -q 'ARM aarch64'; then
+if command -v file >/dev/null && [[ $(file -L "$bins/camtrack-socketcan-selftest") != *'ARM aarch64'* ]]; then
   die "$bins/camtrack-socketcan-selftest is not an aarch64 program (use a cross build for the board)"
 fi
 

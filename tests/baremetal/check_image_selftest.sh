@@ -31,8 +31,11 @@ fi
 
 arch=(-mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb)
 common=("${arch[@]}" -O2 -ffunction-sections -fdata-sections)
+# commas inside -Wl,... are the linker's syntax, not array separators
+# shellcheck disable=SC2054
 ld=(-nostartfiles --specs=nano.specs -L"$root/firmware/baremetal" -T"$root/firmware/baremetal/cortex-m7.ld" -Wl,--gc-sections
     -Wl,--no-warn-rwx-segments)
+# shellcheck disable=SC2054
 dirty_ld=(--specs=nosys.specs -Wl,--defsym=end=_ebss -Wl,--defsym=__dso_handle=0)
 
 "$CC" "${common[@]}" -c "$root/firmware/baremetal/startup.c" -fno-tree-loop-distribute-patterns -o "$work/startup.o"
@@ -104,7 +107,9 @@ expect() {
 # the dirty images really contain what they should (else the test proves nothing)
 for pair in malloc.elf:malloc new.elf:_Znwj throw.elf:__cxa_throw; do
     elf=${pair%%:*} sym=${pair#*:}
-    if ! arm-none-eabi-nm "$work/$elf" | awk '{print $NF}' | grep -qx -- "$sym"; then
+    # nm's whole output is read before the match (no early-exiting reader in a pipe under pipefail)
+    syms=$(arm-none-eabi-nm "$work/$elf" | awk '{print $NF}')
+    if ! grep -qx -- "$sym" <<<"$syms"; then
         echo "selftest: FAIL: $elf does not contain $sym: the negative test is void"
         fails=$((fails + 1))
     fi

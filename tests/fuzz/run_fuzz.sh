@@ -35,6 +35,8 @@ eigen=/usr/include/eigen3
 [[ -f $eigen/Eigen/Core ]] || { echo "run_fuzz: Eigen headers not found in $eigen" >&2; exit 2; }
 
 harnesses=(fuzz_decode fuzz_cycle)
+# the commas belong to -fsanitize= (one option), not to the array
+# shellcheck disable=SC2054
 flags=(-std=c++17 -g "$opt" -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
        -fno-omit-frame-pointer -fno-exceptions -fno-rtti -fno-math-errno -Wall -Wextra
        -DEIGEN_NO_IO -I"$root/firmware/include" -I"$root/hal/include" -I"$here" -isystem "$eigen")
@@ -88,7 +90,7 @@ for h in "${harnesses[@]}"; do
     rate[$h]=${rt:-?}
     if [[ $rc -ne 0 ]] || grep -qE "ERROR: (AddressSanitizer|LeakSanitizer|libFuzzer)|runtime error:|UndefinedBehaviorSanitizer|camtrack fuzz: invariant broken" "$log"; then
         echo "== fuzz: $h FAILED (exit $rc):"
-        grep -E -A40 "camtrack fuzz:|ERROR: |runtime error:|SUMMARY:" "$log" | head -80
+        grep -E -A40 "camtrack fuzz:|ERROR: |runtime error:|SUMMARY:" "$log" | sed -n '1,80p' 
         ls -1 "$build/artifacts/$h-"* 2>/dev/null | sed 's/^/   artifact: /'
         status=1
     else

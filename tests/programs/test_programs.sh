@@ -94,7 +94,10 @@ for prog in "${programs[@]}"; do
   # camtrack-kin reports its missing required options first: give them, to see the message
   # about the unknown option itself
   case $name in
-    camtrack-kin) required=(--q 0,0,0,0,0,0 --target 1,0,1) ;;
+    camtrack-kin)
+      # a comma-separated vector is one argument
+      # shellcheck disable=SC2054
+      required=(--q 0,0,0,0,0,0 --target 1,0,1) ;;
     *) required=() ;;
   esac
   run "$prog" --no-such-option

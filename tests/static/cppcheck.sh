@@ -16,6 +16,8 @@ root=$(cd "$here/../.." && pwd)
 cd "$root"
 command -v cppcheck >/dev/null || { echo "cppcheck.sh: cppcheck not found" >&2; exit 2; }
 
+# --enable= takes a comma-separated list (one argument)
+# shellcheck disable=SC2054
 args=(--enable=warning,performance,portability --error-exitcode=1 --inline-suppr
       --std=c++17 -I firmware/include -I hal/include
       --suppressions-list="$here/cppcheck.suppress"

@@ -168,7 +168,7 @@ download_debs() {
   fi
   local kpkg
   kpkg=$(apt-cache "${O[@]}" depends "$KERNEL_META" 2>/dev/null |
-    sed -n 's/^ *Depends: \(linux-image-[0-9][^ ]*-rt-arm64\)$/\1/p' | head -n1)
+    sed -n 's/^ *Depends: \(linux-image-[0-9][^ ]*-rt-arm64\)$/\1/p' | sed -n 1p)
   [[ -n $kpkg ]] || die "could not resolve the versioned kernel package from 'apt-cache depends $KERNEL_META' (arm64)"
   info "kernel package: $kpkg"
   local tmp=$CACHE/debs.tmp
@@ -182,7 +182,7 @@ download_debs() {
   {
     echo "kernel=$kpkg"
     for pkg in "$kpkg" "${USER_PACKAGES[@]}"; do
-      f=$(cd "$tmp" && compgen -G "${pkg}_*_arm64.deb" | head -n1) || true
+      f=$(cd "$tmp" && compgen -G "${pkg}_*_arm64.deb" | sed -n 1p) || true
       [[ -n $f ]] || die "apt-get download did not produce ${pkg}_*_arm64.deb"
       echo "file=$f"
     done
@@ -191,7 +191,7 @@ download_debs() {
   rm -f "$tmp.log"
 }
 
-stamp_get() { sed -n "s/^$2=//p" "$1" | head -n1; }
+stamp_get() { sed -n "/^$2=/{s/^$2=//p;q}" "$1"; }
 
 # Identifies a build: the recipe (the functions and lists that make the initramfs) and the
 # downloaded packages. Editing anything else in this script does not rebuild.
@@ -287,7 +287,7 @@ resolve_modules() {
       die "kernel module '$1' not found in the kernel package"
     fi
     done_[$m]=1
-    deps=$(tr '\0' '\n' <"$moddir/${path[$m]}" | sed -n 's/^depends=//p' | head -n1)
+    deps=$(tr '\0' '\n' <"$moddir/${path[$m]}" | sed -n 's/^depends=//p' | sed -n 1p)
     for dep in ${deps//,/ }; do visit "$dep"; done
     order+=("${path[$m]}")
   }
@@ -311,7 +311,7 @@ build_board() {
   local kpkg kver kx moddir
   kpkg=$(stamp_get "$DEB_STAMP" kernel)
   kx=$x/$kpkg
-  kver=$(find "$kx/lib/modules" -mindepth 1 -maxdepth 1 -type d -printf '%f\n' | head -n1)
+  kver=$(find "$kx/lib/modules" -mindepth 1 -maxdepth 1 -type d -printf '%f\n' | sed -n 1p)
   [[ -n $kver && -d $kx/lib/modules/$kver/kernel ]] || die "no modules in $kpkg"
   moddir=$kx/lib/modules/$kver
   [[ -f $kx/boot/vmlinuz-$kver ]] || die "no boot/vmlinuz-$kver in $kpkg"
@@ -346,9 +346,9 @@ build_board() {
   cp "$moddir/modules.builtin" "$gmod/" 2>/dev/null || true
   for f in "${all[@]}"; do
     local deps d line="$f:"
-    deps=$(tr '\0' '\n' <"$moddir/$f" | sed -n 's/^depends=//p' | head -n1)
+    deps=$(tr '\0' '\n' <"$moddir/$f" | sed -n 's/^depends=//p' | sed -n 1p)
     for d in ${deps//,/ }; do
-      line+=" $(printf '%s\n' "${all[@]}" | grep -E "/(${d}|${d//-/_}|${d//_/-})\.ko\$" | head -n1)"
+      line+=" $(printf '%s\n' "${all[@]}" | grep -E "/(${d}|${d//-/_}|${d//_/-})\.ko\$" | sed -n 1p)"
     done
     echo "$line"
   done >"$gmod/modules.dep"
