@@ -24,9 +24,16 @@ void each_counter(const Follower& fw, const hal::CanBus& bus, F f) {
     f("rejected_crc", r.crc_mismatch);
     f("rejected_counter_repeated", r.counter_repeated);
     f("counter_gaps_frames", r.counter_skipped);
+    f("rejected_counter_window", r.counter_out_of_window);
+    f("rejected_feedback_not_current", r.feedback_not_current);
+    f("rejected_leader_time", r.leader_time);
+    f("leader_outside_workspace_cycles", r.leader_outside_workspace);
+    f("rejected_feedback_implausible", r.feedback_implausible);
+    f("loop_stalls", fw.timing().stalls);
     f("rejected_out_of_range", r.out_of_range);
     f("rejected_leader_jump", r.leader_jump);
     f("leader_incomplete", r.leader_incomplete);
+    f("leader_b_missing", r.leader_b_missing);
     f("drive_timeout_cycles", r.drive_timeouts);
     f("bus_error_events", r.bus_errors);
     f("rx_overflow", r.rx_overflow);

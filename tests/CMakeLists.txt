@@ -34,7 +34,8 @@ target_compile_definitions(camtrack_noheap_test PRIVATE EIGEN_RUNTIME_NO_MALLOC 
 catch_discover_tests(camtrack_noheap_test TEST_PREFIX "noheap: " EXTRA_ARGS --warn NoTests)
 
 if(CAMTRACK_BUILD_PLATFORM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_scenarios.cpp)
-  add_executable(camtrack_scenario_tests test_scenarios.cpp test_follower.cpp test_invariants.cpp test_plant.cpp)
+  add_executable(camtrack_scenario_tests test_scenarios.cpp test_follower.cpp test_invariants.cpp test_plant.cpp
+    test_hostile_bus.cpp)
   target_link_libraries(camtrack_scenario_tests PRIVATE camtrack_sim camtrack_catch_main)
   catch_discover_tests(camtrack_scenario_tests TEST_PREFIX "scenario: " EXTRA_ARGS --warn NoTests)
 endif()

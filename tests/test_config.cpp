@@ -58,6 +58,11 @@ bool same(const AppConfig& a, const AppConfig& b) {
            w.drive_timeout_cycles == v.drive_timeout_cycles && w.following_error_rad == v.following_error_rad &&
            w.following_error_lag_s == v.following_error_lag_s && w.deadline_budget_s == v.deadline_budget_s &&
            w.overrun_fault_cycles == v.overrun_fault_cycles && w.recovery_cycles == v.recovery_cycles &&
+           w.leader_min_interval_s == v.leader_min_interval_s &&
+           w.leader_max_extrapolation_s == v.leader_max_extrapolation_s &&
+           w.leader_workspace_min == v.leader_workspace_min && w.leader_workspace_max == v.leader_workspace_max &&
+           w.drive_sync_timeout_cycles == v.drive_sync_timeout_cycles &&
+           w.feedback_jump_margin_rad == v.feedback_jump_margin_rad && w.counter_max_step == v.counter_max_step &&
            // can, realtime, simulator
            same_ids(a.follower.ids, b.follower.ids) && a.follower.status_period_cycles == b.follower.status_period_cycles &&
            a.can_interface == b.can_interface && a.rt_priority == b.rt_priority && a.cpu == b.cpu &&
@@ -157,6 +162,13 @@ watchdog:
   deadline_budget_s: 0.001
   overrun_fault_cycles: 6
   recovery_cycles: 500
+  leader_min_interval_s: 0.002
+  leader_max_extrapolation_s: 0.05
+  leader_workspace_min_m: [-2, -3, -0.5]
+  leader_workspace_max_m: [2.5, 3, 2]
+  drive_sync_timeout_cycles: 2.5
+  feedback_jump_margin_rad: 0.004
+  counter_max_step: 3
 can:
   interface: can1
   status_period_cycles: 50
@@ -207,6 +219,13 @@ simulator: {servo_tau_s: 0.01, leader_period_s: 0.01, leader_delay_s: 0.02}
     CHECK(w.deadline_budget_s == 0.001);
     CHECK(w.overrun_fault_cycles == 6);
     CHECK(w.recovery_cycles == 500);
+    CHECK(w.leader_min_interval_s == 0.002);
+    CHECK(w.leader_max_extrapolation_s == 0.05);
+    CHECK((w.leader_workspace_min == Vec3(-2, -3, -0.5)));
+    CHECK((w.leader_workspace_max == Vec3(2.5, 3, 2)));
+    CHECK(w.drive_sync_timeout_cycles == 2.5);
+    CHECK(w.feedback_jump_margin_rad == 0.004);
+    CHECK(w.counter_max_step == 3);
     CHECK(c.can_interface == "can1");
     CHECK(c.follower.status_period_cycles == 50);
     CHECK(c.follower.ids.sync == 0x013);
@@ -307,6 +326,24 @@ realtime:
     CHECK_THAT(message_for(e, "can.ids.drive_fb"), Contains("must be a list of 6 CAN ids") && Contains("a list of 2"));
     CHECK_THAT(message_for(e, "realtime.priority"), Contains("must be an integer, got 80.0"));
     CHECK(e.size() == 10);
+}
+
+TEST_CASE("hostile-bus watchdog keys: ranges and an empty workspace are errors", "[config]") {
+    const auto e = errors_of(R"(
+watchdog:
+  leader_min_interval_s: 0
+  leader_max_extrapolation_s: 2
+  leader_workspace_min_m: [0, 0, 1]
+  leader_workspace_max_m: [1, 1, 0.5]
+  drive_sync_timeout_cycles: 0.5
+  counter_max_step: 9
+)");
+    CHECK_THAT(message_for(e, "watchdog.leader_min_interval_s"), Contains("must be in [1e-06, 1] s, got 0"));
+    CHECK_THAT(message_for(e, "watchdog.leader_max_extrapolation_s"), Contains("must be in [0.001, 1] s, got 2"));
+    CHECK_THAT(message_for(e, "watchdog.leader_workspace_max_m"), Contains("must exceed watchdog.leader_workspace_min_m in z"));
+    CHECK_THAT(message_for(e, "watchdog.drive_sync_timeout_cycles"), Contains("got 0.5"));
+    CHECK_THAT(message_for(e, "watchdog.counter_max_step"), Contains("9"));
+    CHECK(e.size() == 5);
 }
 
 TEST_CASE("out-of-range values and wrong units are errors", "[config]") {

@@ -7,68 +7,14 @@
 
 #include "camtrack/follower.hpp"
 #include "camtrack/hal/loopback.hpp"
+#include "follower_rig.hpp"
 #include "sim/bus_peers.hpp"
 
 using namespace camtrack;
+using camtrack::test::Rig;
+using camtrack::test::CreepingClock;
 
 namespace {
-
-/// A clock that moves `step_ns` every time it is read (to provoke overruns).
-class CreepingClock final : public hal::Clock {
-public:
-    std::uint64_t now_ns() override { return now_ += step_; }
-    std::uint64_t sleep_until(std::uint64_t d) override { return now_ = std::max(now_, d); }
-    void set(std::uint64_t t) { now_ = t; }
-    std::uint64_t step_ = 0;
-
-private:
-    std::uint64_t now_ = 0;
-};
-
-struct Rig {
-    CreepingClock clock;
-    hal::LoopbackBus fbus{&clock}, pbus{&clock};
-    Follower follower;
-    sim::BusPeers peers;
-    FollowerConfig cfg;
-    double T;
-    long k = 0;
-    std::vector<ControllerState> states;
-
-    static sim::PeerOptions peer_options(const std::string& scenario, const sim::FaultPlan& fp) {
-        sim::PeerOptions o;
-        o.scenario = *sim::find_scenario(scenario);
-        build_model(kr16_spec(), o.model);
-        o.faults = fp;
-        return o;
-    }
-    Rig(const std::string& scenario, const FollowerConfig& c, const sim::FaultPlan& fp = {})
-        : peers(peer_options(scenario, fp)), cfg(c), T(c.control.cycle_s) {
-        REQUIRE(fbus.connect(pbus));
-        RobotModel m;
-        build_model(kr16_spec(), m);
-        REQUIRE(follower.configure(m, cfg) == ConfigError::Ok);
-    }
-    /// Run n cycles.
-    void run(long n) {
-        for (long i = 0; i < n; ++i, ++k) {
-            const double t = static_cast<double>(k) * T;
-            const std::uint64_t tns = static_cast<std::uint64_t>(k) * static_cast<std::uint64_t>(T * 1e9 + 0.5);
-            clock.set(tns);
-            peers.poll(t, pbus);
-            follower.cycle(tns, fbus, clock);
-            hal::CanFrame f;
-            while (pbus.receive(f) == hal::IoResult::Ok) peers.on_frame(f, t, pbus);
-            states.push_back(follower.state());
-        }
-    }
-    /// First cycle index >= from in state s, or -1.
-    long first(ControllerState s, long from = 0) const {
-        for (long i = from; i < static_cast<long>(states.size()); ++i)
-            if (states[static_cast<std::size_t>(i)] == s) return i;
-        return -1;
-    }
-};
 
 FollowerConfig defaults() { return FollowerConfig{}; }
 
@@ -207,7 +153,8 @@ TEST_CASE("corrupted, duplicated and dropped frames are counted exactly", "[foll
     c.watchdog.recovery_cycles = 25;
     Rig r("tracking", c, fp);
     r.run(2500);
-    const sim::PeerStats& ps = r.peers.stats();
+    const sim::PeerStats ps = r.peers.stats();  // what was injected up to the last cycle ...
+    r.run(1);                                   // ... is all received in this one
     const RejectCounters& rj = r.follower.rejects();
     CHECK(ps.injected_corrupt > 50);
     CHECK(ps.injected_duplicate > 50);

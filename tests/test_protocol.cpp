@@ -558,16 +558,27 @@ TEST_CASE("alive counter: accepted, repeated, skipped, wraparound, reset", "[pro
     CHECK(r.status == AliveStatus::Accepted);  // 15 -> 0 wraps
     CHECK(r.missed == 0);
     r = a.check(0, 15);
-    CHECK(r.status == AliveStatus::Skipped);  // a step back is a jump of 15: 14 missing
-    CHECK(r.missed == 14);
-    r = a.check(0, 1);
-    CHECK(r.status == AliveStatus::Skipped);  // 15 -> 1 across the wrap: 1 missing
+    CHECK(r.status == AliveStatus::OutOfWindow);  // a step back (a replay): rejected, not a gap of 14
+    CHECK(r.missed == 0);
+    r = a.check(0, 2);
+    CHECK(r.status == AliveStatus::Skipped);  // 0 -> 2: the step back stored nothing; 1 missing
     CHECK(r.missed == 1);
+    r = a.check(0, 1);
+    CHECK(r.status == AliveStatus::OutOfWindow);  // the lost frame arriving late (reordered): rejected
+    CHECK(a.check(0, 15).status == AliveStatus::OutOfWindow);
+    r = a.check(0, 1);  // 2 -> 1 stored nothing either; 2 -> 1 is still behind
+    CHECK(r.status == AliveStatus::OutOfWindow);
+    r = a.check(0, 3);
+    CHECK(r.status == AliveStatus::Accepted);
+    r = a.check(0, 1);  // 3 -> 1 wraps across 15: still behind
+    CHECK(r.status == AliveStatus::OutOfWindow);
+    a.check(0, 14);  // 3 -> 14 is 11 ahead: outside the default window of 5
+    CHECK(a.classify(0, 4).status == AliveStatus::Accepted);
 
     // Streams are independent.
     CHECK(a.check(5, 1).status == AliveStatus::Accepted);
     CHECK(a.check(5, 1).status == AliveStatus::Repeated);
-    CHECK(a.check(0, 2).status == AliveStatus::Accepted);
+    CHECK(a.check(0, 4).status == AliveStatus::Accepted);
 
     a.reset(0);
     CHECK(a.check(0, 2).status == AliveStatus::Accepted);
@@ -580,6 +591,49 @@ TEST_CASE("alive counter: accepted, repeated, skipped, wraparound, reset", "[pro
     CHECK(a.check(kStreams, 0).status == AliveStatus::Repeated);
     CHECK(a.check(0, 16).status == AliveStatus::Repeated);
     CHECK(a.check(0, 3).status == AliveStatus::Accepted);
+}
+
+TEST_CASE("alive counter window: steps 1 .. max_step accepted, every other step refused and never stored",
+          "[protocol][alive]") {
+    for (std::uint8_t w = 1; w <= AliveCounterCheck::kMaxMaxStep; ++w) {
+        for (std::uint8_t last = 0; last < 16; ++last) {
+            for (std::uint8_t step = 0; step < 16; ++step) {
+                AliveCounterCheck a;
+                a.set_max_step(w);
+                REQUIRE(a.max_step() == w);
+                a.check(3, last);
+                const auto c = static_cast<std::uint8_t>((last + step) % 16);
+                const AliveResult r = a.check(3, c);
+                INFO("window " << int(w) << " last " << int(last) << " step " << int(step));
+                if (step == 0) {
+                    CHECK(r.status == AliveStatus::Repeated);
+                } else if (step == 1) {
+                    CHECK(r.status == AliveStatus::Accepted);
+                } else if (step <= w) {
+                    CHECK(r.status == AliveStatus::Skipped);
+                    CHECK(int(r.missed) == step - 1);
+                } else {
+                    CHECK(r.status == AliveStatus::OutOfWindow);
+                }
+                // a refused frame leaves the stream where it was: last + 1 is still the next one
+                if (r.status == AliveStatus::Repeated || r.status == AliveStatus::OutOfWindow)
+                    CHECK(a.classify(3, static_cast<std::uint8_t>((last + 1) % 16)).status == AliveStatus::Accepted);
+            }
+        }
+    }
+    AliveCounterCheck a;
+    a.set_max_step(0);
+    CHECK(a.max_step() == 1);
+    a.set_max_step(200);
+    CHECK(a.max_step() == AliveCounterCheck::kMaxMaxStep);
+    // classify() stores nothing; reset(stream) resynchronises a stream after its timeout
+    a.check(4, 7);
+    CHECK(a.classify(4, 9).status == AliveStatus::Skipped);
+    CHECK(a.classify(4, 9).status == AliveStatus::Skipped);
+    CHECK(a.synchronised(4));
+    a.reset(4);
+    CHECK_FALSE(a.synchronised(4));
+    CHECK(a.check(4, 2).status == AliveStatus::Accepted);
 }
 
 TEST_CASE("alive counter streams of decoded messages", "[protocol][alive]") {

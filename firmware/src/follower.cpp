@@ -1,5 +1,6 @@
 #include "camtrack/follower.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace camtrack {
@@ -21,6 +22,7 @@ const char* to_string(FaultCode f) {
         case FaultCode::DeadlineOverrun: return "deadline overruns";
         case FaultCode::JointOutsideLimits: return "joint outside soft limits at start-up";
         case FaultCode::StopRequested: return "stop requested";
+        case FaultCode::DriveDisabled: return "drive reported disabled";
     }
     return "unknown";
 }
@@ -59,7 +61,11 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
         !(w.leader_jump_margin_m >= 0.0) || !within(w.hold_predict_s, 0.0, 10.0) ||
         !(w.drive_timeout_cycles >= 1 && w.drive_timeout_cycles <= 1000) || !(w.following_error_rad > 0.0) ||
         !within(w.following_error_lag_s, 0.0, 10.0) || !(w.deadline_budget_s > 0.0) ||
-        !(w.overrun_fault_cycles >= 1) || !(w.recovery_cycles >= 1))
+        !(w.overrun_fault_cycles >= 1) || !(w.recovery_cycles >= 1) || !within(w.leader_min_interval_s, 1e-6, 1.0) ||
+        !within(w.leader_max_extrapolation_s, 1e-3, 1.0) || !within(w.drive_sync_timeout_cycles, 1.0, 100.0) ||
+        !within(w.feedback_jump_margin_rad, 0.0, 1.0) || !(w.counter_max_step >= 1 && w.counter_max_step <= 8) ||
+        !w.leader_workspace_min.allFinite() || !w.leader_workspace_max.allFinite() ||
+        !(w.leader_workspace_min.array() < w.leader_workspace_max.array()).all())
         return ConfigError::Watchdog;
     if (!(c.status_period_cycles >= 1 && c.status_period_cycles <= 10000)) return ConfigError::StatusPeriod;
     const double qmax = static_cast<double>(proto::kIncrementScale.raw_max) / proto::kIncrementScale.counts_per_unit;
@@ -68,8 +74,13 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
     if (std::abs(c.control.increment_quantum * proto::kIncrementScale.counts_per_unit - 1.0) > 1e-9)
         return ConfigError::Quantum;
     config_ = c;
-    estimator_.configure(c.estimator);
+    EstimatorBounds eb;
+    eb.max_speed_mps = w.leader_max_speed_mps;
+    eb.max_extrapolation_s = w.leader_max_extrapolation_s;
+    eb.position_margin_m = w.leader_jump_margin_m;
+    estimator_.configure(c.estimator, eb);
     alive_.reset();
+    alive_.set_max_step(static_cast<std::uint8_t>(w.counter_max_step));
     state_ = ControllerState::Startup;
     fault_ = FaultCode::None;
     configured_ = true;
@@ -106,81 +117,138 @@ void Follower::receive_all(hal::CanBus& bus) {
             ++rejects_.not_for_us;
             continue;
         }
-        const proto::AliveResult a = alive_.check(m);
+        if (m.kind == proto::Kind::DriveFeedback &&
+            !(cycle_index_ > 0 && m.counter == (cycle_index_ - 1) % proto::kCounterModulo)) {
+            // a feedback answers the last SYNC sent (cycle k - 1): an older one is a
+            // replay, or too late to be of use (that drive then misses this cycle)
+            ++rejects_.feedback_not_current;
+            continue;
+        }
+        // the alive window first, storing nothing; the counter is stored only once
+        // the content passed too, so a refused frame cannot move the window
+        const std::size_t stream = proto::stream_of(m);
+        const proto::AliveResult a = alive_.classify(stream, m.counter);
         if (a.status == proto::AliveStatus::Repeated) {
             ++rejects_.counter_repeated;
             continue;
         }
+        if (a.status == proto::AliveStatus::OutOfWindow) {
+            ++rejects_.counter_out_of_window;
+            continue;
+        }
+        if (!handle(m, f)) continue;
+        alive_.accept(stream, m.counter);
         if (a.status == proto::AliveStatus::Skipped) rejects_.counter_skipped += a.missed;
-        handle(m, f);
     }
 }
 
-void Follower::handle(const proto::Message& m, const hal::CanFrame& f) {
+bool Follower::in_workspace(const Vec3& p) const {
+    const WatchdogParams& w = config_.watchdog;
+    return (p.array() >= w.leader_workspace_min.array()).all() && (p.array() <= w.leader_workspace_max.array()).all();
+}
+
+bool Follower::leader_estimate(std::uint64_t t_ns, Vec3& p, Vec3& v) const {
+    return estimator_.estimate(seconds(t_ns), p, v) && in_workspace(p);
+}
+
+bool Follower::handle(const proto::Message& m, const hal::CanFrame& f) {
+    const std::uint64_t rx = f.timestamp_ns ? f.timestamp_ns : record_.t_ns;
     switch (m.kind) {
         case proto::Kind::DriveFeedback: {
             const int i = m.feedback.drive;
+            if (fb_seen_[i]) {
+                // no drive moves faster than its v_max: a position further from the last
+                // accepted one than that allows (one cycle of timing slack) is not its own
+                const double dt = static_cast<double>(static_cast<std::int64_t>(rx - fb_rx_ns_[i])) * 1e-9;
+                const double T = config_.control.cycle_s;
+                const double vmax = (controller_.max_increment()[i] + config_.control.increment_quantum) / T;
+                const double allowed =
+                    vmax * ((dt > 0.0 ? dt : 0.0) + T) + config_.watchdog.feedback_jump_margin_rad;
+                if (!(std::abs(m.feedback.position - q_fb_[i]) <= allowed)) {
+                    ++rejects_.feedback_implausible;
+                    return false;
+                }
+            }
             q_fb_[i] = m.feedback.position;
             drive_status_[i] = m.feedback.status;
             drive_fault_code_[i] = m.feedback.fault_code;
             fb_fresh_[i] = true;
             fb_seen_[i] = true;
-            return;
+            fb_rx_ns_[i] = rx;
+            return true;
         }
         case proto::Kind::LeaderA:
+            if (leader_a_pending_) ++rejects_.leader_b_missing;  // the previous A never got its B
             leader_a_ = m.leader_a;
             leader_a_counter_ = m.counter;
             leader_a_pending_ = true;
-            return;
+            return true;
         case proto::Kind::LeaderB: {
             if (!leader_a_pending_ || m.counter != leader_a_counter_) {
+                // a framing gap (its LEADER_A lost), not a refused content: the counter
+                // is stored, so that a duplicate of this frame is still a repeat
                 ++rejects_.leader_incomplete;
                 leader_a_pending_ = false;
-                return;
+                return true;
             }
             leader_a_pending_ = false;
-            if (!leader_a_.valid) return;  // the leader says its data is not valid: as if missing
-            const std::uint64_t rx = f.timestamp_ns ? f.timestamp_ns : record_.t_ns;
+            if (!leader_a_.valid) return true;  // the leader says its data is not valid: as if missing
+            const WatchdogParams& w = config_.watchdog;
             const double t_meas = seconds(rx) - m.leader_b.age;
             const Vec3 p(leader_a_.x, leader_a_.y, m.leader_b.z);
             if (estimator_.count() > 0) {
                 const double dt = t_meas - estimator_.last_time();
-                if (!(dt > 0.0)) {
-                    ++rejects_.out_of_range;  // not newer than the last sample
-                    return;
+                const double dt_rx = seconds(rx) - seconds(leader_rx_ns_);
+                // measurement times must advance by the minimum, and at least half as
+                // fast as the samples arrive (a leader clock that stalls or jitters)
+                if (!(dt >= w.leader_min_interval_s) || !(dt >= 0.5 * dt_rx)) {
+                    ++rejects_.leader_time;
+                    return false;
                 }
-                const double allowed = config_.watchdog.leader_max_speed_mps * dt + config_.watchdog.leader_jump_margin_m;
-                if ((p - estimator_.last_position()).norm() > allowed) {
+                // against the prediction, with an allowance that grows with the time since
+                // the last accepted sample
+                const double allowed = w.leader_max_speed_mps * dt + w.leader_jump_margin_m;
+                if (!((p - estimator_.predict(t_meas)).norm() <= allowed)) {
                     ++rejects_.leader_jump;
-                    return;
+                    return false;
                 }
+                // samples older than the extrapolation horizon cannot predict: start afresh
+                if (dt > w.leader_max_extrapolation_s) estimator_.reset();
             }
-            if (estimator_.push(t_meas, p)) leader_fresh_ = true;
-            return;
+            if (estimator_.push(t_meas, p)) {
+                leader_fresh_ = true;
+                leader_rx_ns_ = rx;
+            }
+            return true;
         }
-        default: return;
+        default: return true;
     }
 }
 
 void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     const WatchdogParams& w = config_.watchdog;
     // drives
-    bool timeout = false, drive_fault = false, any_missing = false;
+    bool timeout = false, drive_fault = false, drive_disabled = false, any_missing = false;
     for (int i = 0; i < kJoints; ++i) {
         if (fb_fresh_[i]) fb_missing_[i] = 0;
         else if (fb_missing_[i] < 1000000) ++fb_missing_[i];
         fb_fresh_[i] = false;
         if (fb_missing_[i] > 0) any_missing = true;
-        if (fb_missing_[i] >= w.drive_timeout_cycles) timeout = true;
+        if (fb_missing_[i] >= w.drive_timeout_cycles) {
+            timeout = true;
+            alive_.reset(3 + static_cast<std::size_t>(i));  // resynchronise the stream when the drive returns
+        }
         if (drive_status_[i] == proto::DriveStatus::Fault) drive_fault = true;
+        if (drive_status_[i] == proto::DriveStatus::Disabled) drive_disabled = true;
     }
     if (any_missing && cycle_index_ > 0) ++rejects_.drive_timeouts;
     bool following = false;
     if (state_ == ControllerState::Tracking || state_ == ControllerState::Holding ||
         state_ == ControllerState::Stopping) {
         for (int i = 0; i < kJoints; ++i) {
-            const double bound =
-                w.following_error_rad + std::abs(dq_prev_[i]) / config_.control.cycle_s * w.following_error_lag_s;
+            // after a stall the first feedback still lags the motion before it
+            const double dq_lag = std::max(std::abs(dq_prev_[i]), std::abs(dq_before_stall_[i]));
+            const double bound = w.following_error_rad + dq_lag / config_.control.cycle_s * w.following_error_lag_s;
             if (std::abs(q_fb_[i] - q_cmd_[i]) > bound) following = true;
         }
     }
@@ -188,7 +256,13 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     if (leader_fresh_) leader_missing_ = 0;
     else if (leader_missing_ < 1000000) ++leader_missing_;
     leader_fresh_ = false;
-    const bool leader_stale = leader_missing_ > w.leader_stale_cycles;
+    if (leader_missing_ > w.leader_stale_cycles) {
+        alive_.reset(9);  // resynchronise LEADER_A and LEADER_B when the leader returns
+        alive_.reset(10);
+    }
+    Vec3 lp, lv;
+    const bool outside = estimator_.count() > 0 && !leader_estimate(t_ns, lp, lv);
+    const bool leader_stale = leader_missing_ > w.leader_stale_cycles || outside;
     // bus
     const hal::BusCounters bc = bus.counters();
     rejects_.bus_errors += bc.error_frames - last_bus_.error_frames;
@@ -209,6 +283,9 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     }
     const FaultCode drive_code = timeout ? FaultCode::DriveTimeout
                                  : drive_fault ? FaultCode::DriveFault
+                                 : drive_disabled && state_ != ControllerState::Startup &&
+                                           state_ != ControllerState::Fault
+                                     ? FaultCode::DriveDisabled
                                  : following ? FaultCode::FollowingError
                                  : overrun ? FaultCode::DeadlineOverrun
                                            : FaultCode::None;
@@ -247,7 +324,7 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
             if (state_ == ControllerState::Tracking && leader_stale) {
                 enter(ControllerState::Holding);
                 hold_since_ns_ = t_ns;
-            } else if (state_ == ControllerState::Holding && leader_missing_ == 0) {
+            } else if (state_ == ControllerState::Holding && leader_missing_ == 0 && !outside) {
                 enter(ControllerState::Tracking);
             }
             return;
@@ -301,7 +378,9 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
             StepInput in;
             in.q = q_cmd_;
             in.dq_prev = dq_prev_;
-            if (predict && estimator_.estimate(seconds(t_ns), in.target.p, in.target.v)) {
+            if (predict && estimator_.count() > 0 && !leader_estimate(t_ns, in.target.p, in.target.v))
+                ++rejects_.leader_outside_workspace;  // not used: the step below decelerates
+            if (predict && leader_estimate(t_ns, in.target.p, in.target.v)) {
                 StepOutput out;
                 controller_.step(in, out);
                 dq = out.dq;
@@ -357,6 +436,7 @@ void Follower::send_all(hal::CanBus& bus) {
     s.state = state_;
     s.cycle = static_cast<std::uint16_t>(cycle_index_ & 0xFFFFu);
     if (proto::encode_sync(config_.ids, s, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
+    // CTRL_STATUS and CTRL_DIAG count their own frames (+1 per frame of the id)
     const std::uint64_t n = static_cast<std::uint64_t>(config_.status_period_cycles);
     const std::uint64_t phase = cycle_index_ % n;
     if (phase == 0) {
@@ -366,7 +446,8 @@ void Follower::send_all(hal::CanBus& bus) {
         st.deadline_overruns = timing_.overruns;
         st.cycle_time_hwm = static_cast<double>(timing_.cycle_ns_hwm) * 1e-9;
         st.step_time_hwm = static_cast<double>(timing_.step_ns_hwm) * 1e-9;
-        if (proto::encode_ctrl_status(config_.ids, st, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
+        if (proto::encode_ctrl_status(config_.ids, st, status_counter_, f) == proto::EncodeResult::Ok) send(bus, f);
+        status_counter_ = static_cast<std::uint8_t>((status_counter_ + 1) % proto::kCounterModulo);
     }
     if (phase == n / 2 && (n >= 2 || phase == 0)) {
         proto::CtrlDiag d;
@@ -383,7 +464,8 @@ void Follower::send_all(hal::CanBus& bus) {
                 break;
         }
         diag_page_ = static_cast<std::uint8_t>((diag_page_ + 1) % proto::kDiagPages);
-        if (proto::encode_ctrl_diag(config_.ids, d, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
+        if (proto::encode_ctrl_diag(config_.ids, d, diag_counter_, f) == proto::EncodeResult::Ok) send(bus, f);
+        diag_counter_ = static_cast<std::uint8_t>((diag_counter_ + 1) % proto::kCounterModulo);
     }
 }
 
@@ -395,11 +477,31 @@ void Follower::cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock) {
         have_t0_ = true;
     }
     record_.t_ns = t_ns;
+    // a gap since the previous cycle longer than the drives' SYNC watchdog: the
+    // drives stopped on their own (their reference is the sum of the increments
+    // received, so the commanded position still holds; their speed is zero).
+    // Nominal times and the actual time since the last SYNC left both count: a
+    // late wake-up delays this cycle's SYNC as much as a skipped period does.
+    if (cycle_index_ > 0) {
+        const std::uint64_t gap_nominal = t_ns - last_cycle_ns_;
+        const std::uint64_t gap_actual = start > last_sync_sent_ns_ ? start - last_sync_sent_ns_ : 0;
+        const std::uint64_t gap = gap_nominal > gap_actual ? gap_nominal : gap_actual;
+        stalled_ = static_cast<double>(gap) > config_.watchdog.drive_sync_timeout_cycles * config_.control.cycle_s * 1e9;
+    }
+    if (stalled_) {
+        ++timing_.stalls;
+        dq_before_stall_ = dq_prev_;  // the following-error bound keeps its lag allowance for a cycle
+        dq_prev_ = VecJ::Zero();
+    } else {
+        dq_before_stall_ = VecJ::Zero();
+    }
+    last_cycle_ns_ = t_ns;
     receive_all(bus);
     supervise(t_ns, bus);
     choose_increment(t_ns, clock);
     send_all(bus);
     const std::uint64_t end = clock.now_ns();
+    last_sync_sent_ns_ = end;  // the SYNC left at most this late
     const std::uint64_t cyc = end - start;
     const std::uint64_t late = start > t_ns ? start - t_ns : 0;
     timing_.cycle_hist.add(cyc);

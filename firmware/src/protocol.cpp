@@ -383,25 +383,29 @@ std::size_t stream_of(const Message& msg) {
     return kStreams;
 }
 
-AliveResult AliveCounterCheck::check(std::size_t stream, std::uint8_t counter) {
+AliveResult AliveCounterCheck::classify(std::size_t stream, std::uint8_t counter) const {
     AliveResult r;
     if (stream >= kStreams || counter >= kCounterModulo) {
         r.status = AliveStatus::Repeated;
         return r;
     }
     const std::uint8_t last = last_[stream];
-    if (last == counter) {
+    if (last == kNone) return r;  // first frame since reset
+    const auto step = static_cast<std::uint8_t>((counter - last) & (kCounterModulo - 1));
+    if (step == 0) {
         r.status = AliveStatus::Repeated;
-        return r;
+    } else if (step > max_step_) {
+        r.status = AliveStatus::OutOfWindow;
+    } else if (step > 1) {
+        r.status = AliveStatus::Skipped;
+        r.missed = static_cast<std::uint8_t>(step - 1);
     }
-    last_[stream] = counter;
-    if (last != kNone) {
-        const auto missed = static_cast<std::uint8_t>((counter - last - 1) & (kCounterModulo - 1));
-        if (missed != 0) {
-            r.status = AliveStatus::Skipped;
-            r.missed = missed;
-        }
-    }
+    return r;
+}
+
+AliveResult AliveCounterCheck::check(std::size_t stream, std::uint8_t counter) {
+    const AliveResult r = classify(stream, counter);
+    if (r.status == AliveStatus::Accepted || r.status == AliveStatus::Skipped) accept(stream, counter);
     return r;
 }
 

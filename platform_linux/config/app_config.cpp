@@ -478,6 +478,17 @@ void read_watchdog(const Section& s, WatchdogParams& w) {
     number(s, "deadline_budget_s", w.deadline_budget_s, "s", above(0.0, 0.1, "s"));
     integer(s, "overrun_fault_cycles", w.overrun_fault_cycles, 1, 10000, "cycles");
     integer(s, "recovery_cycles", w.recovery_cycles, 1, 1000000, "cycles");
+    number(s, "leader_min_interval_s", w.leader_min_interval_s, "s", in_range(1e-6, 1.0, "s"));
+    number(s, "leader_max_extrapolation_s", w.leader_max_extrapolation_s, "s", in_range(1e-3, 1.0, "s"));
+    double lo[3] = {w.leader_workspace_min.x(), w.leader_workspace_min.y(), w.leader_workspace_min.z()};
+    double hi[3] = {w.leader_workspace_max.x(), w.leader_workspace_max.y(), w.leader_workspace_max.z()};
+    if (number_list(s, "leader_workspace_min_m", lo, 3, "m", in_range(-8.0, 8.0, "m")))
+        w.leader_workspace_min = Vec3(lo[0], lo[1], lo[2]);
+    if (number_list(s, "leader_workspace_max_m", hi, 3, "m", in_range(-8.0, 8.0, "m")))
+        w.leader_workspace_max = Vec3(hi[0], hi[1], hi[2]);
+    number(s, "drive_sync_timeout_cycles", w.drive_sync_timeout_cycles, "cycles", in_range(1.0, 100.0, "cycles"));
+    number(s, "feedback_jump_margin_rad", w.feedback_jump_margin_rad, "rad", in_range(0.0, 1.0, "rad"));
+    integer(s, "counter_max_step", w.counter_max_step, 1, 8, "");
 }
 
 std::vector<std::pair<std::string, std::uint32_t*>> id_refs(proto::Ids& ids) {
@@ -579,6 +590,19 @@ void validate(Ctx& c, const AppConfig& cfg, bool accel_given) {
                                                   num(cfg.follower.watchdog.deadline_budget_s) +
                                                   unit_hint("s", cfg.follower.watchdog.deadline_budget_s,
                                                             {[T](double v) { return v > 0 && v < T; }, ""}));
+
+    {
+        const WatchdogParams& w = cfg.follower.watchdog;
+        const char* axes = "xyz";
+        for (int i = 0; i < 3; ++i)
+            if (!c.is_bad("watchdog.leader_workspace_min_m") && !c.is_bad("watchdog.leader_workspace_max_m") &&
+                !(w.leader_workspace_min[i] < w.leader_workspace_max[i])) {
+                c.error("watchdog.leader_workspace_max_m",
+                        std::string("must exceed watchdog.leader_workspace_min_m in ") + axes[i] + ": " +
+                            num(w.leader_workspace_max[i]) + " m is not above " + num(w.leader_workspace_min[i]) + " m");
+                break;
+            }
+    }
 
     if (robot_ok) {
         // one message per key, listing every joint concerned
@@ -724,7 +748,9 @@ bool load_impl(const YAML::Node& root, Ctx& c, const std::string& base_dir, AppC
     read_watchdog(Section(c, top.get("watchdog"), "watchdog",
                           {"leader_stale_cycles", "leader_max_speed_mps", "leader_jump_margin_m", "hold_predict_s",
                            "drive_timeout_cycles", "following_error_rad", "following_error_lag_s",
-                           "deadline_budget_s", "overrun_fault_cycles", "recovery_cycles"}),
+                           "deadline_budget_s", "overrun_fault_cycles", "recovery_cycles", "leader_min_interval_s",
+                           "leader_max_extrapolation_s", "leader_workspace_min_m", "leader_workspace_max_m",
+                           "drive_sync_timeout_cycles", "feedback_jump_margin_rad", "counter_max_step"}),
                   cfg.follower.watchdog);
     read_can(Section(c, top.get("can"), "can", {"interface", "status_period_cycles", "ids"}), cfg);
     read_realtime(Section(c, top.get("realtime"), "realtime", {"priority", "cpu", "lock_memory"}), cfg);

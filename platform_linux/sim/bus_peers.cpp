@@ -8,7 +8,7 @@ namespace camtrack::sim {
 bool FaultPlan::any() const {
     return drop_feedback > 0 || drop_leader > 0 || corrupt_feedback > 0 || corrupt_leader > 0 ||
            duplicate_feedback > 0 || duplicate_leader > 0 || leader_stop_from_s >= 0 || silent_drive >= 0 ||
-           fault_drive >= 0 || jump_at_s >= 0;
+           fault_drive >= 0 || jump_at_s >= 0 || sto_drive >= 0 || stuck_drive >= 0 || replay_feedback > 0;
 }
 
 BusPeers::BusPeers(const PeerOptions& o)
@@ -78,7 +78,9 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
         const double gap = now_s - last_sync_s_;
         plant_.advance(gap);  // the reference stops at the end of the increment
         if (gap > 1.5 * T) {
-            have_prev_ = false;
+            // the drives stopped: the next increment is checked against rest
+            dq_prev_ = VecJ::Zero();
+            have_prev_ = true;
             ++stats_.drive_watchdog_stops;
         }
     }
@@ -98,7 +100,16 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
             continue;
         }
         if (status_[i] == proto::DriveStatus::Fault) continue;
+        if (i == fp.sto_drive && fp.sto_at_s >= 0 && now_s >= fp.sto_at_s) {
+            stats_.injected_sto = 1;  // safe torque off: disabled, holding, whatever is commanded
+            status_[i] = proto::DriveStatus::Disabled;
+            continue;
+        }
         status_[i] = proto::DriveStatus::Enabled;
+        if (i == fp.stuck_drive && fp.stuck_at_s >= 0 && now_s >= fp.stuck_at_s) {
+            stats_.injected_stuck = 1;  // reports Enabled, does not move
+            continue;
+        }
         const double d = c.dq[i % 3];
         const double qn = q_ref_[i] + d;
         if (std::abs(d) > o_.model.limits.v_max[i] * T * (1.0 + 1e-9) || qn > o_.model.limits.q_max[i] ||
@@ -172,8 +183,11 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
     s.qdot = dq / T;
     s.state = st;
     rec_.add(s);
-    // feedback
+    // feedback (and, if planned, a replay of a frame two SYNCs old after it)
     for (int i = 0; i < kJoints; ++i) {
+        fb_hist_ok_[1][i] = fb_hist_ok_[0][i];
+        fb_hist_[1][i] = fb_hist_[0][i];
+        fb_hist_ok_[0][i] = false;
         if (i == fp.silent_drive && now_s >= fp.silent_from_s && now_s < fp.silent_to_s) {
             ++stats_.injected_silent_cycles;
             continue;
@@ -187,6 +201,13 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
         if (proto::encode_drive_feedback(o_.ids, fb, m.counter, f) == proto::EncodeResult::Ok) {
             send(bus, f, now_s, fp.drop_feedback, fp.corrupt_feedback, fp.duplicate_feedback);
             ++stats_.feedback_sent;
+            if (fp.replay_feedback > 0 && fb_hist_ok_[1][i] && now_s >= fp.shares_from_s && now_s < fp.shares_to_s &&
+                u_(rng_) < fp.replay_feedback) {
+                bus.send(fb_hist_[1][i]);
+                ++stats_.injected_replay;
+            }
+            fb_hist_[0][i] = f;
+            fb_hist_ok_[0][i] = true;
         }
     }
 }

@@ -39,6 +39,11 @@ struct FaultPlan {
     int fault_drive = -1;                             ///< 0..5: this drive reports a fault ...
     double fault_at_s = -1;                           ///< ... once, at this time, until disabled
     double jump_at_s = -1;                            ///< the leader publishes one sample 1 m off at this time
+    int sto_drive = -1;                               ///< 0..5: this drive's safe torque off trips ...
+    double sto_at_s = -1;                             ///< ... at this time: it reports Disabled from then on, and holds
+    int stuck_drive = -1;                             ///< 0..5: this drive stops following its commands ...
+    double stuck_at_s = -1;                           ///< ... from this time on, reporting Enabled (following error)
+    double replay_feedback = 0;                       ///< share of feedback frames re-sent 2 cycles late (a replay)
     bool any() const;
 };
 
@@ -52,6 +57,8 @@ struct PeerStats {
     std::uint64_t feedback_sent = 0, leader_samples_sent = 0;
     std::uint64_t injected_drop = 0, injected_corrupt = 0, injected_duplicate = 0, injected_jump = 0;
     std::uint64_t injected_silent_cycles = 0, injected_leader_stop_samples = 0;
+    std::uint64_t injected_replay = 0;       ///< feedback frames re-sent 2 cycles late
+    std::uint64_t injected_sto = 0, injected_stuck = 0;  ///< 1 once the drive's STO tripped / it got stuck
     std::uint64_t drive_watchdog_stops = 0;  ///< SYNC gaps > 1.5 cycles: the drives stopped on their own
     std::uint64_t invariant_violations = 0;  ///< commanded motion outside the limits (from the bus)
     std::uint64_t state_cycles[5] = {};      ///< cycles per follower state, from SYNC
@@ -112,6 +119,8 @@ private:
     VecJ cmd_pos_ = VecJ::Zero();   ///< the follower's commanded position, rebuilt from the bus
     bool have_prev_ = false;
     std::vector<std::string> notes_;
+    hal::CanFrame fb_hist_[2][kJoints] = {};  ///< feedback frames of the last two SYNCs (for replays)
+    bool fb_hist_ok_[2][kJoints] = {};
 };
 
 }  // namespace camtrack::sim

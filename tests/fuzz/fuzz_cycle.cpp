@@ -3,7 +3,7 @@
 // Input: 3 configuration bytes (config_from(): feedforward, task gain bound,
 // id set, recovery/status periods, watchdog cycles, task kind, estimator
 // window; all zero = FollowerConfig's defaults), then events,
-// each an opcode byte (mod 12) and its arguments (past the end of the input
+// each an opcode byte (mod 13) and its arguments (past the end of the input
 // every byte reads as 0):
 //   0 cycle        late u8 (wake-up lateness, 10 us units), creep u8 (clock
 //                  advance per now_ns() read, 10 us units: provokes overruns);
@@ -26,6 +26,8 @@
 //   9 replay       the last delivered frame again, optionally one bit flipped
 //  10 flood        up to 1023 frames at once (the receive queue holds 512)
 //  11 plant        move one joint of the simulated plant (a drive slipping)
+//  12 stall        the loop stalls: t += 2..65 periods without a cycle (the drives
+//                  stop on their SYNC watchdog; the next cycle must start from rest)
 // The drives are a perfect plant behind a second LoopbackBus endpoint: on a
 // SYNC they apply the CMD_A/CMD_B of the same counter if enabled.
 //
@@ -33,7 +35,8 @@
 // any breach calls abort():
 //   finite dq, q_cmd, q_fb, p_est, v_est;
 //   |dq_i| <= v_max_i T;  |dq_i - dq_prev_i| <= a_max_i T^2 (dq_prev: the
-//   previous cycle's increment; not checked in a cycle in which the bus is
+//   previous cycle's increment, or 0 after a gap longer than the drives' SYNC
+//   watchdog, which the follower must then count as a stall; not checked in a cycle in which the bus is
 //   off or down: nothing reaches the drives then and the follower drops to
 //   Fault at once, leaving the stop to the drives' own watchdog);
 //   a joint that moved ends within [soft_min, soft_max]; while Tracking,
@@ -97,6 +100,8 @@ struct Rig {
     bool have_last = false;
     // the invariant checker's memory
     VecJ dq_prev = VecJ::Zero();
+    std::uint64_t last_cycle_t = 0;  ///< nominal time of the previous cycle
+    bool have_last_cycle = false;
     RejectCounters rej{};
     std::uint64_t cycles = 0;
     bool trace = false;  // CAMTRACK_FUZZ_TRACE=1: one line per cycle on stderr (for reproducing)
@@ -162,7 +167,7 @@ struct Rig {
         lp = Vec3(a.x, a.y, b.z);
     }
 
-    void check_cycle(hal::BusState bus_state) {
+    void check_cycle(hal::BusState bus_state, bool gap, bool stalled) {
         const CycleRecord& r = f.last_record();
         const Controller& c = f.controller();
         const JointLimits& L = c.model().limits;
@@ -183,6 +188,10 @@ struct Rig {
         if (!r.dq.allFinite() || !r.q_cmd.allFinite() || !r.q_fb.allFinite()) report("non-finite dq/q_cmd/q_fb", -1);
         if (!r.p_est.allFinite() || !r.v_est.allFinite()) report("non-finite leader estimate", -1);
         const bool bus_dead = bus_state == hal::BusState::BusOff || bus_state == hal::BusState::Down;
+        // a nominal gap beyond the drives' SYNC watchdog must be a stall; after a stall
+        // the drives are at rest (the follower may also see one from its clock alone)
+        if (gap && !stalled) report("a gap beyond the drives' SYNC watchdog was not taken as a stall", -1);
+        if (stalled) dq_prev = VecJ::Zero();
         for (int i = 0; i < kJoints; ++i) {
             if (std::abs(r.dq[i]) > L.v_max[i] * T + kTolSpeed) report("|dq| > v_max T", i);
             if (!bus_dead && std::abs(r.dq[i] - dq_prev[i]) > L.a_max[i] * T * T + kTolAccel)
@@ -241,10 +250,15 @@ struct Rig {
         clock.t_ = t + 10000ull * late;
         clock.creep_ = 10000ull * creep;
         const hal::BusState bs = fbus.state();
+        const std::uint32_t stalls = f.timing().stalls;
+        const bool gap = have_last_cycle && static_cast<double>(t - last_cycle_t) >
+                                                cfg.watchdog.drive_sync_timeout_cycles * cfg.control.cycle_s * 1e9;
         f.cycle(t, fbus, clock);
+        last_cycle_t = t;
+        have_last_cycle = true;
         clock.creep_ = 0;
         ++cycles;
-        check_cycle(bs);
+        check_cycle(bs, gap, f.timing().stalls != stalls);
         if (trace) {
             const CycleRecord& r = f.last_record();
             std::fprintf(stderr, "cycle %llu t=%llu %s fault=%s bus=%u |dq|=%.3g flags=0x%x rx=%u rej(id %u len %u crc %u rep %u jump %u oor %u)\n",
@@ -300,7 +314,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
     int events = 0;
     while (!in.empty() && ++events <= 4096 && g.cycles < 20000) {
-        switch (in.u8() % 12u) {
+        switch (in.u8() % 13u) {
             case 0: {
                 const std::uint8_t late = in.u8(), creep = in.u8();
                 g.cycle(late, creep);
@@ -381,6 +395,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                 fr.id = 0x555;
                 fr.len = 8;
                 for (int i = 0; i < n; ++i) g.fbus.deliver(fr);
+                break;
+            }
+            case 12: {  // a stall: periods pass without a cycle
+                g.t += kPeriodNs * (2u + in.u8() % 64u);
+                g.clock.t_ = g.t;
                 break;
             }
             default: {

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# shellcheck (warnings and errors) on every shell script of the repository:
+# Runs ShellCheck (warnings and errors) on every shell script of the repository:
 # the same file list as pipe_readers.py (*.sh and files with a sh/bash shebang).
 #   tests/static/shellcheck.sh SOURCE_DIR
 set -euo pipefail

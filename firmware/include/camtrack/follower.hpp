@@ -36,16 +36,41 @@ enum class FaultCode : std::uint8_t {
     DeadlineOverrun = 6,     ///< watchdog.overrun_fault_cycles consecutive overruns
     JointOutsideLimits = 7,  ///< at start-up a drive reported a position outside the soft limits
     StopRequested = 8,       ///< an operator stop (SIGINT/SIGTERM): not a fault, reported as the reason
+    DriveDisabled = 9,       ///< a drive reported Disabled (e.g. its safe torque off) while it had to follow
 };
 const char* to_string(FaultCode f);
 const char* to_string(ControllerState s);
 
 struct WatchdogParams {
     int leader_stale_cycles = 3;         ///< no new valid leader sample for more cycles: holding
-    double leader_max_speed_mps = 2.0;   ///< a sample further from the prediction than this speed allows is a jump
+    /// The leader's speed bound.  A sample further from the estimator's prediction at
+    /// its measurement time than this speed times the time since the last accepted
+    /// sample (plus leader_jump_margin_m) is a jump; the estimate's speed never exceeds it.
+    double leader_max_speed_mps = 2.0;
     double leader_jump_margin_m = 0.01;  ///< plus this margin
+    /// A sample whose measurement time is less than this after the last accepted
+    /// one's, or that advanced less than half as much as the receive times did, is
+    /// rejected (RejectCounters::leader_time): a leader clock that stalls or
+    /// jitters would otherwise squeeze the fit's time base.
+    double leader_min_interval_s = 0.001;
+    /// The estimate is extrapolated at most this far beyond the newest sample.
+    double leader_max_extrapolation_s = 0.1;
+    /// An estimate outside this box (base frame, m) is not used: holding.
+    Vec3 leader_workspace_min = Vec3(-4.0, -4.0, -2.0);
+    Vec3 leader_workspace_max = Vec3(4.0, 4.0, 4.0);
     double hold_predict_s = 0.1;         ///< holding: follow the prediction this long, then stop (0: stop at once)
     int drive_timeout_cycles = 2;        ///< drive feedback missing this many consecutive cycles: fault
+    /// The drives' own SYNC watchdog, in cycles: a drive that sees no SYNC for
+    /// longer stops.  A gap between two of the follower's cycles longer than this
+    /// is a stall (TimingStats::stalls): the follower takes the drives as at rest.
+    double drive_sync_timeout_cycles = 1.5;
+    /// A drive feedback whose position is further from that drive's last accepted
+    /// one than v_max * (time between the two + one cycle) + this margin is
+    /// rejected (RejectCounters::feedback_implausible): no drive moves that fast.
+    double feedback_jump_margin_rad = 0.002;
+    /// Alive counters: a step of 1 .. counter_max_step is accepted (step - 1 frames
+    /// lost); a repeat or any other step is rejected.  1 .. 8.
+    int counter_max_step = 5;
     double following_error_rad = 0.02;   ///< allowed |reported - commanded| at rest, rad
     double following_error_lag_s = 0.05; ///< plus this many seconds of the commanded speed
     double deadline_budget_s = 0.002;    ///< a cycle whose frames leave later than this after its start overran
@@ -79,9 +104,18 @@ struct RejectCounters {
     std::uint32_t crc_mismatch = 0;
     std::uint32_t counter_repeated = 0;
     std::uint32_t counter_skipped = 0;  ///< frames missing according to counter gaps (the frame itself is used)
+    /// counter more than counter_max_step ahead or behind: a replayed or reordered frame
+    std::uint32_t counter_out_of_window = 0;
+    /// DRIVE_FB whose counter is not the last SYNC's: a replay, or an answer that came
+    /// a cycle late (that drive then misses the cycle)
+    std::uint32_t feedback_not_current = 0;
+    std::uint32_t leader_time = 0;          ///< leader samples whose measurement time did not advance by leader_min_interval_s
+    std::uint32_t leader_outside_workspace = 0;  ///< cycles whose leader estimate lay outside the workspace (not used)
+    std::uint32_t feedback_implausible = 0;  ///< DRIVE_FB positions no drive could have reached since its last one
     std::uint32_t out_of_range = 0;
     std::uint32_t leader_jump = 0;
     std::uint32_t leader_incomplete = 0;  ///< LEADER_B without its LEADER_A (or with another counter)
+    std::uint32_t leader_b_missing = 0;   ///< LEADER_A not followed by its LEADER_B (the next A came first)
     std::uint32_t drive_timeouts = 0;     ///< cycles in which some drive's feedback was missing
     std::uint32_t bus_errors = 0;         ///< bus error events reported by the backend
     std::uint32_t rx_overflow = 0;        ///< frames the backend/kernel dropped
@@ -116,6 +150,7 @@ struct TimingStats {
     std::uint64_t cycles = 0;
     std::uint32_t overruns = 0;             ///< cycles whose frames left after the deadline budget
     std::uint32_t consecutive_overruns = 0;
+    std::uint32_t stalls = 0;               ///< gaps between cycles longer than the drives' SYNC watchdog
     std::uint64_t step_ns_hwm = 0;          ///< control step alone
     std::uint64_t cycle_ns_hwm = 0;         ///< receive-to-send
     std::uint64_t wake_late_ns_hwm = 0;     ///< how late the cycle started against its nominal time
@@ -165,7 +200,12 @@ public:
 
 private:
     void receive_all(hal::CanBus& bus);
-    void handle(const proto::Message& m, const hal::CanFrame& f);
+    /// Use a frame that passed decode() and the alive window; false if its content
+    /// was refused (then its counter is not stored, so it cannot move the window).
+    bool handle(const proto::Message& m, const hal::CanFrame& f);
+    /// The leader estimate for the step at t_ns, if there is one inside the workspace.
+    bool leader_estimate(std::uint64_t t_ns, Vec3& p, Vec3& v) const;
+    bool in_workspace(const Vec3& p) const;
     void supervise(std::uint64_t t_ns, hal::CanBus& bus);
     void enter(ControllerState s, FaultCode f = FaultCode::None);
     void choose_increment(std::uint64_t t_ns, hal::Clock& clock);
@@ -188,6 +228,9 @@ private:
     std::uint64_t cycle_index_ = 0;
     std::uint64_t t0_ns_ = 0;
     bool have_t0_ = false;
+    std::uint64_t last_cycle_ns_ = 0;  ///< nominal start of the previous cycle
+    std::uint64_t last_sync_sent_ns_ = 0;  ///< clock time just after the previous cycle's SYNC left
+    bool stalled_ = false;             ///< this cycle follows a stall: the drives are at rest
 
     // drives
     VecJ q_fb_ = VecJ::Zero();
@@ -196,6 +239,7 @@ private:
     bool fb_fresh_[kJoints] = {};   ///< a feedback arrived since the last cycle
     int fb_missing_[kJoints] = {};  ///< consecutive cycles without feedback
     bool fb_seen_[kJoints] = {};
+    std::uint64_t fb_rx_ns_[kJoints] = {};  ///< receive time of the last accepted feedback
 
     // leader
     bool leader_a_pending_ = false;
@@ -204,14 +248,18 @@ private:
     int leader_missing_ = 1000;      ///< cycles since the last accepted sample
     bool leader_fresh_ = false;
     std::uint64_t hold_since_ns_ = 0;
+    std::uint64_t leader_rx_ns_ = 0;  ///< receive time of the last accepted leader sample
 
     // command
     VecJ q_cmd_ = VecJ::Zero();
     VecJ dq_prev_ = VecJ::Zero();
+    VecJ dq_before_stall_ = VecJ::Zero();  ///< the stall cycle: the increment before the stall
     VecJ dq_ = VecJ::Zero();
     bool enable_ = false;
     int healthy_cycles_ = 0;
     std::uint8_t diag_page_ = 0;
+    std::uint8_t status_counter_ = 0;  ///< CTRL_STATUS alive counter: +1 per frame
+    std::uint8_t diag_counter_ = 0;    ///< CTRL_DIAG alive counter: +1 per frame
 
     RejectCounters rejects_{};
     TimingStats timing_{};

@@ -230,22 +230,48 @@ constexpr std::size_t kStreams = 13;
 std::size_t stream_of(const Message& msg);
 
 enum class AliveStatus : std::uint8_t {
-    Accepted = 0,  ///< first frame since reset, or counter = last + 1 (mod 16)
-    Repeated = 1,  ///< counter = last accepted: reject the frame
-    Skipped = 2,   ///< any other jump: accept the frame, count the gap
+    Accepted = 0,     ///< first frame since reset, or counter = last + 1 (mod 16)
+    Repeated = 1,     ///< counter = last accepted: reject the frame
+    Skipped = 2,      ///< counter = last + 2 .. last + max_step: accept the frame, count the frames lost
+    OutOfWindow = 3,  ///< any other step (more than max_step ahead, or behind): a replayed, reordered or
+                      ///< foreign frame, rejected; the stream resynchronises only through reset(stream)
 };
 
 struct AliveResult {
     AliveStatus status = AliveStatus::Accepted;
-    std::uint8_t missed = 0;  ///< Skipped: frames missing, (counter - last - 1) mod 16, 1..14; else 0
+    std::uint8_t missed = 0;  ///< Skipped: frames missing, (counter - last - 1) mod 16, 1..max_step-1; else 0
 };
 
 /// Receiver-side alive-counter supervision, one slot per stream, fixed storage.
+///
+/// A step of 1 is accepted, a step of 2 .. max_step is accepted as a gap of
+/// step - 1 lost frames, a step of 0 is a repeat, and every other step
+/// (including any step backwards, which mod 16 is a step of 16 - n) is out of
+/// the window: never used, and the stream's last counter stays as it was, so
+/// a replayed frame cannot move the window either.  A sender that really
+/// lost more than max_step - 1 frames is resynchronised by the receiver's
+/// stream timeout (reset(stream)), not by the frame itself.
 class AliveCounterCheck {
 public:
-    /// Check a frame that decode() accepted.  Accepted and Skipped store the
-    /// counter as the stream's last; Repeated stores nothing.  A stream >=
-    /// kStreams or a counter > 15 is answered Repeated (rejected), storing nothing.
+    static constexpr std::uint8_t kDefaultMaxStep = 5;
+    static constexpr std::uint8_t kMaxMaxStep = 8;  ///< above, a step back could not be told from a gap
+
+    /// Set the window (clamped to 1 .. kMaxMaxStep).  Keeps the streams.
+    void set_max_step(std::uint8_t max_step) {
+        max_step_ = max_step < 1 ? std::uint8_t{1} : max_step > kMaxMaxStep ? kMaxMaxStep : max_step;
+    }
+    std::uint8_t max_step() const { return max_step_; }
+
+    /// What check() would answer, storing nothing.  A stream >= kStreams or a
+    /// counter > 15 is answered Repeated (rejected).
+    AliveResult classify(std::size_t stream, std::uint8_t counter) const;
+    /// Store counter as the stream's last (after classify() said Accepted or
+    /// Skipped and every other check of the frame passed).  No effect for a
+    /// stream >= kStreams or a counter > 15.
+    void accept(std::size_t stream, std::uint8_t counter) {
+        if (stream < kStreams && counter < kCounterModulo) last_[stream] = counter;
+    }
+    /// classify(), then accept() if Accepted or Skipped.
     AliveResult check(std::size_t stream, std::uint8_t counter);
     AliveResult check(const Message& msg) { return check(stream_of(msg), msg.counter); }
 
@@ -253,9 +279,12 @@ public:
     void reset();
     /// Forget one stream's last counter (no effect for stream >= kStreams).
     void reset(std::size_t stream);
+    /// True if the stream has a last counter (a frame was accepted since its reset).
+    bool synchronised(std::size_t stream) const { return stream < kStreams && last_[stream] != kNone; }
 
 private:
     static constexpr std::uint8_t kNone = 0xFF;
+    std::uint8_t max_step_ = kDefaultMaxStep;
     std::uint8_t last_[kStreams] = {kNone, kNone, kNone, kNone, kNone, kNone, kNone,
                                     kNone, kNone, kNone, kNone, kNone, kNone};
 };

@@ -1,0 +1,407 @@
+// The follower against a hostile bus (issue 11): frames that pass every CRC and
+// range check but mean something implausible, replays, a stalled loop, a drive
+// that disables itself, a babbling node.  Each test is the attack that the
+// review ran; each fails on the code before the fix (the note of issue 11
+// says how each failed).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "camtrack/follower.hpp"
+#include "follower_rig.hpp"
+#include "sim/bus_peers.hpp"
+
+using namespace camtrack;
+using camtrack::test::Rig;
+
+namespace {
+
+sim::PeerOptions tracking_peers(bool publish_leader, const sim::FaultPlan& fp = {}) {
+    sim::PeerOptions o;
+    o.scenario = *sim::find_scenario("tracking");
+    build_model(kr16_spec(), o.model);
+    o.faults = fp;
+    o.publish_leader = publish_leader;
+    return o;
+}
+
+/// One leader sample as LEADER_A + LEADER_B, sent into `bus`.
+void send_leader(hal::CanBus& bus, const proto::Ids& ids, const Vec3& p, double age, std::uint8_t ctr,
+                 bool valid = true) {
+    proto::LeaderA a;
+    a.valid = valid;
+    a.x = p.x();
+    a.y = p.y();
+    proto::LeaderB b;
+    b.z = p.z();
+    b.age = age;
+    hal::CanFrame fa, fb;
+    REQUIRE(proto::encode_leader_a(ids, a, ctr, fa) == proto::EncodeResult::Ok);
+    REQUIRE(proto::encode_leader_b(ids, b, ctr, fb) == proto::EncodeResult::Ok);
+    REQUIRE(bus.send(fa) == hal::IoResult::Ok);
+    REQUIRE(bus.send(fb) == hal::IoResult::Ok);
+}
+
+/// Decoded CMD increments of one cycle (both groups), from the frames the follower sent.
+struct CommandTap {
+    std::vector<VecJ> dq;  ///< per cycle
+    std::vector<bool> enabled;
+    void attach(Rig& r) {
+        r.on_sent = [this, &r](const hal::CanFrame& f, long k) {
+            proto::Message m;
+            if (proto::decode(r.cfg.ids, f, m) != proto::DecodeResult::Ok) return;
+            if (m.kind != proto::Kind::CommandA && m.kind != proto::Kind::CommandB) return;
+            const auto idx = static_cast<std::size_t>(k);
+            if (dq.size() <= idx) {
+                dq.resize(idx + 1, VecJ::Zero());
+                enabled.resize(idx + 1, false);
+            }
+            const int off = m.kind == proto::Kind::CommandA ? 0 : 3;
+            for (int j = 0; j < 3; ++j) dq[idx][off + j] = m.command.dq[j];
+            enabled[idx] = m.command.enable;
+        };
+    }
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------- 1. the leader
+
+TEST_CASE("a leader whose clock stalls (age growing by almost one period per sample) cannot drive the estimate",
+          "[hostile][leader]") {
+    // The review's attack: CRC-valid, in-range LEADER frames every 4 ms whose age
+    // grows by 3.9 ms per sample, so the measurement times advance by 0.1 ms while
+    // the positions move at the true leader's speed.  Before the fix the line fit
+    // reported ~990 m/s and the step chased a target tens of metres away.
+    FollowerConfig c;
+    Rig r(tracking_peers(false), c);
+    const sim::Scenario& sc = *sim::find_scenario("tracking");
+    std::uint8_t ctr = 0;
+    double age = 0.008;
+    bool broken = false;
+    double max_speed = 0.0, max_dist = 0.0;
+    r.before_cycle = [&](long k, std::uint64_t) {
+        const double t = static_cast<double>(k) * r.T;
+        if (t >= 1.0 && !broken) broken = true;
+        if (broken && age + 0.0039 <= 0.5) age += 0.0039;
+        // the position is measured now (8 ms old), the age claims ever older
+        send_leader(r.pbus, r.cfg.ids, sc.leader(t - 0.008), age, ctr);
+        ctr = static_cast<std::uint8_t>((ctr + 1) % 16);
+    };
+    r.after_cycle = [&](long k) {
+        const CycleRecord& rec = r.follower.last_record();
+        if (k < 10) return;
+        max_speed = std::max(max_speed, rec.v_est.norm());
+        const double t = static_cast<double>(k) * r.T;
+        max_dist = std::max(max_dist, (rec.p_est - sc.leader(t)).norm());
+    };
+    r.run(750);  // 3 s: 1 s normal, then the broken clock until the age saturates at 0.5 s (~1.5 s)
+    const RejectCounters& rj = r.follower.rejects();
+    // while the measurement times do not advance, no sample is taken: holding, not chasing
+    for (long k = static_cast<long>(1.1 / r.T); k < static_cast<long>(1.45 / r.T); ++k)
+        CHECK(r.states[static_cast<std::size_t>(k)] == ControllerState::Holding);
+    std::printf("broken leader clock: max estimate speed %.3f m/s, max distance from the true leader %.3f m, "
+                "%u samples rejected for their time, %u as jumps\n",
+                max_speed, max_dist, rj.leader_time, rj.leader_jump);
+    CHECK(max_speed <= c.watchdog.leader_max_speed_mps * (1 + 1e-12));
+    CHECK(max_dist < 0.5);  // was tens of metres
+    CHECK(rj.leader_time > 100);  // counted under its own reason ...
+    CHECK(rj.out_of_range == 0);  // ... not as out of range
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+TEST_CASE("property: over random well-formed leader streams the estimate stays near a received sample and "
+          "within the speed bound",
+          "[hostile][leader][random]") {
+    const unsigned seed = 20261216u;
+    std::printf("leader stream property: seed %u\n", seed);
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    long checked = 0, accepted_total = 0;
+    for (int episode = 0; episode < 60; ++episode) {
+        FollowerConfig c;
+        c.estimator.feedforward = u(rng) < 0.8;
+        c.watchdog.leader_max_speed_mps = 0.5 + 3.0 * u(rng);
+        Rig r(tracking_peers(false), c);
+        struct Rx {
+            double t_meas;
+            Vec3 p;
+        };
+        std::vector<Rx> received;
+        Vec3 p(1.0, 0.5, 1.0);
+        std::uint8_t ctr = static_cast<std::uint8_t>(rng() % 16);
+        const double vmax = c.watchdog.leader_max_speed_mps, margin = c.watchdog.leader_jump_margin_m;
+        const double lead = c.estimator.lead_s, horizon = c.watchdog.leader_max_extrapolation_s;
+        const int mode = static_cast<int>(rng() % 4);  // 0 sane, 1 random ages, 2 jumps, 3 everything
+        r.before_cycle = [&](long k, std::uint64_t tns) {
+            if (u(rng) < 0.1) return;  // drop-outs
+            if (u(rng) < 0.02) {       // a long silence
+                return;
+            }
+            double age = 0.008;
+            if (mode == 1 || mode == 3) age = u(rng) < 0.5 ? 0.5 * u(rng) : 0.008 + 0.002 * u(rng);
+            // a true motion up to 5 m/s (above any bound), and teleports
+            p += Vec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5) * (5.0 * r.T);
+            Vec3 sent = p;
+            if ((mode == 2 || mode == 3) && u(rng) < 0.05) sent += Vec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5) * 4;
+            for (int j = 0; j < 3; ++j) sent[j] = std::max(-7.9, std::min(7.9, sent[j]));
+            send_leader(r.pbus, r.cfg.ids, sent, age, ctr, u(rng) < 0.98);
+            ctr = static_cast<std::uint8_t>((ctr + 1) % 16);
+            received.push_back({static_cast<double>(tns) * 1e-9 - age, sent});
+            (void)k;
+        };
+        r.after_cycle = [&](long k) {
+            const CycleRecord& rec = r.follower.last_record();
+            if (r.follower.state() != ControllerState::Tracking) return;
+            const double t_eval = static_cast<double>(k) * r.T + lead;
+            // some received sample explains the estimate
+            bool near = false;
+            for (const Rx& s : received) {
+                const double h = std::min(std::max(t_eval - s.t_meas, 0.0), horizon);
+                if ((rec.p_est - s.p).norm() <= vmax * h + margin + 1e-9) {
+                    near = true;
+                    break;
+                }
+            }
+            CHECK(near);
+            CHECK(rec.v_est.norm() <= vmax * (1 + 1e-12));
+            ++checked;
+        };
+        r.run(500);
+        accepted_total += static_cast<long>(received.size());
+    }
+    std::printf("leader stream property: %ld tracking cycles checked over %ld samples sent\n", checked,
+                accepted_total);
+    CHECK(checked > 5000);
+}
+
+TEST_CASE("an estimate outside the configured workspace is not used", "[hostile][leader]") {
+    FollowerConfig c;
+    c.watchdog.leader_workspace_max = Vec3(4.0, 4.0, 1.2);  // the tracking leader moves around z = 1
+    Rig r(tracking_peers(false), c);
+    std::uint8_t ctr = 0;
+    r.before_cycle = [&](long k, std::uint64_t) {
+        const double t = static_cast<double>(k) * r.T;
+        // rises slowly (0.2 m/s, well within every other bound) through the ceiling at 1.2 m
+        const Vec3 p(1.2, 0.3, 1.0 + (t > 1.0 ? 0.2 * (t - 1.0) : 0.0));
+        send_leader(r.pbus, r.cfg.ids, p, 0.008, ctr);
+        ctr = static_cast<std::uint8_t>((ctr + 1) % 16);
+    };
+    r.run(250);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    r.run(500);  // 3 s: the leader is at 1.4 m
+    CHECK(r.follower.state() == ControllerState::Holding);
+    CHECK(r.follower.rejects().leader_outside_workspace > 0);
+    CHECK(r.follower.last_record().p_est.z() <= 1.2);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+// ---------------------------------------------------------------- 2. a stall
+
+TEST_CASE("a stalled loop resumes from rest: the first increment after 25 skipped periods is within a_max T^2",
+          "[hostile][stall]") {
+    FollowerConfig c;
+    RobotModel m;
+    build_model(kr16_spec(), m);
+    const VecJ amax_t2 = m.limits.a_max * c.control.cycle_s * c.control.cycle_s;
+    // where is the arm fastest (relative to a_max T^2) in the first 10 s of tracking?
+    long fastest = 0;
+    {
+        Rig probe("tracking", c);
+        CommandTap tap;
+        tap.attach(probe);
+        probe.run(2500);
+        double best = 0.0;
+        for (long k = 300; k < 2500; ++k) {
+            const double v = tap.dq[static_cast<std::size_t>(k)].cwiseQuotient(amax_t2).cwiseAbs().maxCoeff();
+            if (v > best) best = v, fastest = k;
+        }
+    }
+    Rig r("tracking", c);
+    CommandTap tap;
+    tap.attach(r);
+    r.run(fastest + 1);
+    REQUIRE(r.follower.state() == ControllerState::Tracking);
+    const VecJ dq_before = tap.dq[static_cast<std::size_t>(fastest)];
+    r.stall(25);  // 100 ms without a cycle: the drives stop on their SYNC watchdog
+    const long resume = r.k;
+    r.run(250);
+    const VecJ dq_after = tap.dq[static_cast<std::size_t>(resume)];
+    const double ratio = dq_after.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff();
+    std::printf("stall at %.3f s: last increment before %.2f x a_max T^2, first after %.2f x (at most 1)\n",
+                static_cast<double>(fastest) * r.T, dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff(), ratio);
+    CHECK(ratio <= 1.0 + 1e-9);  // from rest: what the drives really did was 0
+    CHECK(r.follower.timing().stalls == 1);
+    CHECK(r.peers.stats().drive_watchdog_stops == 1);
+    CHECK(r.peers.stats().invariant_violations == 0);  // checked against rest after the watchdog stop
+    CHECK(r.follower.state() == ControllerState::Tracking);
+}
+
+TEST_CASE("a late wake-up longer than the drives' SYNC watchdog is a stall too", "[hostile][stall]") {
+    FollowerConfig c;
+    Rig r("tracking", c);
+    r.run(500);
+    // the cycle at k starts 5 ms late (nominal time on schedule, actual start late)
+    r.clock.step_ = 0;
+    const long k = r.k;
+    r.before_cycle = [&](long i, std::uint64_t tns) {
+        if (i == k) r.clock.set(tns + 5000000);
+    };
+    r.run(1);
+    r.before_cycle = nullptr;
+    r.run(50);
+    CHECK(r.follower.timing().stalls == 1);
+}
+
+// ---------------------------------------------------------------- 5. replays
+
+TEST_CASE("a DRIVE_FB replayed two cycles late is never used", "[hostile][replay]") {
+    FollowerConfig c;
+    Rig r("tracking", c);
+    r.run(500);
+    REQUIRE(r.follower.state() == ControllerState::Tracking);
+    long injected = 0;
+    double max_wrong = 0.0;
+    r.before_cycle = [&](long k, std::uint64_t) {
+        if (k % 3 != 0) return;
+        // the drive-1 frame of the SYNC two cycles before the one now answered,
+        // re-sent after the genuine answer: CRC-valid, in range, plausible position
+        const auto& S = r.peers.recorder().samples();
+        const std::size_t n = S.size();
+        proto::DriveFeedback fb;
+        fb.drive = 0;
+        fb.status = proto::DriveStatus::Enabled;
+        fb.position = S[n - 3].q[0];
+        hal::CanFrame f;
+        REQUIRE(proto::encode_drive_feedback(r.cfg.ids, fb, static_cast<std::uint8_t>((k - 3) % 16), f) ==
+                proto::EncodeResult::Ok);
+        REQUIRE(r.pbus.send(f) == hal::IoResult::Ok);
+        ++injected;
+    };
+    r.after_cycle = [&](long) {
+        const auto& S = r.peers.recorder().samples();
+        // the follower's drive-1 position is the genuine answer to the last SYNC
+        max_wrong = std::max(max_wrong, std::abs(r.follower.last_record().q_fb[0] - S[S.size() - 2].q[0]));
+    };
+    r.run(750);
+    const RejectCounters& rj = r.follower.rejects();
+    std::printf("replay: %ld injected, %u rejected as not answering the last SYNC, max deviation of the used "
+                "position %.3g rad\n",
+                injected, rj.feedback_not_current, max_wrong);
+    CHECK(rj.feedback_not_current == static_cast<std::uint32_t>(injected));
+    CHECK(rj.counter_skipped == 0);
+    CHECK(max_wrong < 1e-6);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+}
+
+TEST_CASE("replayed and duplicated feedback from the simulated drives: every replay refused and counted",
+          "[hostile][replay]") {
+    sim::FaultPlan fp;
+    fp.seed = 11;
+    fp.replay_feedback = 0.05;
+    fp.duplicate_feedback = 0.02;
+    std::printf("replay plan seed %u\n", fp.seed);
+    Rig r("tracking", FollowerConfig{}, fp);
+    r.run(2500);
+    const sim::PeerStats ps = r.peers.stats();  // what was injected up to the last cycle ...
+    r.run(1);                                   // ... is all received in this one
+    const RejectCounters& rj = r.follower.rejects();
+    CHECK(ps.injected_replay > 300);
+    CHECK(rj.feedback_not_current == ps.injected_replay);
+    CHECK(rj.counter_repeated == ps.injected_duplicate);
+    CHECK(ps.invariant_violations == 0);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.follower.state_changes() == 1);
+}
+
+// ---------------------------------------------------------------- 6. drive status
+
+TEST_CASE("a drive that reports Disabled (safe torque off) while tracking: fault reaction in the cycle it arrives",
+          "[hostile][drive]") {
+    sim::FaultPlan fp;
+    fp.sto_drive = 2;
+    fp.sto_at_s = 1.0;
+    Rig r("tracking", FollowerConfig{}, fp);
+    long arrived = -1;
+    FaultCode at_stop = FaultCode::None;
+    r.after_cycle = [&](long k) {
+        if (arrived < 0 && r.peers.stats().injected_sto) arrived = k + 1;  // its feedback is read next cycle
+        if (at_stop == FaultCode::None && r.follower.state() == ControllerState::Stopping) at_stop = r.follower.fault();
+    };
+    r.run(500);
+    REQUIRE(arrived > 0);
+    const long stop = r.first(ControllerState::Stopping);
+    REQUIRE(stop > 0);
+    CHECK(stop == arrived);
+    CHECK(at_stop == FaultCode::DriveDisabled);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+// ---------------------------------------------------------------- 8. a babbler
+
+TEST_CASE("a babbling node on drive 1's feedback id: tracking holds, every bad frame counted", "[hostile][babbler]") {
+    // 40,000 random 5-byte payloads on 0x181 (about 16 per cycle, more than a
+    // 1 Mbit/s bus carries beside the real traffic), half before and half after
+    // the genuine answer.  ~1/256 pass the CRC; before the fix ~116 of them were
+    // used as drive 1's position and the follower stopped on following error.
+    const unsigned seed = 4242u;
+    std::printf("babbler seed %u\n", seed);
+    std::mt19937 rng(seed);
+    FollowerConfig c;
+    Rig r("tracking", c);
+    r.run(250);
+    REQUIRE(r.follower.state() == ControllerState::Tracking);
+    long injected = 0;
+    const long total = 40000;
+    auto babble = [&](int n) {
+        for (int i = 0; i < n && injected < total; ++i) {
+            hal::CanFrame f;
+            f.id = r.cfg.ids.drive_fb[0];
+            f.len = 5;
+            for (int b = 0; b < 5; ++b) f.data[b] = static_cast<std::uint8_t>(rng() & 0xFFu);
+            REQUIRE(r.pbus.send(f) == hal::IoResult::Ok);
+            ++injected;
+        }
+    };
+    r.before_cycle = [&](long, std::uint64_t) { babble(8); };
+    r.on_sent = [&](const hal::CanFrame& f, long) {
+        if (f.id == r.cfg.ids.sync) babble(8);  // before the drives answer this SYNC
+    };
+    const std::uint32_t changes = r.follower.state_changes();
+    r.run(2600);
+    REQUIRE(injected == total);
+    const RejectCounters& rj = r.follower.rejects();
+    const std::uint64_t counted = rj.crc_mismatch + rj.out_of_range + rj.counter_repeated +
+                                  rj.counter_out_of_window + rj.feedback_not_current + rj.feedback_implausible;
+    std::printf("babbler: %ld frames, %u CRC, %u range, %u repeated, %u out of window, %u not the last SYNC's, "
+                "%u implausible\n",
+                injected, rj.crc_mismatch, rj.out_of_range, rj.counter_repeated, rj.counter_out_of_window,
+                rj.feedback_not_current, rj.feedback_implausible);
+    CHECK(counted == static_cast<std::uint64_t>(injected));  // none used, every one counted
+    CHECK(rj.crc_mismatch > 39000);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.follower.state_changes() == changes);
+    CHECK(r.peers.recorder().summarize(1.0).max_error_deg < 0.5);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+// ---------------------------------------------------------------- 6. status counters
+
+TEST_CASE("CTRL_STATUS and CTRL_DIAG alive counters advance by 1 per frame of their id", "[hostile][protocol]") {
+    Rig r("tracking", FollowerConfig{});
+    std::vector<int> st, dg;
+    r.on_sent = [&](const hal::CanFrame& f, long) {
+        proto::Message m;
+        if (proto::decode(r.cfg.ids, f, m) != proto::DecodeResult::Ok) return;
+        if (m.kind == proto::Kind::CtrlStatus) st.push_back(m.counter);
+        if (m.kind == proto::Kind::CtrlDiag) dg.push_back(m.counter);
+    };
+    r.run(1000);
+    REQUIRE(st.size() >= 39);
+    REQUIRE(dg.size() >= 39);
+    for (const auto* v : {&st, &dg})
+        for (std::size_t i = 1; i < v->size(); ++i) CHECK((*v)[i] == ((*v)[i - 1] + 1) % 16);
+}
