@@ -41,6 +41,25 @@ def bus_log(run_dir, cycle_s=0.004, status_period=25):
     return s
 
 
+def decoder_clean(run_dir, label):
+    """The independent decoder with --fail-on-errors: every frame of the run passes
+    its DBC checks and every alive counter advances by exactly 1 per frame of its id."""
+    log = os.path.join(run_dir, "candump.log")
+    out = subprocess.run([sys.executable, DECODER, "--fail-on-errors", log], capture_output=True, text=True)
+    detail = "exit %d" % out.returncode
+    try:
+        s = json.loads(out.stdout)
+        bad = {m: {k: v for k, v in st.items() if k in ("wrong_length", "crc_failures", "out_of_range",
+                                                          "counter_repeated", "counter_gaps") and v}
+               for m, st in s["messages"].items()}
+        bad = {m: v for m, v in bad.items() if v}
+        detail += ", %d frames; problems: %s" % (s["frames"], bad or "none")
+    except ValueError:
+        detail += ": " + out.stderr.strip()
+    check("%s: the independent decoder passes the whole log with --fail-on-errors" % label, out.returncode == 0,
+          detail)
+
+
 def report_follower(run_dir, label):
     f = load(os.path.join(run_dir, "follower.json"))
     print("INFO %s follower: %d cycles, %d deadline overruns, %d missed periods, step max %.1f us, "
@@ -70,6 +89,7 @@ def cmd_tracking(a):
           "max %.4f vs %.4f deg (ratio %.1f)" % (ff["max_error_deg"], paper["max_error_deg"],
                                                  paper["max_error_deg"] / max(ff["max_error_deg"], 1e-12)))
     for run, label in ((a.noff, "no-feedforward"), (a.ff, "feedforward")):
+        decoder_clean(run, label)
         s = bus_log(run)
         if s is None:
             continue
@@ -93,6 +113,7 @@ def cmd_tracking(a):
 def cmd_approach(a):
     r = common(a.dir, "approach", "approach")
     report_follower(a.dir, "approach")
+    decoder_clean(a.dir, "approach")
     check("approach starts at least 170 deg off", r["max_error_deg"] >= 170.0, "max %.2f deg" % r["max_error_deg"])
     check("approach ends below 0.5 deg", r["final_error_deg"] < 0.5, "final %.4f deg" % r["final_error_deg"])
 
