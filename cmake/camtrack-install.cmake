@@ -12,7 +12,7 @@
 #                        camtrackTargets.cmake           the package for find_package(camtrack)
 #   component Runtime
 #     bin/camtrack-follower, camtrack-bus-sim, camtrack-simulate, camtrack-kin,
-#         camtrack-can-inject                            those of them that are built
+#         camtrack-can-inject, camtrack-ack              those of them that are built
 #     bin/camtrack-plot                                  with the programs (a bash + gnuplot script)
 #     share/camtrack/camtrack.dbc, camtrack.example.yaml
 #
@@ -66,7 +66,7 @@ install(TARGETS camtrack_firmware camtrack_hal
 
 # ---------------------------------------------------------------- programs
 set(_camtrack_programs)
-foreach(_p IN ITEMS camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtrack-can-inject)
+foreach(_p IN ITEMS camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtrack-can-inject camtrack-ack)
   if(TARGET ${_p})
     list(APPEND _camtrack_programs ${_p})
   endif()

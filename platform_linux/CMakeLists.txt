@@ -31,6 +31,10 @@ add_executable(camtrack-follower follower_main.cpp)
 target_link_libraries(camtrack-follower PRIVATE camtrack_runtime camtrack_linux camtrack_config CLI11::CLI11)
 target_compile_definitions(camtrack-follower PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 
+add_executable(camtrack-ack tools/ack_main.cpp)
+target_link_libraries(camtrack-ack PRIVATE camtrack_linux camtrack_firmware CLI11::CLI11)
+target_compile_definitions(camtrack-ack PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
+
 add_executable(camtrack-bus-sim bus_sim_main.cpp)
 target_link_libraries(camtrack-bus-sim PRIVATE camtrack_sim camtrack_linux camtrack_config CLI11::CLI11)
 target_compile_definitions(camtrack-bus-sim PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")

@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
                   "FROM:TO seconds: the drop, corrupt and duplicate shares apply only then (default: always)");
     g->add_option("--leader-stop", leader_stop, "FROM:TO seconds: the leader is silent");
     g->add_option("--silent-drive", silent_drive, "N:FROM:TO: drive N (1..6) does not answer");
-    g->add_option("--fault-drive", fault_drive, "N:AT: drive N (1..6) reports a fault once, at AT s, until disabled (reset)");
+    g->add_option("--fault-drive", fault_drive, "N:AT: drive N (1..6) reports a fault once, at AT s, until the SYNC fault-reset bit (an acknowledge)");
     g->add_option("--leader-jump", fp.jump_at_s, "AT: one leader sample 1 m off");
     // a fault plan file contributes its lines as options, parsed together with the command line
     std::vector<std::string> args(argv + 1, argv + argc);

@@ -123,6 +123,13 @@ int main(int argc, char** argv) {
     info.rt_fifo = rs.fifo;
     info.rt_locked = rs.memory_locked;
     std::fprintf(stderr, "camtrack-follower: running on %s, cycle %.3f ms\n", cfg.can_interface.c_str(), period * 1e-6);
+    if (cfg.follower.watchdog.auto_recovery)
+        std::fprintf(stderr, "camtrack-follower: AUTOMATIC FAULT RECOVERY IS ON (watchdog.auto_recovery): after %d "
+                             "healthy cycles a fault restarts by itself, drive faults are reset without an "
+                             "acknowledge\n", cfg.follower.watchdog.recovery_cycles);
+    else
+        std::fprintf(stderr, "camtrack-follower: faults latch; restart with an acknowledge (OPERATOR_CMD 0x%03X, "
+                             "e.g. camtrack-ack --can %s)\n", cfg.follower.ids.operator_cmd, cfg.can_interface.c_str());
     for (;;) {
         clock.sleep_until(deadline);
         const bool want_stop = g_stop || (stop_at && deadline >= stop_at);

@@ -39,6 +39,8 @@ void each_counter(const Follower& fw, const hal::CanBus& bus, F f) {
     f("rx_overflow", r.rx_overflow);
     f("tx_failed", r.tx_failed);
     f("own_frames_seen", r.not_for_us);
+    f("operator_refused", r.operator_refused);
+    f("operator_ignored", r.operator_ignored);
     const hal::BusCounters b = bus.counters();
     f("bus_rx_frames", b.rx_frames);
     f("bus_tx_frames", b.tx_frames);
@@ -52,8 +54,9 @@ void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus&
     const TimingStats& t = fw.timing();
     std::fprintf(f, "camtrack-follower summary (%s, %.1f s, SCHED_FIFO %s, memory locked %s)\n", info.iface.c_str(),
                  info.duration_s, info.rt_fifo ? "yes" : "no", info.rt_locked ? "yes" : "no");
-    std::fprintf(f, "  state %s, last fault: %s, state changes %u\n", to_string(fw.state()), to_string(fw.fault()),
-                 fw.state_changes());
+    std::fprintf(f, "  state %s, active fault: %s, faults %u, last fault: %s, acknowledges %u, state changes %u\n",
+                 to_string(fw.state()), to_string(fw.fault()), fw.fault_count(), to_string(fw.last_fault()),
+                 fw.acknowledges(), fw.state_changes());
     std::fprintf(f, "  cycles %llu, deadline overruns %u, missed periods %llu\n",
                  static_cast<unsigned long long>(t.cycles), t.overruns,
                  static_cast<unsigned long long>(info.missed_cycles));
@@ -80,8 +83,10 @@ bool write_follower_json(const std::string& path, const Follower& fw, const hal:
     std::fprintf(f, "{\n  \"interface\": \"%s\",\n  \"duration_s\": %.3f,\n", info.iface.c_str(), info.duration_s);
     std::fprintf(f, "  \"sched_fifo\": %s,\n  \"memory_locked\": %s,\n", info.rt_fifo ? "true" : "false",
                  info.rt_locked ? "true" : "false");
-    std::fprintf(f, "  \"final_state\": \"%s\",\n  \"last_fault\": \"%s\",\n  \"state_changes\": %u,\n",
-                 to_string(fw.state()), to_string(fw.fault()), fw.state_changes());
+    std::fprintf(f, "  \"final_state\": \"%s\",\n  \"active_fault\": \"%s\",\n  \"last_fault\": \"%s\",\n"
+                    "  \"fault_count\": %u,\n  \"acknowledges\": %u,\n  \"state_changes\": %u,\n",
+                 to_string(fw.state()), to_string(fw.fault()), to_string(fw.last_fault()), fw.fault_count(),
+                 fw.acknowledges(), fw.state_changes());
     std::fprintf(f, "  \"cycles\": %llu,\n  \"deadline_overruns\": %u,\n  \"missed_periods\": %llu,\n",
                  static_cast<unsigned long long>(t.cycles), t.overruns,
                  static_cast<unsigned long long>(info.missed_cycles));

@@ -93,6 +93,23 @@ struct Rig {
             states.push_back(follower.state());
         }
     }
+    /// An operator's OPERATOR_CMD (acknowledge or stop), received in the next cycle.
+    void send_operator(proto::OperatorAction a = proto::OperatorAction::Acknowledge) {
+        proto::OperatorCommand c;
+        c.action = a;
+        hal::CanFrame f;
+        REQUIRE(proto::encode_operator_cmd(cfg.ids, c, operator_counter, f) == proto::EncodeResult::Ok);
+        REQUIRE(pbus.send(f) == hal::IoResult::Ok);
+        operator_counter = static_cast<std::uint8_t>((operator_counter + 1) % proto::kCounterModulo);
+    }
+    std::uint8_t operator_counter = 0;
+    /// Cycles in [from, to) in state s.
+    long count(ControllerState s, long from, long to) const {
+        long n = 0;
+        for (long i = from; i < to && i < static_cast<long>(states.size()); ++i)
+            n += states[static_cast<std::size_t>(i)] == s ? 1 : 0;
+        return n;
+    }
     /// First cycle index >= from in state s, or -1.
     long first(ControllerState s, long from = 0) const {
         for (long i = from; i < static_cast<long>(states.size()); ++i)

@@ -75,34 +75,49 @@ TEST_CASE("leader silent: holding within the stale bound, tracking again when it
     CHECK(r.peers.recorder().summarize(4.0).max_error_deg < 0.5);
 }
 
-TEST_CASE("a silent drive: controlled stop within 2 cycles, fault, then recovery", "[follower][faults]") {
+TEST_CASE("a silent drive: controlled stop within 2 cycles, fault latched until the acknowledge, then start-up",
+          "[follower][faults][ack]") {
     sim::FaultPlan fp;
     fp.silent_drive = 2;
     fp.silent_from_s = 1.0;
     fp.silent_to_s = 1.5;
     FollowerConfig c = defaults();
-    c.watchdog.recovery_cycles = 50;
     Rig r("tracking", c, fp);
-    r.run(1000);
+    r.run(375);  // 1.5 s: the drive is silent until now
+    r.send_operator();  // an acknowledge while the drive is still silent is refused
+    r.run(1000);        // 4 s more: nothing restarts by itself
     const long first_missing = static_cast<long>(1.0 / r.T);  // the SYNC at 1.0 s gets no answer
     const long stop = r.first(ControllerState::Stopping);
     REQUIRE(stop > 0);
     CHECK(stop - first_missing <= c.watchdog.drive_timeout_cycles + 1);
     const long fault = r.first(ControllerState::Fault, stop);
     REQUIRE(fault > 0);
-    const long again = r.first(ControllerState::Tracking, fault);
+    CHECK(r.count(ControllerState::Fault, fault, r.k) == r.k - fault);  // latched: fault every cycle since
+    CHECK(r.follower.rejects().operator_refused == 1);
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.follower.fault() == FaultCode::DriveTimeout);
+    const long ack_at = r.k;
+    r.send_operator();
+    r.run(100);
+    const long again = r.first(ControllerState::Tracking, ack_at);
     REQUIRE(again > 0);
-    CHECK(again * r.T >= 1.5);
-    CHECK(r.peers.stats().invariant_violations == 0);
+    CHECK(r.first(ControllerState::Startup, ack_at) == ack_at);  // start-up re-reads the positions
+    CHECK(again - ack_at <= 5);
     CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.follower.acknowledges() == 1);
+    CHECK(r.follower.fault_count() == 1);
+    CHECK(r.follower.last_fault() == FaultCode::DriveTimeout);  // kept after the acknowledge
+    CHECK(r.follower.fault() == FaultCode::None);
+    CHECK(r.peers.stats().invariant_violations == 0);
 }
 
-TEST_CASE("recovery counts cycles without a fault condition: single late feedbacks do not restart it",
+TEST_CASE("automatic recovery (configured, off by default) counts cycles without a fault condition",
           "[follower][faults]") {
-    // after a silent drive, 2 % of the feedback frames are lost (seeded): a
-    // drive misses one cycle now and then (below drive_timeout_cycles, not a
-    // fault), so a recovery that wanted every frame of 50 cycles would almost
-    // never end ((0.98^6)^50 = 0.2 %)
+    // with watchdog.auto_recovery on: after a silent drive, 2 % of the feedback
+    // frames are lost (seeded): a drive misses one cycle now and then (below
+    // drive_timeout_cycles, not a fault), so a recovery that wanted every frame
+    // of 50 cycles would almost never end ((0.98^6)^50 = 0.2 %)
+    CHECK_FALSE(defaults().watchdog.auto_recovery);
     sim::FaultPlan fp;
     fp.seed = 7;
     std::printf("recovery with 2 %% feedback loss: fault plan seed %u\n", fp.seed);
@@ -112,8 +127,15 @@ TEST_CASE("recovery counts cycles without a fault condition: single late feedbac
     fp.drop_feedback = 0.02;
     fp.shares_from_s = 1.5;
     FollowerConfig c = defaults();
+    c.watchdog.auto_recovery = true;
     c.watchdog.recovery_cycles = 50;
     Rig r("tracking", c, fp);
+    bool flag = false;
+    r.on_sent = [&](const hal::CanFrame& f, long) {
+        proto::Message m;
+        if (proto::decode(r.cfg.ids, f, m) == proto::DecodeResult::Ok && m.kind == proto::Kind::CtrlStatus)
+            flag = flag || (m.status.flags & proto::kStatusAutoRecovery) != 0;
+    };
     r.run(1500);
     const long fault = r.first(ControllerState::Fault);
     REQUIRE(fault > 0);
@@ -123,20 +145,78 @@ TEST_CASE("recovery counts cycles without a fault condition: single late feedbac
     CHECK(again * r.T <= 1.5 + 3 * 50 * r.T);
     CHECK(r.peers.stats().injected_drop > 100);
     CHECK(r.peers.stats().invariant_violations == 0);
+    CHECK(flag);  // CTRL_STATUS says so
 }
 
-TEST_CASE("a drive fault: controlled stop, fault, drive reset by disabling, recovery", "[follower][faults]") {
+TEST_CASE("a drive fault: controlled stop, fault, and the drive is reset only on the acknowledge", "[follower][faults][ack]") {
     sim::FaultPlan fp;
     fp.fault_drive = 4;
     fp.fault_at_s = 1.0;
     FollowerConfig c = defaults();
-    c.watchdog.recovery_cycles = 50;
     Rig r("tracking", c, fp);
     r.run(1000);
     const long stop = r.first(ControllerState::Stopping);
     REQUIRE(stop > 0);
     CHECK(stop - static_cast<long>(1.0 / r.T) <= 2);
-    CHECK(r.first(ControllerState::Fault, stop) > stop);
+    const long fault = r.first(ControllerState::Fault, stop);
+    REQUIRE(fault > stop);
+    CHECK(r.count(ControllerState::Fault, fault, r.k) == r.k - fault);  // disabling the drives reset nothing
+    CHECK(r.peers.stats().fault_reset_edges == 0);
+    CHECK(r.follower.fault() == FaultCode::DriveFault);
+    const long ack_at = r.k;
+    r.send_operator();
+    r.run(100);
+    CHECK(r.peers.stats().fault_reset_edges == 1);  // one rising edge of the SYNC's fault-reset bit
+    const long again = r.first(ControllerState::Tracking, ack_at);
+    REQUIRE(again > 0);
+    CHECK(again - ack_at <= 6);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.follower.last_fault() == FaultCode::DriveFault);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
+TEST_CASE("an operator stop (OPERATOR_CMD) ramps to rest and stays a stop until acknowledged",
+          "[follower][faults][ack]") {
+    Rig r("tracking", defaults());
+    r.run(500);
+    REQUIRE(r.follower.state() == ControllerState::Tracking);
+    r.send_operator();  // an acknowledge outside fault: nothing to acknowledge
+    r.run(1);
+    CHECK(r.follower.rejects().operator_ignored == 1);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    const long at = r.k;
+    r.send_operator(proto::OperatorAction::Stop);
+    r.run(750);
+    CHECK(r.states[static_cast<std::size_t>(at)] == ControllerState::Stopping);
+    const long fault = r.first(ControllerState::Fault, at);
+    REQUIRE(fault > at);
+    CHECK(r.count(ControllerState::Fault, fault, r.k) == r.k - fault);
+    CHECK(r.follower.fault() == FaultCode::OperatorStop);
+    // CTRL_STATUS while waiting: fault active, awaiting acknowledge, one fault so far
+    proto::CtrlStatus st;
+    bool seen = false;
+    r.on_sent = [&](const hal::CanFrame& f, long) {
+        proto::Message m;
+        if (proto::decode(r.cfg.ids, f, m) == proto::DecodeResult::Ok && m.kind == proto::Kind::CtrlStatus) {
+            st = m.status;
+            seen = true;
+        }
+    };
+    r.run(25);
+    REQUIRE(seen);
+    CHECK(st.fault_code == static_cast<std::uint8_t>(FaultCode::OperatorStop));
+    CHECK(st.fault_count == 1);
+    CHECK((st.flags & proto::kStatusAwaitingAck) != 0);
+    CHECK((st.flags & proto::kStatusAutoRecovery) == 0);
+    r.send_operator();
+    seen = false;
+    r.run(50);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    REQUIRE(seen);
+    CHECK(st.fault_code == 0);
+    CHECK(st.last_fault == static_cast<std::uint8_t>(FaultCode::OperatorStop));  // kept after the acknowledge
+    CHECK(st.fault_count == 1);
+    CHECK(st.flags == 0);
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
@@ -150,6 +230,7 @@ TEST_CASE("corrupted, duplicated and dropped frames are counted exactly", "[foll
     fp.drop_leader = 0.02;
     std::printf("fault plan seed %u\n", fp.seed);
     FollowerConfig c = defaults();
+    c.watchdog.auto_recovery = true;  // the drive timeouts below restart by themselves here
     c.watchdog.recovery_cycles = 25;
     Rig r("tracking", c, fp);
     r.run(2500);
@@ -178,9 +259,9 @@ TEST_CASE("a leader jump is rejected and counted", "[follower][faults]") {
     CHECK(r.peers.recorder().summarize().max_error_deg < 0.5);
 }
 
-TEST_CASE("bus-off: fault at once, recovery once the bus is back", "[follower][faults]") {
+TEST_CASE("bus-off: fault at once, latched when the bus is back, tracking after the acknowledge",
+          "[follower][faults][ack]") {
     FollowerConfig c = defaults();
-    c.watchdog.recovery_cycles = 25;
     Rig r("tracking", c);
     r.run(250);
     REQUIRE(r.follower.state() == ControllerState::Tracking);
@@ -190,8 +271,12 @@ TEST_CASE("bus-off: fault at once, recovery once the bus is back", "[follower][f
     CHECK(r.follower.fault() == FaultCode::BusOff);
     r.run(50);
     r.fbus.set_state(hal::BusState::ErrorActive);
-    r.run(100);
+    r.run(500);
+    CHECK(r.follower.state() == ControllerState::Fault);  // no restart by itself
+    r.send_operator();
+    r.run(50);
     CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.follower.last_fault() == FaultCode::BusOff);
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 

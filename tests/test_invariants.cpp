@@ -52,6 +52,10 @@ TEST_CASE("motion invariants hold over 1,000,000 random cycles with random fault
     for (long e = 0; e < episodes; ++e) {
         FollowerConfig cfg = defaults;
         cfg.watchdog.recovery_cycles = 20 + static_cast<int>(u(rng) * 100);
+        // half the episodes restart by themselves (configured), the others on an
+        // operator's acknowledge, sent at random (about every 0.8 s)
+        cfg.watchdog.auto_recovery = u(rng) < 0.5;
+        std::uint8_t ack_counter = 0;
         cfg.estimator.feedforward = u(rng) < 0.7;
         cfg.control.task_decel = u(rng) < 0.5 ? 3.0 : 0.0;
         // a random start inside the soft limits; in 5 % of the episodes one joint starts
@@ -154,6 +158,13 @@ TEST_CASE("motion invariants hold over 1,000,000 random cycles with random fault
             if (c == busoff_at) fbus.set_state(hal::BusState::BusOff);
             if (c == busoff_at + busoff_len) fbus.set_state(hal::BusState::ErrorActive);
             peers.poll(t, pbus);
+            if (!cfg.watchdog.auto_recovery && u(rng) < 0.005) {
+                hal::CanFrame af;
+                proto::OperatorCommand oc;
+                REQUIRE(proto::encode_operator_cmd(cfg.ids, oc, ack_counter, af) == proto::EncodeResult::Ok);
+                ack_counter = static_cast<std::uint8_t>((ack_counter + 1) % 16);
+                pbus.send(af);
+            }
             if (c >= stall_at && c < stall_at + stall_len && stall_at >= 0) continue;  // no cycle: stalled
             f.cycle(tns, fbus, clock);
             saw[static_cast<int>(f.fault())] = true;
@@ -184,7 +195,7 @@ TEST_CASE("motion invariants hold over 1,000,000 random cycles with random fault
         clock.set(static_cast<std::uint64_t>(cycles) * 4000000ull);
         bus_clock.set(static_cast<std::uint64_t>(cycles) * 4000000ull);
         f.cycle(static_cast<std::uint64_t>(cycles) * 4000000ull, fbus, clock);
-        if (stall_at >= 0 && stall_at + stall_len < cycles) ++stalls_injected;
+        if (stall_at > 0) ++stalls_injected;  // (a stall at cycle 0 only delays the first cycle)
         stalls_seen += f.timing().stalls;
         replays += static_cast<long>(ps_end.injected_replay);
         replays_refused += f.rejects().feedback_not_current + f.rejects().counter_repeated -

@@ -76,10 +76,13 @@ std::vector<Message> samples() {
     m.leader_b = {3.0, 0.004};
     v.push_back(m);
     m.kind = Kind::CtrlStatus;
-    m.status = {ControllerState::Holding, 7, 3, 0.0005, 0.0001};
+    m.status = {ControllerState::Holding, 7, 3, 4, kStatusAwaitingAck, 0.0005};
     v.push_back(m);
     m.kind = Kind::CtrlDiag;
     m.diag = {2, {1, 2, 3}};
+    v.push_back(m);
+    m.kind = Kind::OperatorCmd;
+    m.operator_cmd = {OperatorAction::Stop};
     v.push_back(m);
     return v;
 }
@@ -87,7 +90,7 @@ std::vector<Message> samples() {
 std::vector<std::uint32_t> all_ids(const Ids& ids) {
     return {ids.sync,        ids.cmd_a,       ids.cmd_b,       ids.drive_fb[0], ids.drive_fb[1],
             ids.drive_fb[2], ids.drive_fb[3], ids.drive_fb[4], ids.drive_fb[5], ids.leader_a,
-            ids.leader_b,    ids.ctrl_status, ids.ctrl_diag};
+            ids.leader_b,    ids.ctrl_status, ids.ctrl_diag,   ids.operator_cmd};
 }
 
 }  // namespace
@@ -113,8 +116,8 @@ TEST_CASE("frame CRC covers the data ID and bytes 1..len-1", "[protocol][crc]") 
 TEST_CASE("encoder output matches hand-packed golden frames", "[protocol][golden]") {
     // The same frames are hand-packed in tests/tools/test_candump_decode.py.
     hal::CanFrame f;
-    REQUIRE(encode_sync(kIds, {ControllerState::Tracking, 0x1234}, 5, f) == EncodeResult::Ok);
-    CHECK(same(f, make(0x080, {0xB9, 0x15, 0x34, 0x12})));
+    REQUIRE(encode_sync(kIds, {ControllerState::Tracking, 0x1234, true}, 5, f) == EncodeResult::Ok);
+    CHECK(same(f, make(0x080, {0xBF, 0x15, 0x34, 0x12, 0x01})));
 
     REQUIRE(encode_command(kIds, CommandGroup::A, {true, {0.13, -0.13, 2e-6}}, 7, f) == EncodeResult::Ok);
     CHECK(same(f, make(0x100, {0xAF, 0x17, 0xBD, 0x1F, 0x86, 0xC0, 0x00, 0x00})));
@@ -129,9 +132,15 @@ TEST_CASE("encoder output matches hand-packed golden frames", "[protocol][golden
     REQUIRE(encode_leader_b(kIds, {2.0, 0.012}, 3, f) == EncodeResult::Ok);
     CHECK(same(f, make(0x201, {0x63, 0x03, 0x80, 0x84, 0x1E, 0xB0, 0x04, 0x00})));
 
-    REQUIRE(encode_ctrl_status(kIds, {ControllerState::Holding, 0x11, 300, 0.001234, 0.00025}, 9, f) ==
+    // fault 0x11 active, last fault 7, 300 faults (sent saturated at 255), awaiting acknowledge
+    REQUIRE(encode_ctrl_status(kIds, {ControllerState::Holding, 0x11, 7, 300, kStatusAwaitingAck, 0.001234}, 9, f) ==
             EncodeResult::Ok);
-    CHECK(same(f, make(0x300, {0x1F, 0x29, 0x11, 0x2C, 0x01, 0xD2, 0x04, 0x19})));
+    CHECK(same(f, make(0x300, {0xFA, 0x29, 0x11, 0x07, 0xFF, 0x02, 0xD2, 0x04})));
+
+    REQUIRE(encode_operator_cmd(kIds, {OperatorAction::Acknowledge}, 3, f) == EncodeResult::Ok);
+    CHECK(same(f, make(0x302, {0xEA, 0x13, 0x00, 0x00})));
+    REQUIRE(encode_operator_cmd(kIds, {OperatorAction::Stop}, 2, f) == EncodeResult::Ok);
+    CHECK(same(f, make(0x302, {0x4D, 0x22, 0x00, 0x00})));
 
     REQUIRE(encode_ctrl_diag(kIds, {1, {1, 2, 65535}}, 0, f) == EncodeResult::Ok);
     CHECK(same(f, make(0x301, {0xA5, 0x10, 0x01, 0x00, 0x02, 0x00, 0xFF, 0xFF})));
@@ -285,24 +294,36 @@ TEST_CASE("round trips at minimum, maximum and one resolution step", "[protocol]
     }
     SECTION("CTRL_STATUS") {
         m.kind = Kind::CtrlStatus;
-        m.status = {ControllerState::Fault, 255, 65535, 0.065535, 0.00255};
+        m.status = {ControllerState::Fault, 255, 254, 255, kStatusAutoRecovery | kStatusAwaitingAck, 0.065535};
         Message r = round_trip(m);
         CHECK(r.status.state == ControllerState::Fault);
         CHECK(r.status.fault_code == 255);
-        CHECK(r.status.deadline_overruns == 65535);
+        CHECK(r.status.last_fault == 254);
+        CHECK(r.status.fault_count == 255);
+        CHECK(r.status.flags == (kStatusAutoRecovery | kStatusAwaitingAck));
         CHECK(r.status.cycle_time_hwm == 0.065535);
-        CHECK(r.status.step_time_hwm == 0.00255);
-        m.status = {ControllerState::Startup, 0, 0, 1e-6, 1e-5};
+        m.status = {ControllerState::Startup, 0, 0, 0, 0, 1e-6};
         r = round_trip(m);
-        CHECK(r.status.deadline_overruns == 0);
+        CHECK(r.status.fault_count == 0);
+        CHECK(r.status.flags == 0);
         CHECK(r.status.cycle_time_hwm == 1e-6);
-        CHECK(r.status.step_time_hwm == 1e-5);
         // Saturating fields.
-        m.status = {ControllerState::Tracking, 0, 1000000, 1.0, 1.0};
+        m.status = {ControllerState::Tracking, 0, 0, 1000000, 0, 1.0};
         r = round_trip(m);
-        CHECK(r.status.deadline_overruns == 65535);
+        CHECK(r.status.fault_count == 255);
         CHECK(r.status.cycle_time_hwm == 0.065535);
-        CHECK(r.status.step_time_hwm == 0.00255);
+    }
+    SECTION("OPERATOR_CMD, both actions; SYNC fault reset") {
+        m.kind = Kind::OperatorCmd;
+        for (OperatorAction a : {OperatorAction::Acknowledge, OperatorAction::Stop}) {
+            m.operator_cmd = {a};
+            CHECK(round_trip(m).operator_cmd.action == a);
+        }
+        m.kind = Kind::Sync;
+        for (bool reset : {false, true}) {
+            m.sync = {ControllerState::Fault, 77, reset};
+            CHECK(round_trip(m).sync.fault_reset == reset);
+        }
     }
     SECTION("CTRL_DIAG, every page") {
         m.kind = Kind::CtrlDiag;
@@ -359,11 +380,14 @@ TEST_CASE("encoders reject out-of-range values and leave the frame untouched", "
     CHECK(encode_leader_b(kIds, {8.000001, 0.0}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_leader_b(kIds, {0.0, 0.50001}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_leader_b(kIds, {0.0, -1e-5}, 0, f) == EncodeResult::OutOfRange);
-    CHECK(encode_ctrl_status(kIds, {ControllerState::Fault, 0, 0, -1e-6, 0.0}, 0, f) == EncodeResult::OutOfRange);
-    CHECK(encode_ctrl_status(kIds, {ControllerState::Fault, 0, 0, 0.0, nan}, 0, f) == EncodeResult::OutOfRange);
-    CHECK(encode_ctrl_status(kIds, {static_cast<ControllerState>(5), 0, 0, 0.0, 0.0}, 0, f) ==
+    CHECK(encode_ctrl_status(kIds, {ControllerState::Fault, 0, 0, 0, 0, -1e-6}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_ctrl_status(kIds, {ControllerState::Fault, 0, 0, 0, 0, nan}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_ctrl_status(kIds, {ControllerState::Fault, 0, 0, 0, 0x04, 0.0}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_ctrl_status(kIds, {static_cast<ControllerState>(5), 0, 0, 0, 0, 0.0}, 0, f) ==
           EncodeResult::OutOfRange);
-    CHECK(encode_ctrl_diag(kIds, {4, {0, 0, 0}}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_ctrl_diag(kIds, {kDiagPages, {0, 0, 0}}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_operator_cmd(kIds, {static_cast<OperatorAction>(0)}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_operator_cmd(kIds, {static_cast<OperatorAction>(3)}, 0, f) == EncodeResult::OutOfRange);
     CHECK(same(f, sentinel));
 }
 
@@ -422,7 +446,7 @@ TEST_CASE("decode rejects a valid frame re-sent under another id", "[protocol][d
 
 TEST_CASE("decode rejects unknown ids", "[protocol][decode]") {
     // Unused ids inside the filter windows, and elsewhere.
-    for (std::uint32_t id : {0x000U, 0x081U, 0x102U, 0x180U, 0x187U, 0x202U, 0x302U, 0x7FFU, 0x800U}) {
+    for (std::uint32_t id : {0x000U, 0x081U, 0x102U, 0x180U, 0x187U, 0x202U, 0x303U, 0x7FFU, 0x800U}) {
         hal::CanFrame f = make(id, {0, 0, 0, 0, 0, 0, 0, 0});
         f.data[0] = frame_crc(f);
         Message out;
@@ -478,10 +502,22 @@ TEST_CASE("decode rejects out-of-range values and set reserved bits", "[protocol
 
     REQUIRE(encode_ctrl_status(kIds, {}, 0, f) == EncodeResult::Ok);
     CHECK(reject(with_field(f, 12, 4, 5)) == DecodeResult::OutOfRange);
+    CHECK(accept(with_field(f, 40, 8, 3)) == DecodeResult::Ok);
+    CHECK(reject(with_field(f, 40, 8, 4)) == DecodeResult::OutOfRange);  // undefined flag
 
     REQUIRE(encode_ctrl_diag(kIds, {}, 0, f) == EncodeResult::Ok);
-    CHECK(accept(with_field(f, 12, 4, 3)) == DecodeResult::Ok);
-    CHECK(reject(with_field(f, 12, 4, 4)) == DecodeResult::OutOfRange);
+    CHECK(accept(with_field(f, 12, 4, 6)) == DecodeResult::Ok);
+    CHECK(reject(with_field(f, 12, 4, 7)) == DecodeResult::OutOfRange);
+
+    REQUIRE(encode_sync(kIds, {}, 0, f) == EncodeResult::Ok);
+    CHECK(accept(with_field(f, 32, 1, 1)) == DecodeResult::Ok);
+    CHECK(reject(with_field(f, 33, 7, 1)) == DecodeResult::OutOfRange);  // reserved
+
+    REQUIRE(encode_operator_cmd(kIds, {}, 0, f) == EncodeResult::Ok);
+    CHECK(accept(with_field(f, 12, 4, 2)) == DecodeResult::Ok);
+    CHECK(reject(with_field(f, 12, 4, 0)) == DecodeResult::OutOfRange);
+    CHECK(reject(with_field(f, 12, 4, 3)) == DecodeResult::OutOfRange);
+    CHECK(reject(with_field(f, 16, 16, 1)) == DecodeResult::OutOfRange);  // reserved
 }
 
 TEST_CASE("DRIVE_FB drive-state nibble: every value decodes and re-encodes", "[protocol][decode]") {
@@ -639,7 +675,7 @@ TEST_CASE("alive counter window: steps 1 .. max_step accepted, every other step 
 TEST_CASE("alive counter streams of decoded messages", "[protocol][alive]") {
     std::vector<std::size_t> seen;
     for (const Message& m : samples()) seen.push_back(stream_of(m));
-    CHECK(seen == std::vector<std::size_t>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12});
+    CHECK(seen == std::vector<std::size_t>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13});
 
     // A leader sample: A and B carry the same counter, each checked on its own stream.
     AliveCounterCheck a;

@@ -43,7 +43,7 @@ aarch64_build() {
   sysroot=$(bash toolchain/arm64-sysroot.sh) &&
   cmake -S . -B "$BUILD/aarch64" -DCMAKE_TOOLCHAIN_FILE="$ROOT/toolchain/aarch64-linux-gnu.cmake" \
     -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BUILD_TESTS=OFF -DCAMTRACK_ARM64_SYSROOT="$sysroot" >/dev/null &&
-  cmake --build "$BUILD/aarch64" -j "$JOBS" --target camtrack-follower camtrack-bus-sim camtrack-can-inject \
+  cmake --build "$BUILD/aarch64" -j "$JOBS" --target camtrack-follower camtrack-bus-sim camtrack-can-inject camtrack-ack \
     camtrack-socketcan-selftest
 }
 host_build() {

@@ -185,6 +185,8 @@ int main() {
     ImageClock clock;
     ImageBus bus;
     hal::CanFrame f;
+    // cycle 0 sends SYNC 0 (start-up); the drives' feedback answers it (counter 0)
+    g_follower.cycle(clock.sleep_until(4000000u), bus, clock);
     for (std::uint8_t i = 0; i < kJoints; ++i) {
         proto::DriveFeedback fb;
         fb.drive = i;
@@ -201,7 +203,7 @@ int main() {
     lb.age = 0.002;
     if (proto::encode_leader_a(fc.ids, la, 0, f) != proto::EncodeResult::Ok || !bus.inject(f)) halt(5);
     if (proto::encode_leader_b(fc.ids, lb, 0, f) != proto::EncodeResult::Ok || !bus.inject(f)) halt(6);
-    g_follower.cycle(clock.sleep_until(4000000u), bus, clock);
+    g_follower.cycle(clock.sleep_until(8000000u), bus, clock);
     if (g_follower.state() != ControllerState::Tracking) halt(7);
     proto::Message m;
     if (proto::decode(fc.ids, bus.last_tx(), m) != proto::DecodeResult::Ok) halt(8);  // the SYNC it sent

@@ -23,6 +23,7 @@ const char* to_string(FaultCode f) {
         case FaultCode::JointOutsideLimits: return "joint outside soft limits at start-up";
         case FaultCode::StopRequested: return "stop requested";
         case FaultCode::DriveDisabled: return "drive reported disabled";
+        case FaultCode::OperatorStop: return "operator stop";
     }
     return "unknown";
 }
@@ -61,7 +62,8 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
         !(w.leader_jump_margin_m >= 0.0) || !within(w.hold_predict_s, 0.0, 10.0) ||
         !(w.drive_timeout_cycles >= 1 && w.drive_timeout_cycles <= 1000) || !(w.following_error_rad > 0.0) ||
         !within(w.following_error_lag_s, 0.0, 10.0) || !(w.deadline_budget_s > 0.0) ||
-        !(w.overrun_fault_cycles >= 1) || !(w.recovery_cycles >= 1) || !within(w.leader_min_interval_s, 1e-6, 1.0) ||
+        !(w.overrun_fault_cycles >= 1) || !(w.recovery_cycles >= 1) ||
+        !(w.ack_timeout_cycles >= 1 && w.ack_timeout_cycles <= 100000) || !within(w.leader_min_interval_s, 1e-6, 1.0) ||
         !within(w.leader_max_extrapolation_s, 1e-3, 1.0) || !within(w.drive_sync_timeout_cycles, 1.0, 100.0) ||
         !within(w.feedback_jump_margin_rad, 0.0, 1.0) || !(w.counter_max_step >= 1 && w.counter_max_step <= 8) ||
         !w.leader_workspace_min.allFinite() || !w.leader_workspace_max.allFinite() ||
@@ -91,12 +93,25 @@ double Follower::seconds(std::uint64_t t_ns) const {
     return static_cast<double>(static_cast<std::int64_t>(t_ns - t0_ns_)) * 1e-9;
 }
 
+namespace {
+bool is_fault(FaultCode f) { return f != FaultCode::None && f != FaultCode::StopRequested; }
+}  // namespace
+
+void Follower::raise_fault(FaultCode f) {
+    if (is_fault(f) && !is_fault(fault_)) {
+        ++fault_count_;
+        last_fault_ = f;
+    }
+    fault_ = f;
+}
+
 void Follower::enter(ControllerState s, FaultCode f) {
     if (s != state_) ++state_changes_;
     state_ = s;
     if (s == ControllerState::Startup) fault_ = FaultCode::None;
-    else if (f != FaultCode::None) fault_ = f;
+    else if (f != FaultCode::None) raise_fault(f);
     healthy_cycles_ = 0;
+    ack_wait_ = 0;
 }
 
 void Follower::receive_all(hal::CanBus& bus) {
@@ -221,6 +236,10 @@ bool Follower::handle(const proto::Message& m, const hal::CanFrame& f) {
             }
             return true;
         }
+        case proto::Kind::OperatorCmd:
+            if (m.operator_cmd.action == proto::OperatorAction::Acknowledge) ack_received_ = true;
+            else op_stop_received_ = true;
+            return true;
         default: return true;
     }
 }
@@ -289,9 +308,18 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
                                  : following ? FaultCode::FollowingError
                                  : overrun ? FaultCode::DeadlineOverrun
                                            : FaultCode::None;
+    const bool op_stop = op_stop_received_;
+    const bool ack = ack_received_;
+    op_stop_received_ = ack_received_ = false;
+    fault_reset_ = false;
+    if (ack && state_ != ControllerState::Fault) ++rejects_.operator_ignored;
     switch (state_) {
         case ControllerState::Startup: {
             if (stop_requested_) return;
+            if (op_stop) {
+                enter(ControllerState::Fault, FaultCode::OperatorStop);
+                return;
+            }
             if (drive_code == FaultCode::DriveFault || drive_code == FaultCode::DeadlineOverrun) {
                 enter(ControllerState::Fault, drive_code);
                 return;
@@ -317,6 +345,10 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
                 enter(ControllerState::Stopping, drive_code);
                 return;
             }
+            if (op_stop) {
+                enter(ControllerState::Stopping, FaultCode::OperatorStop);
+                return;
+            }
             if (stop_requested_) {
                 enter(ControllerState::Stopping, FaultCode::StopRequested);
                 return;
@@ -329,8 +361,9 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
             }
             return;
         case ControllerState::Stopping:
-            // a drive timeout while stopping is reported but the ramp goes on
-            if (drive_code != FaultCode::None && fault_ == FaultCode::StopRequested) fault_ = drive_code;
+            // a fault while stopping is reported (and latched) but the ramp goes on
+            if (drive_code != FaultCode::None && !is_fault(fault_)) raise_fault(drive_code);
+            if (op_stop && !is_fault(fault_)) raise_fault(FaultCode::OperatorStop);
             if (at_rest_) {
                 if (fault_ == FaultCode::StopRequested) enter(ControllerState::Startup);
                 else enter(ControllerState::Fault, fault_);
@@ -340,15 +373,54 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
             // healthy: no fault condition holds (a feedback missing for fewer than
             // drive_timeout_cycles is not one), and every drive has answered
             bool healthy = drive_code == FaultCode::None;
-            for (int i = 0; i < kJoints; ++i) healthy = healthy && fb_seen_[i];
+            bool drive_faulted = false;
+            for (int i = 0; i < kJoints; ++i) {
+                healthy = healthy && fb_seen_[i];
+                drive_faulted = drive_faulted || drive_status_[i] == proto::DriveStatus::Fault;
+            }
             if (stop_requested_) return;
-            if (healthy) {
-                if (++healthy_cycles_ >= w.recovery_cycles) {
+            // the only condition left is a drive's own fault (it needs the reset)
+            const bool drive_only = drive_code == FaultCode::DriveFault && [&] {
+                for (int i = 0; i < kJoints; ++i)
+                    if (!fb_seen_[i]) return false;
+                return true;
+            }();
+            if (w.auto_recovery) {
+                // configured: restart by itself after recovery_cycles of health (a
+                // drive's fault is reset first, by the SYNC's fault-reset bit)
+                if (healthy || drive_only) {
+                    if (++healthy_cycles_ >= w.recovery_cycles) {
+                        if (drive_faulted) {
+                            fault_reset_ = true;
+                        } else {
+                            estimator_.reset();
+                            enter(ControllerState::Startup);
+                        }
+                    }
+                } else {
+                    healthy_cycles_ = 0;
+                }
+                return;
+            }
+            // latched: only an operator's acknowledge restarts.  A drive's fault is
+            // reset on that acknowledge by the SYNC's fault-reset bit (one rising edge).
+            if (ack) {
+                if (healthy || drive_only) {
+                    ack_wait_ = w.ack_timeout_cycles;
+                    fault_reset_ = drive_faulted;
+                } else {
+                    ++rejects_.operator_refused;  // a fault condition still holds
+                }
+            }
+            if (ack_wait_ > 0) {
+                if (healthy) {
+                    ++acknowledges_;
                     estimator_.reset();
                     enter(ControllerState::Startup);
+                } else if (!drive_only || --ack_wait_ == 0) {
+                    ack_wait_ = 0;  // the drive did not leave its fault, or another fault came
+                    ++rejects_.operator_refused;
                 }
-            } else {
-                healthy_cycles_ = 0;
             }
             return;
         }
@@ -435,6 +507,7 @@ void Follower::send_all(hal::CanBus& bus) {
     proto::Sync s;
     s.state = state_;
     s.cycle = static_cast<std::uint16_t>(cycle_index_ & 0xFFFFu);
+    s.fault_reset = fault_reset_;
     if (proto::encode_sync(config_.ids, s, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
     // CTRL_STATUS and CTRL_DIAG count their own frames (+1 per frame of the id)
     const std::uint64_t n = static_cast<std::uint64_t>(config_.status_period_cycles);
@@ -442,10 +515,13 @@ void Follower::send_all(hal::CanBus& bus) {
     if (phase == 0) {
         proto::CtrlStatus st;
         st.state = state_;
-        st.fault_code = static_cast<std::uint8_t>(fault_);
-        st.deadline_overruns = timing_.overruns;
+        st.fault_code = static_cast<std::uint8_t>(is_fault(fault_) ? fault_ : FaultCode::None);
+        st.last_fault = static_cast<std::uint8_t>(last_fault_);
+        st.fault_count = fault_count_;
+        st.flags = static_cast<std::uint8_t>(
+            (config_.watchdog.auto_recovery ? proto::kStatusAutoRecovery : 0u) |
+            (state_ == ControllerState::Fault && !config_.watchdog.auto_recovery ? proto::kStatusAwaitingAck : 0u));
         st.cycle_time_hwm = static_cast<double>(timing_.cycle_ns_hwm) * 1e-9;
-        st.step_time_hwm = static_cast<double>(timing_.step_ns_hwm) * 1e-9;
         if (proto::encode_ctrl_status(config_.ids, st, status_counter_, f) == proto::EncodeResult::Ok) send(bus, f);
         status_counter_ = static_cast<std::uint8_t>((status_counter_ + 1) % proto::kCounterModulo);
     }
@@ -457,10 +533,23 @@ void Follower::send_all(hal::CanBus& bus) {
             case 0: d.value[0] = r.unknown_id; d.value[1] = r.wrong_length; d.value[2] = r.crc_mismatch; break;
             case 1: d.value[0] = r.counter_repeated; d.value[1] = r.counter_skipped; d.value[2] = r.out_of_range; break;
             case 2: d.value[0] = r.leader_jump; d.value[1] = r.drive_timeouts; d.value[2] = r.bus_errors; break;
-            default:
+            case 3:
                 d.value[0] = r.rx_overflow;
                 d.value[1] = r.tx_failed;
                 d.value[2] = static_cast<std::uint32_t>(timing_.step_ns_hwm > 0xFFFFFFFFu ? 0xFFFFFFFFu : timing_.step_ns_hwm);
+                break;
+            case 4:
+                d.value[0] = timing_.overruns;
+                d.value[1] = timing_.stalls;
+                d.value[2] = static_cast<std::uint32_t>((timing_.step_ns_hwm + 999u) / 1000u > 0xFFFFFFFFu
+                                                            ? 0xFFFFFFFFu
+                                                            : (timing_.step_ns_hwm + 999u) / 1000u);
+                break;
+            case 5: d.value[0] = r.counter_out_of_window; d.value[1] = r.feedback_not_current; d.value[2] = r.feedback_implausible; break;
+            default:
+                d.value[0] = r.leader_time;
+                d.value[1] = r.leader_outside_workspace;
+                d.value[2] = r.operator_refused;
                 break;
         }
         diag_page_ = static_cast<std::uint8_t>((diag_page_ + 1) % proto::kDiagPages);

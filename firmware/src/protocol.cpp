@@ -91,7 +91,7 @@ bool valid(const Ids& ids) {
     const std::uint32_t all[kStreams] = {ids.sync,        ids.cmd_a,       ids.cmd_b,       ids.drive_fb[0],
                                          ids.drive_fb[1], ids.drive_fb[2], ids.drive_fb[3], ids.drive_fb[4],
                                          ids.drive_fb[5], ids.leader_a,    ids.leader_b,    ids.ctrl_status,
-                                         ids.ctrl_diag};
+                                         ids.ctrl_diag,   ids.operator_cmd};
     for (std::size_t i = 0; i < kStreams; ++i) {
         if (all[i] > 0x7FFU) return false;
         for (std::size_t j = 0; j < i; ++j) {
@@ -141,6 +141,7 @@ EncodeResult encode_sync(const Ids& ids, const Sync& msg, std::uint8_t counter, 
     std::uint64_t v = 0;
     put(v, 12, 4, state);
     put(v, 16, 16, msg.cycle);
+    put(v, 32, 1, msg.fault_reset ? 1U : 0U);
     return finish(ids.sync, kLenSync, v, counter, out);
 }
 
@@ -215,17 +216,17 @@ EncodeResult encode_leader_b(const Ids& ids, const LeaderB& msg, std::uint8_t co
 EncodeResult encode_ctrl_status(const Ids& ids, const CtrlStatus& msg, std::uint8_t counter, hal::CanFrame& out) {
     const auto state = static_cast<std::uint8_t>(msg.state);
     std::int32_t cycle = 0;
-    std::int32_t step = 0;
-    if (state > 4 || !quantize_saturating(kCycleTimeScale, msg.cycle_time_hwm, cycle) ||
-        !quantize_saturating(kStepTimeScale, msg.step_time_hwm, step)) {
+    if (state > 4 || (msg.flags & ~(kStatusAutoRecovery | kStatusAwaitingAck)) != 0 ||
+        !quantize_saturating(kCycleTimeScale, msg.cycle_time_hwm, cycle)) {
         return EncodeResult::OutOfRange;
     }
     std::uint64_t v = 0;
     put(v, 12, 4, state);
     put(v, 16, 8, msg.fault_code);
-    put(v, 24, 16, saturate_u16(msg.deadline_overruns));
-    put(v, 40, 16, static_cast<std::uint32_t>(cycle));
-    put(v, 56, 8, static_cast<std::uint32_t>(step));
+    put(v, 24, 8, msg.last_fault);
+    put(v, 32, 8, msg.fault_count > 0xFFU ? 0xFFU : msg.fault_count);
+    put(v, 40, 8, msg.flags);
+    put(v, 48, 16, static_cast<std::uint32_t>(cycle));
     return finish(ids.ctrl_status, kLenCtrlStatus, v, counter, out);
 }
 
@@ -235,6 +236,16 @@ EncodeResult encode_ctrl_diag(const Ids& ids, const CtrlDiag& msg, std::uint8_t 
     put(v, 12, 4, msg.page);
     for (unsigned i = 0; i < 3; ++i) put(v, 16 + 16 * i, 16, saturate_u16(msg.value[i]));
     return finish(ids.ctrl_diag, kLenCtrlDiag, v, counter, out);
+}
+
+EncodeResult encode_operator_cmd(const Ids& ids, const OperatorCommand& msg, std::uint8_t counter,
+                                 hal::CanFrame& out) {
+    const auto a = static_cast<std::uint8_t>(msg.action);
+    if (a != static_cast<std::uint8_t>(OperatorAction::Acknowledge) && a != static_cast<std::uint8_t>(OperatorAction::Stop))
+        return EncodeResult::OutOfRange;
+    std::uint64_t v = 0;
+    put(v, 12, 4, a);
+    return finish(ids.operator_cmd, kLenOperatorCmd, v, counter, out);
 }
 
 EncodeResult encode(const Ids& ids, const Message& msg, hal::CanFrame& out) {
@@ -247,6 +258,7 @@ EncodeResult encode(const Ids& ids, const Message& msg, hal::CanFrame& out) {
         case Kind::LeaderB: return encode_leader_b(ids, msg.leader_b, msg.counter, out);
         case Kind::CtrlStatus: return encode_ctrl_status(ids, msg.status, msg.counter, out);
         case Kind::CtrlDiag: return encode_ctrl_diag(ids, msg.diag, msg.counter, out);
+        case Kind::OperatorCmd: return encode_operator_cmd(ids, msg.operator_cmd, msg.counter, out);
     }
     return EncodeResult::OutOfRange;
 }
@@ -259,9 +271,10 @@ bool decode_payload(std::uint64_t v, Message& m) {
     switch (m.kind) {
         case Kind::Sync: {
             const std::uint32_t state = get(v, 12, 4);
-            if (state > 4) return false;
+            if (state > 4 || get(v, 33, 7) != 0) return false;
             m.sync.state = static_cast<ControllerState>(state);
             m.sync.cycle = static_cast<std::uint16_t>(get(v, 16, 16));
+            m.sync.fault_reset = get(v, 32, 1) != 0;
             return true;
         }
         case Kind::CommandA:
@@ -311,11 +324,14 @@ bool decode_payload(std::uint64_t v, Message& m) {
         case Kind::CtrlStatus: {
             const std::uint32_t state = get(v, 12, 4);
             if (state > 4) return false;
+            const std::uint32_t flags = get(v, 40, 8);
+            if ((flags & ~static_cast<std::uint32_t>(kStatusAutoRecovery | kStatusAwaitingAck)) != 0) return false;
             m.status.state = static_cast<ControllerState>(state);
             m.status.fault_code = static_cast<std::uint8_t>(get(v, 16, 8));
-            m.status.deadline_overruns = get(v, 24, 16);
-            m.status.cycle_time_hwm = from_raw(kCycleTimeScale, static_cast<std::int32_t>(get(v, 40, 16)));
-            m.status.step_time_hwm = from_raw(kStepTimeScale, static_cast<std::int32_t>(get(v, 56, 8)));
+            m.status.last_fault = static_cast<std::uint8_t>(get(v, 24, 8));
+            m.status.fault_count = get(v, 32, 8);
+            m.status.flags = static_cast<std::uint8_t>(flags);
+            m.status.cycle_time_hwm = from_raw(kCycleTimeScale, static_cast<std::int32_t>(get(v, 48, 16)));
             return true;
         }
         case Kind::CtrlDiag: {
@@ -323,6 +339,12 @@ bool decode_payload(std::uint64_t v, Message& m) {
             if (page >= kDiagPages) return false;
             m.diag.page = static_cast<std::uint8_t>(page);
             for (unsigned i = 0; i < 3; ++i) m.diag.value[i] = get(v, 16 + 16 * i, 16);
+            return true;
+        }
+        case Kind::OperatorCmd: {
+            const std::uint32_t a = get(v, 12, 4);
+            if ((a != 1 && a != 2) || get(v, 16, 16) != 0) return false;
+            m.operator_cmd.action = static_cast<OperatorAction>(a);
             return true;
         }
     }
@@ -350,6 +372,9 @@ DecodeResult decode(const Ids& ids, const hal::CanFrame& frame, Message& out) {
     } else if (id == ids.ctrl_diag) {
         m.kind = Kind::CtrlDiag;
         len = kLenCtrlDiag;
+    } else if (id == ids.operator_cmd) {
+        m.kind = Kind::OperatorCmd;
+        len = kLenOperatorCmd;
     } else {
         std::size_t d = 0;
         while (d < kDrives && ids.drive_fb[d] != id) ++d;
@@ -379,6 +404,7 @@ std::size_t stream_of(const Message& msg) {
         case Kind::LeaderB: return 10;
         case Kind::CtrlStatus: return 11;
         case Kind::CtrlDiag: return 12;
+        case Kind::OperatorCmd: return 13;
     }
     return kStreams;
 }

@@ -489,6 +489,8 @@ void read_watchdog(const Section& s, WatchdogParams& w) {
     number(s, "drive_sync_timeout_cycles", w.drive_sync_timeout_cycles, "cycles", in_range(1.0, 100.0, "cycles"));
     number(s, "feedback_jump_margin_rad", w.feedback_jump_margin_rad, "rad", in_range(0.0, 1.0, "rad"));
     integer(s, "counter_max_step", w.counter_max_step, 1, 8, "");
+    boolean(s, "auto_recovery", w.auto_recovery);
+    integer(s, "ack_timeout_cycles", w.ack_timeout_cycles, 1, 100000, "cycles");
 }
 
 std::vector<std::pair<std::string, std::uint32_t*>> id_refs(proto::Ids& ids) {
@@ -499,6 +501,7 @@ std::vector<std::pair<std::string, std::uint32_t*>> id_refs(proto::Ids& ids) {
     v.push_back({"leader_b", &ids.leader_b});
     v.push_back({"ctrl_status", &ids.ctrl_status});
     v.push_back({"ctrl_diag", &ids.ctrl_diag});
+    v.push_back({"operator_cmd", &ids.operator_cmd});
     return v;
 }
 
@@ -523,7 +526,8 @@ void read_can(const Section& s, AppConfig& cfg) {
     }
     integer(s, "status_period_cycles", cfg.follower.status_period_cycles, 1, 10000, "cycles");
     const Section ids(s.ctx(), s.get("ids"), s.key("ids"),
-                      {"sync", "cmd_a", "cmd_b", "drive_fb", "leader_a", "leader_b", "ctrl_status", "ctrl_diag"});
+                      {"sync", "cmd_a", "cmd_b", "drive_fb", "leader_a", "leader_b", "ctrl_status", "ctrl_diag",
+                       "operator_cmd"});
     proto::Ids& v = cfg.follower.ids;
     for (auto& [k, p] : std::vector<std::pair<std::string, std::uint32_t*>>{{"sync", &v.sync},
                                                                              {"cmd_a", &v.cmd_a},
@@ -531,7 +535,8 @@ void read_can(const Section& s, AppConfig& cfg) {
                                                                              {"leader_a", &v.leader_a},
                                                                              {"leader_b", &v.leader_b},
                                                                              {"ctrl_status", &v.ctrl_status},
-                                                                             {"ctrl_diag", &v.ctrl_diag}}) {
+                                                                             {"ctrl_diag", &v.ctrl_diag},
+                                                                             {"operator_cmd", &v.operator_cmd}}) {
         const YAML::Node n = ids.get(k);
         if (n.IsDefined()) read_id(ids, ids.key(k), n, *p);
     }
@@ -750,7 +755,8 @@ bool load_impl(const YAML::Node& root, Ctx& c, const std::string& base_dir, AppC
                            "drive_timeout_cycles", "following_error_rad", "following_error_lag_s",
                            "deadline_budget_s", "overrun_fault_cycles", "recovery_cycles", "leader_min_interval_s",
                            "leader_max_extrapolation_s", "leader_workspace_min_m", "leader_workspace_max_m",
-                           "drive_sync_timeout_cycles", "feedback_jump_margin_rad", "counter_max_step"}),
+                           "drive_sync_timeout_cycles", "feedback_jump_margin_rad", "counter_max_step",
+                           "auto_recovery", "ack_timeout_cycles"}),
                   cfg.follower.watchdog);
     read_can(Section(c, top.get("can"), "can", {"interface", "status_period_cycles", "ids"}), cfg);
     read_realtime(Section(c, top.get("realtime"), "realtime", {"priority", "cpu", "lock_memory"}), cfg);

@@ -86,6 +86,17 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
     }
     last_sync_s_ = now_s;
     const FaultPlan& fp = o_.faults;
+    // a drive leaves its fault only on the rising edge of the SYNC's fault-reset bit
+    const bool reset_edge = m.sync.fault_reset && !last_fault_reset_;
+    last_fault_reset_ = m.sync.fault_reset;
+    if (reset_edge) {
+        ++stats_.fault_reset_edges;
+        for (int i = 0; i < kJoints; ++i) {
+            if (status_[i] != proto::DriveStatus::Fault) continue;
+            status_[i] = proto::DriveStatus::Disabled;
+            fault_code_[i] = 0;
+        }
+    }
     VecJ dq = VecJ::Zero();
     for (int i = 0; i < kJoints; ++i) {
         const int g = i / 3;
@@ -95,8 +106,7 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
         }
         const proto::Command& c = cmd_[g];
         if (!c.enable) {
-            status_[i] = proto::DriveStatus::Disabled;
-            fault_code_[i] = 0;
+            if (status_[i] != proto::DriveStatus::Fault) status_[i] = proto::DriveStatus::Disabled;  // a fault stays
             continue;
         }
         if (status_[i] == proto::DriveStatus::Fault) continue;
@@ -124,7 +134,7 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
     }
     if (fp.fault_drive >= 0 && fp.fault_drive < kJoints && now_s >= fp.fault_at_s && fp.fault_at_s >= 0 &&
         status_[fp.fault_drive] == proto::DriveStatus::Enabled && !fault_injected_) {
-        fault_injected_ = true;  // once: after the reset by disabling, the drive works again
+        fault_injected_ = true;  // once: after the fault reset, the drive works again
         status_[fp.fault_drive] = proto::DriveStatus::Fault;
         fault_code_[fp.fault_drive] = 2;
     }

@@ -60,6 +60,7 @@ struct PeerStats {
     std::uint64_t injected_replay = 0;       ///< feedback frames re-sent 2 cycles late
     std::uint64_t injected_sto = 0, injected_stuck = 0;  ///< 1 once the drive's STO tripped / it got stuck
     std::uint64_t drive_watchdog_stops = 0;  ///< SYNC gaps > 1.5 cycles: the drives stopped on their own
+    std::uint64_t fault_reset_edges = 0;     ///< rising edges of the SYNC's fault-reset bit
     std::uint64_t invariant_violations = 0;  ///< commanded motion outside the limits (from the bus)
     std::uint64_t state_cycles[5] = {};      ///< cycles per follower state, from SYNC
 };
@@ -102,6 +103,7 @@ private:
     PeerOptions o_;
     DrivePlant plant_;
     bool fault_injected_ = false;
+    bool last_fault_reset_ = false;
     Recorder rec_;
     PeerStats stats_{};
     std::mt19937_64 rng_;

@@ -31,7 +31,7 @@ fi
 [ -n "$BOARD_BIN" ] || { echo "run_closed_loop: no vcan0 here and no --board-bin given" >&2; exit 2; }
 # the share holds the programs, the guest script and the results
 mkdir -p "$OUT/bin"
-for p in camtrack-follower camtrack-bus-sim camtrack-can-inject; do
+for p in camtrack-follower camtrack-bus-sim camtrack-can-inject camtrack-ack; do
   [ -x "$BOARD_BIN/platform_linux/$p" ] && cp "$BOARD_BIN/platform_linux/$p" "$OUT/bin/"
 done
 cp "$HERE"/guest_*.sh "$OUT/bin/"

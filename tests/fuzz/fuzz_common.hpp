@@ -44,6 +44,7 @@ inline proto::Ids alternate_ids() {
     b.leader_b = 0x002;
     b.ctrl_status = 0x7FF;
     b.ctrl_diag = 0x000;
+    b.operator_cmd = 0x7E2;
     return b;
 }
 

@@ -116,7 +116,7 @@ struct Rig {
         const std::uint32_t all[proto::kStreams] = {i.sync,        i.cmd_a,       i.cmd_b,       i.drive_fb[0],
                                                     i.drive_fb[1], i.drive_fb[2], i.drive_fb[3], i.drive_fb[4],
                                                     i.drive_fb[5], i.leader_a,    i.leader_b,    i.ctrl_status,
-                                                    i.ctrl_diag};
+                                                    i.ctrl_diag,   i.operator_cmd};
         return all[s % proto::kStreams];
     }
     void deliver(hal::CanFrame fr, std::uint8_t ts_mode = 0) {
@@ -281,6 +281,7 @@ FollowerConfig config_from(Reader& in) {
     if (b0 & 4u) c.ids = alternate_ids();
     static const int kRecovery[4] = {250, 1, 5, 20};
     c.watchdog.recovery_cycles = kRecovery[(b0 >> 3) & 3u];
+    c.watchdog.auto_recovery = (b2 & 0x80u) != 0;  // else only an OPERATOR_CMD (raw frame opcode) restarts
     static const int kStatus[4] = {25, 1, 2, 7};
     c.status_period_cycles = kStatus[(b0 >> 5) & 3u];
     if (b0 & 0x80u) c.watchdog.hold_predict_s = 0.0;

@@ -63,10 +63,18 @@ void check_ranges(const proto::Message& m) {
             break;
         case Kind::CtrlStatus:
             if (static_cast<unsigned>(m.status.state) > 4) fail("CTRL_STATUS state out of range");
-            if (!(m.status.cycle_time_hwm >= 0.0) || !(m.status.step_time_hwm >= 0.0)) fail("CTRL_STATUS negative time");
+            if (!(m.status.cycle_time_hwm >= 0.0)) fail("CTRL_STATUS negative time");
+            if ((m.status.flags & ~(proto::kStatusAutoRecovery | proto::kStatusAwaitingAck)) != 0)
+                fail("CTRL_STATUS undefined flag");
+            if (m.status.fault_count > 255) fail("CTRL_STATUS fault count above 255");
             break;
         case Kind::CtrlDiag:
             if (m.diag.page >= proto::kDiagPages) fail("CTRL_DIAG page out of range");
+            break;
+        case Kind::OperatorCmd:
+            if (m.operator_cmd.action != proto::OperatorAction::Acknowledge &&
+                m.operator_cmd.action != proto::OperatorAction::Stop)
+                fail("OPERATOR_CMD undefined action");
             break;
     }
 }
@@ -137,7 +145,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
             std::uint32_t* all[proto::kStreams] = {&ids.sync,        &ids.cmd_a,       &ids.cmd_b,       &ids.drive_fb[0],
                                                    &ids.drive_fb[1], &ids.drive_fb[2], &ids.drive_fb[3], &ids.drive_fb[4],
                                                    &ids.drive_fb[5], &ids.leader_a,    &ids.leader_b,    &ids.ctrl_status,
-                                                   &ids.ctrl_diag};
+                                                   &ids.ctrl_diag,   &ids.operator_cmd};
             for (std::uint32_t* p : all) *p = in.u16() & 0x7FFu;
             if (!proto::valid(ids)) return 0;  // decode() assumes valid(ids)
             break;

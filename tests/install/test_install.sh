@@ -79,7 +79,7 @@ done
 echo "   ok every firmware and HAL header"
 # the programs that were built are installed
 expected=()
-for p in camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtrack-can-inject; do
+for p in camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtrack-can-inject camtrack-ack; do
   if [ -n "$(find "$BUILD" -name "$p" -type f -perm -u+x -print -quit)" ]; then
     expected+=("$p")
     [ -x "$PREFIX/bin/$p" ] || fail "$p was built but is not installed in bin/"

@@ -4,7 +4,7 @@
 #   tests/programs/test_programs.sh BIN_DIR SOURCE_DIR
 #
 # For each of camtrack-follower, camtrack-bus-sim, camtrack-simulate,
-# camtrack-kin, camtrack-can-inject found in BIN_DIR, and camtrack-plot
+# camtrack-kin, camtrack-can-inject, camtrack-ack found in BIN_DIR, and camtrack-plot
 # (SOURCE_DIR/platform_linux/tools):
 #   --help            exit 0, usage text naming the program on stdout, nothing on stderr
 #   --version         exit 0, the project version (from SOURCE_DIR/CMakeLists.txt) on stdout
@@ -67,7 +67,7 @@ refused() { ((RC != 0 && RC != 124 && RC < 126)); }
 version_in() { grep -qE "(^|[^0-9.])${VERSION//./\\.}([^0-9.]|$)" "$1"; }
 
 programs=()
-for p in camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtrack-can-inject; do
+for p in camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtrack-can-inject camtrack-ack; do
   if [ -x "$BIN/$p" ] && [ -f "$BIN/$p" ]; then
     programs+=("$BIN/$p")
   else

@@ -37,6 +37,7 @@ enum class FaultCode : std::uint8_t {
     JointOutsideLimits = 7,  ///< at start-up a drive reported a position outside the soft limits
     StopRequested = 8,       ///< an operator stop (SIGINT/SIGTERM): not a fault, reported as the reason
     DriveDisabled = 9,       ///< a drive reported Disabled (e.g. its safe torque off) while it had to follow
+    OperatorStop = 10,       ///< an OPERATOR_CMD stop: controlled stop, latched like a fault
 };
 const char* to_string(FaultCode f);
 const char* to_string(ControllerState s);
@@ -75,7 +76,14 @@ struct WatchdogParams {
     double following_error_lag_s = 0.05; ///< plus this many seconds of the commanded speed
     double deadline_budget_s = 0.002;    ///< a cycle whose frames leave later than this after its start overran
     int overrun_fault_cycles = 3;        ///< this many consecutive overruns: controlled stop, fault
-    int recovery_cycles = 250;           ///< fault: healthy this many cycles, then start-up again
+    /// Fault is left only on an operator's acknowledge (OPERATOR_CMD), unless this
+    /// is set: then healthy for recovery_cycles means start-up again by itself
+    /// (reported at start-up and in CTRL_STATUS).  Off by default.
+    bool auto_recovery = false;
+    int recovery_cycles = 250;           ///< auto_recovery: healthy this many cycles, then start-up again
+    /// After an acknowledge, wait at most this many cycles for the drives to leave
+    /// their fault (the reset is sent on SYNC); then the acknowledge is refused.
+    int ack_timeout_cycles = 50;
 };
 
 struct FollowerConfig {
@@ -121,6 +129,8 @@ struct RejectCounters {
     std::uint32_t rx_overflow = 0;        ///< frames the backend/kernel dropped
     std::uint32_t tx_failed = 0;          ///< send() calls that did not queue the frame
     std::uint32_t not_for_us = 0;         ///< well-formed frames this node sends itself (SYNC, CMD, status) seen on RX
+    std::uint32_t operator_refused = 0;   ///< acknowledges that could not restart (a fault condition still held)
+    std::uint32_t operator_ignored = 0;   ///< acknowledges outside fault (nothing to acknowledge)
 };
 
 /// A fixed-size histogram of durations on a logarithmic scale: 4 bins per
@@ -192,6 +202,10 @@ public:
 
     ControllerState state() const { return state_; }
     FaultCode fault() const { return fault_; }
+    /// The last fault since start (kept after an acknowledge) and how many there were.
+    FaultCode last_fault() const { return last_fault_; }
+    std::uint32_t fault_count() const { return fault_count_; }
+    std::uint32_t acknowledges() const { return acknowledges_; }
     const RejectCounters& rejects() const { return rejects_; }
     const TimingStats& timing() const { return timing_; }
     const CycleRecord& last_record() const { return record_; }
@@ -208,6 +222,7 @@ private:
     bool in_workspace(const Vec3& p) const;
     void supervise(std::uint64_t t_ns, hal::CanBus& bus);
     void enter(ControllerState s, FaultCode f = FaultCode::None);
+    void raise_fault(FaultCode f);  ///< fault_ := f, counted as a new fault if none was active
     void choose_increment(std::uint64_t t_ns, hal::Clock& clock);
     void send_all(hal::CanBus& bus);
     void send(hal::CanBus& bus, const hal::CanFrame& f);
@@ -222,6 +237,13 @@ private:
 
     ControllerState state_ = ControllerState::Startup;
     FaultCode fault_ = FaultCode::None;
+    FaultCode last_fault_ = FaultCode::None;
+    std::uint32_t fault_count_ = 0;
+    std::uint32_t acknowledges_ = 0;  ///< acknowledges that restarted the follower
+    bool ack_received_ = false;       ///< an OPERATOR_CMD acknowledge arrived this cycle
+    bool op_stop_received_ = false;   ///< an OPERATOR_CMD stop arrived this cycle
+    int ack_wait_ = 0;                ///< cycles left for the drives to leave their fault after an acknowledge
+    bool fault_reset_ = false;        ///< SYNC carries the drives' fault reset this cycle
     std::uint32_t state_changes_ = 0;
     bool stop_requested_ = false;
     bool at_rest_ = true;

@@ -1,4 +1,4 @@
-// camtrack drive-bus protocol v1: a pure encoder/decoder of the frames that
+// camtrack drive-bus protocol v2: a pure encoder/decoder of the frames that
 // docs/protocol.md specifies (and docs/camtrack.dbc describes for tools).
 //
 // Nothing here touches a bus, allocates, throws, or calls libm: every function
@@ -33,7 +33,10 @@ struct Ids {
     std::uint32_t leader_b = 0x201;
     std::uint32_t ctrl_status = 0x300;
     std::uint32_t ctrl_diag = 0x301;
+    std::uint32_t operator_cmd = 0x302;  ///< OPERATOR_CMD: an operator's / cell PLC's acknowledge or stop
 };
+
+constexpr int kProtocolVersion = 2;
 
 /// True if every id is 11-bit (<= 0x7FF), no two ids are equal, and no two ids
 /// give the same CRC over their data ID (the CRC-8 covers the id as two bytes;
@@ -43,12 +46,13 @@ struct Ids {
 bool valid(const Ids& ids);
 
 /// Data length (DLC) of each frame; decode() requires exactly these.
-constexpr std::uint8_t kLenSync = 4;
+constexpr std::uint8_t kLenSync = 5;
 constexpr std::uint8_t kLenCommand = 8;
 constexpr std::uint8_t kLenDriveFeedback = 5;
 constexpr std::uint8_t kLenLeader = 8;
 constexpr std::uint8_t kLenCtrlStatus = 8;
 constexpr std::uint8_t kLenCtrlDiag = 8;
+constexpr std::uint8_t kLenOperatorCmd = 4;
 
 // ----------------------------------------------------------------------- CRC
 
@@ -76,7 +80,6 @@ constexpr Scale kPositionScale{1000000.0, -7000000, 7000000};    ///< 1e-6 rad, 
 constexpr Scale kLeaderPosScale{1000000.0, -8000000, 8000000};   ///< 1e-6 m, +-8 m
 constexpr Scale kSampleAgeScale{100000.0, 0, 50000};             ///< 10e-6 s, 0..0.5 s
 constexpr Scale kCycleTimeScale{1000000.0, 0, 65535};            ///< 1e-6 s, saturating
-constexpr Scale kStepTimeScale{100000.0, 0, 255};                ///< 10e-6 s, saturating
 
 enum class EncodeResult : std::uint8_t {
     Ok = 0,
@@ -108,6 +111,9 @@ enum class CommandGroup : std::uint8_t { A = 0, B = 1 };  ///< CMD_A: joints 1-3
 struct Sync {
     ControllerState state = ControllerState::Startup;
     std::uint16_t cycle = 0;
+    /// Drive fault reset: the drives clear a fault on this bit's rising edge (sent
+    /// only after an operator's acknowledge; disabling a drive does not reset it).
+    bool fault_reset = false;
 };
 
 /// CMD_A / CMD_B, controller -> drives: position increments for this cycle.
@@ -144,13 +150,18 @@ struct LeaderB {
     double age = 0.0;  ///< s, [0, 0.5], resolution 10e-6 s: measurement to transmission
 };
 
+/// CTRL_STATUS flags.
+constexpr std::uint8_t kStatusAutoRecovery = 1u << 0;  ///< faults restart by themselves (configured; off by default)
+constexpr std::uint8_t kStatusAwaitingAck = 1u << 1;   ///< in fault, waiting for an operator's acknowledge
+
 /// CTRL_STATUS, controller -> bus, every N cycles.
 struct CtrlStatus {
     ControllerState state = ControllerState::Startup;
-    std::uint8_t fault_code = 0;
-    std::uint32_t deadline_overruns = 0;  ///< sent saturated at 65535
-    double cycle_time_hwm = 0.0;  ///< s, receive-to-send; 1e-6 s, sent saturated at 65.535 ms
-    double step_time_hwm = 0.0;   ///< s, control step; 10e-6 s, sent saturated at 2.55 ms
+    std::uint8_t fault_code = 0;   ///< the active fault (0 = none)
+    std::uint8_t last_fault = 0;   ///< the last fault since start, kept after an acknowledge (0 = none yet)
+    std::uint32_t fault_count = 0; ///< faults since start; sent saturated at 255
+    std::uint8_t flags = 0;        ///< kStatus* bits; the others are sent as 0
+    double cycle_time_hwm = 0.0;   ///< s, receive-to-send; 1e-6 s, sent saturated at 65.535 ms
 };
 
 /// CTRL_DIAG, controller -> bus, multiplexed by page; each value sent saturated at 65535.
@@ -158,13 +169,29 @@ struct CtrlStatus {
 ///   page 1: [0] counter repeated, [1] counter skipped, [2] value out of range
 ///   page 2: [0] leader jumps rejected, [1] drive feedback timeouts, [2] bus error events
 ///   page 3: [0] RX overflow, [1] TX would-block, [2] step time high-water in ns
+///   page 4: [0] deadline overruns, [1] loop stalls, [2] step time high-water in us
+///   page 5: [0] counter out of window, [1] feedback not answering the last SYNC, [2] feedback implausible
+///   page 6: [0] leader time rejected, [1] leader outside workspace (cycles), [2] operator commands refused
 struct CtrlDiag {
-    std::uint8_t page = 0;  ///< 0..3
+    std::uint8_t page = 0;  ///< 0..6
     std::uint32_t value[3] = {};
 };
-constexpr std::uint8_t kDiagPages = 4;
+constexpr std::uint8_t kDiagPages = 7;
 
-enum class Kind : std::uint8_t { Sync, CommandA, CommandB, DriveFeedback, LeaderA, LeaderB, CtrlStatus, CtrlDiag };
+/// OPERATOR_CMD actions.
+enum class OperatorAction : std::uint8_t {
+    Acknowledge = 1,  ///< leave fault (reset the drives' faults, then start-up re-reads the positions)
+    Stop = 2,         ///< controlled stop, then fault (latched until acknowledged)
+};
+
+/// OPERATOR_CMD, operator / cell PLC -> controller.
+struct OperatorCommand {
+    OperatorAction action = OperatorAction::Acknowledge;
+};
+
+enum class Kind : std::uint8_t {
+    Sync, CommandA, CommandB, DriveFeedback, LeaderA, LeaderB, CtrlStatus, CtrlDiag, OperatorCmd
+};
 
 /// A decoded frame: `kind` says which one member holds the payload (the other
 /// members keep their defaults); `counter` is the frame's alive counter.
@@ -178,6 +205,7 @@ struct Message {
     LeaderB leader_b;
     CtrlStatus status;
     CtrlDiag diag;
+    OperatorCommand operator_cmd;
 };
 
 // ------------------------------------------------------------------ encoding
@@ -197,7 +225,9 @@ EncodeResult encode_leader_a(const Ids& ids, const LeaderA& msg, std::uint8_t co
 EncodeResult encode_leader_b(const Ids& ids, const LeaderB& msg, std::uint8_t counter, hal::CanFrame& out);
 EncodeResult encode_ctrl_status(const Ids& ids, const CtrlStatus& msg, std::uint8_t counter, hal::CanFrame& out);
 EncodeResult encode_ctrl_diag(const Ids& ids, const CtrlDiag& msg, std::uint8_t counter,
-                              hal::CanFrame& out);  ///< also OutOfRange if msg.page > 3
+                              hal::CanFrame& out);  ///< also OutOfRange if msg.page > 6
+EncodeResult encode_operator_cmd(const Ids& ids, const OperatorCommand& msg, std::uint8_t counter,
+                                 hal::CanFrame& out);  ///< also OutOfRange for an undefined action
 
 /// Encode whichever payload msg.kind names, with msg.counter.  Same results.
 EncodeResult encode(const Ids& ids, const Message& msg, hal::CanFrame& out);
@@ -222,8 +252,8 @@ DecodeResult decode(const Ids& ids, const hal::CanFrame& frame, Message& out);
 // ------------------------------------------------------------- alive counter
 
 /// One counter stream per id: 0 SYNC, 1 CMD_A, 2 CMD_B, 3..8 DRIVE_FB_1..6,
-/// 9 LEADER_A, 10 LEADER_B, 11 CTRL_STATUS, 12 CTRL_DIAG.
-constexpr std::size_t kStreams = 13;
+/// 9 LEADER_A, 10 LEADER_B, 11 CTRL_STATUS, 12 CTRL_DIAG, 13 OPERATOR_CMD.
+constexpr std::size_t kStreams = 14;
 
 /// The stream of a message (its kind, and for feedback its drive).  Returns
 /// kStreams for a feedback with drive > 5.
@@ -286,7 +316,7 @@ private:
     static constexpr std::uint8_t kNone = 0xFF;
     std::uint8_t max_step_ = kDefaultMaxStep;
     std::uint8_t last_[kStreams] = {kNone, kNone, kNone, kNone, kNone, kNone, kNone,
-                                    kNone, kNone, kNone, kNone, kNone, kNone};
+                                    kNone, kNone, kNone, kNone, kNone, kNone, kNone};
 };
 
 }  // namespace camtrack::proto
