@@ -4,7 +4,7 @@
 Independent of the firmware: the frame layout comes from the DBC alone (a small
 parser of its BO_ and SG_ lines).  For every frame of a known id the tool checks
 the length (the DBC's DLC), the CRC, the value ranges and the alive counter, the
-way protocol v1 (docs/protocol.md) prescribes:
+way protocol v2 (docs/protocol.md) prescribes:
 
   * CRC: the signal named CRC holds CRC-8/SAE-J1850 (poly 0x1D, init 0xFF,
     xorout 0xFF, not reflected) over the id as two bytes (id & 0xFF, id >> 8)
@@ -260,7 +260,7 @@ def decode_log(log_path, messages, csv_writer=None):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(
-        description="Decode and check a candump -L log of the camtrack drive bus (protocol v1) "
+        description="Decode and check a candump -L log of the camtrack drive bus (protocol v2) "
         "against its DBC; print a JSON summary.",
         epilog="Summary per message: count, rate_hz ((count-1)/time span), accepted, wrong_length, "
         "crc_failures, out_of_range, counter_repeated, counter_gaps (jump events), frames_missing "

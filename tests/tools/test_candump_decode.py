@@ -42,7 +42,7 @@ def seal(can_id, payload):
 
 def sync(k, state=1):
     c = k % 16
-    return 0x080, seal(0x080, [0, c | (state << 4), k & 0xFF, (k >> 8) & 0xFF])
+    return 0x080, seal(0x080, [0, c | (state << 4), k & 0xFF, (k >> 8) & 0xFF, 0])
 
 
 def feedback(drive, c, raw_pos, state=1):
@@ -60,13 +60,14 @@ def old_feedback(drive, c, raw_pos, status=1, fault=0):
 # Hand-packed frames; the same bytes are checked against the C++ encoder in
 # tests/test_protocol.cpp ("encoder output matches hand-packed golden frames").
 GOLDEN = [
-    (0x080, "B9153412"),          # SYNC tracking, cycle 0x1234, counter 5
+    (0x080, "BF15341201"),        # SYNC tracking, cycle 0x1234, drive fault reset, counter 5
     (0x100, "AF17BD1F86C00000"),  # CMD_A enable, +0.13, -0.13, +2e-6 rad, counter 7
     (0x183, "95AFA01CE9"),        # DRIVE_FB_3 fault code 9 (state 10), -1.5 rad, counter 15
     (0x200, "6B13D01213E05EF8"),  # LEADER_A valid, x 1.25 m, y -0.5 m, counter 3
     (0x201, "630380841EB00400"),  # LEADER_B z 2.0 m, age 12 ms, counter 3
-    (0x300, "1F29112C01D20419"),  # CTRL_STATUS holding, fault 0x11, 300, 1234 us, 250 us, counter 9
+    (0x300, "FA291107FF02D204"),  # CTRL_STATUS holding, fault 0x11, last 7, 255 faults, awaiting ack, 1234 us, counter 9
     (0x301, "A51001000200FFFF"),  # CTRL_DIAG page 1: 1, 2, 65535, counter 0
+    (0x302, "EA130000"),          # OPERATOR_CMD acknowledge, counter 3
 ]
 
 
@@ -86,15 +87,15 @@ class CrcTest(unittest.TestCase):
 
 
 class DbcTest(unittest.TestCase):
-    """The DBC matches protocol v1's frame list and is self-consistent."""
+    """The DBC matches protocol v2's frame list and is self-consistent."""
 
     def setUp(self):
         self.db = candump_decode.parse_dbc(DBC)
 
     def test_frames(self):
-        expected = {0x080: ("SYNC", 4), 0x100: ("CMD_A", 8), 0x101: ("CMD_B", 8),
+        expected = {0x080: ("SYNC", 5), 0x100: ("CMD_A", 8), 0x101: ("CMD_B", 8),
                     0x200: ("LEADER_A", 8), 0x201: ("LEADER_B", 8),
-                    0x300: ("CTRL_STATUS", 8), 0x301: ("CTRL_DIAG", 8)}
+                    0x300: ("CTRL_STATUS", 8), 0x301: ("CTRL_DIAG", 8), 0x302: ("OPERATOR_CMD", 4)}
         expected.update({0x180 + i: ("DRIVE_FB_%d" % i, 5) for i in range(1, 7)})
         self.assertEqual({i: (m.name, m.dlc) for i, m in self.db.items()}, expected)
 
@@ -137,7 +138,7 @@ class DbcTest(unittest.TestCase):
                 self.assertEqual(used, (1 << (8 * m.dlc)) - 1, "%s page %s leaves bits undefined" % (m.name, page))
         diag = self.db[0x301]
         self.assertTrue(diag.multiplexor() is not None and diag.multiplexor().start == 12)
-        self.assertEqual(sorted({s.mux_value for s in diag.signals if s.mux_value is not None}), [0, 1, 2, 3])
+        self.assertEqual(sorted({s.mux_value for s in diag.signals if s.mux_value is not None}), [0, 1, 2, 3, 4, 5, 6])
 
 
 class DecodeLogTest(unittest.TestCase):
@@ -167,7 +168,7 @@ class DecodeLogTest(unittest.TestCase):
         proc, rows = self.run_tool(text, "--fail-on-errors")
         self.assertEqual(proc.returncode, 0, proc.stderr)
         summary = json.loads(proc.stdout)
-        for name in ("SYNC", "CMD_A", "DRIVE_FB_3", "LEADER_A", "LEADER_B", "CTRL_STATUS", "CTRL_DIAG"):
+        for name in ("SYNC", "CMD_A", "DRIVE_FB_3", "LEADER_A", "LEADER_B", "CTRL_STATUS", "CTRL_DIAG", "OPERATOR_CMD"):
             self.assertEqual(summary["messages"][name]["accepted"], 1, name)
         values = {(r["message"], r["signal"]): r for r in rows}
 
@@ -176,6 +177,7 @@ class DecodeLogTest(unittest.TestCase):
 
         self.assertEqual(val("SYNC", "CycleIndex"), 0x1234)
         self.assertEqual(val("SYNC", "AliveCounter"), 5)
+        self.assertEqual(val("SYNC", "DriveFaultReset"), 1)
         self.assertEqual(values[("SYNC", "ControllerState")]["value"], "1")
         self.assertAlmostEqual(val("CMD_A", "Increment_J1"), 0.13, places=12)
         self.assertAlmostEqual(val("CMD_A", "Increment_J2"), -0.13, places=12)
@@ -190,9 +192,14 @@ class DecodeLogTest(unittest.TestCase):
         self.assertAlmostEqual(val("LEADER_A", "LeaderY"), -0.5, places=9)
         self.assertAlmostEqual(val("LEADER_B", "LeaderZ"), 2.0, places=9)
         self.assertAlmostEqual(val("LEADER_B", "SampleAge"), 0.012, places=9)
-        self.assertEqual(val("CTRL_STATUS", "DeadlineOverruns"), 300)
+        self.assertEqual(val("CTRL_STATUS", "FaultCode"), 0x11)
+        self.assertEqual(val("CTRL_STATUS", "LastFault"), 7)
+        self.assertEqual(val("CTRL_STATUS", "FaultCount"), 255)
+        self.assertEqual(val("CTRL_STATUS", "AutoRecovery"), 0)
+        self.assertEqual(val("CTRL_STATUS", "AwaitingAck"), 1)
         self.assertAlmostEqual(val("CTRL_STATUS", "CycleTimeHwm"), 0.001234, places=12)
-        self.assertAlmostEqual(val("CTRL_STATUS", "StepTimeHwm"), 0.00025, places=12)
+        self.assertEqual(val("OPERATOR_CMD", "Action"), 1)
+        self.assertEqual(val("OPERATOR_CMD", "AliveCounter"), 3)
         # Multiplexed: only page 1's signals appear.
         self.assertEqual(val("CTRL_DIAG", "CounterRepeated"), 1)
         self.assertEqual(val("CTRL_DIAG", "RejectedOutOfRange"), 65535)
@@ -220,7 +227,7 @@ class DecodeLogTest(unittest.TestCase):
         frames.append((101.0025, *old_feedback(4, 1, 5, status=2, fault=3)))  # old DLC 6 layout
         frames.append((101.003, *feedback(6, 0, 7000001)))                     # position > 7 rad
         frames.append((101.004, *feedback(6, 1, -7000001, state=15)))          # position < -7 rad
-        frames.append((101.005, 0x301, seal(0x301, [0, 4 << 4, 0, 0, 0, 0, 0, 0])))   # diag page 4
+        frames.append((101.005, 0x301, seal(0x301, [0, 7 << 4, 0, 0, 0, 0, 0, 0])))   # diag page 7
         frames.append((101.006, 0x201, seal(0x201, [0, 0, 0, 0, 0, 0, 0, 1])))        # reserved bit
         frames.append((101.007, 0x187, seal(0x187, [0, 0, 0, 0, 0, 0])))              # unknown id
         frames.sort(key=lambda f: f[0])
