@@ -1,6 +1,7 @@
 // Redundancy resolution, limits and the randomized invariants of the step.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <Eigen/LU>
 #include <cmath>
 #include <cstdio>
@@ -359,4 +360,326 @@ TEST_CASE("bad controller parameters are refused", "[controller]") {
     p = ControllerParams{};
     p.geometry.min_distance = 0;
     CHECK(c.configure(m, p) == ParamError::BadGeometry);
+    p = ControllerParams{};
+    p.geometry.escape_rho = 0.0;
+    CHECK(c.configure(m, p) == ParamError::BadGeometry);
+    p.geometry.escape_rho = 0.6;
+    CHECK(c.configure(m, p) == ParamError::BadGeometry);
+    p.geometry.escape_rho = 0.5;
+    CHECK(c.configure(m, p) == ParamError::Ok);
+}
+
+// ---------------------------------------------------------------- the escape
+namespace {
+
+/// A start pose from which the camera can turn 180 deg in every direction
+/// without a joint reaching its avoidance band first (from some poses the
+/// KR16's A5 range ends the turn in one direction: a joint-limit minimum of the
+/// law, not the projection point; e.g. q = (0.2, -1.3, 1.1, 0.5, 0.9, 0.4)).
+VecJ escape_pose() {
+    VecJ q;
+    q << 0.0, -1.0, 0.3, 0.0, -0.8, 0.0;
+    return q;
+}
+
+/// A static point 1.5 m from the lens, short_deg short of exactly opposite the
+/// view direction, at azimuth az about the view axis (from the camera's x).
+Target opposite_target(const Kinematics& k, double short_deg, double az) {
+    const double a = kPi - short_deg * kPi / 180.0;
+    Target t;
+    t.p = k.x + 1.5 * (std::cos(a) * k.R.col(2) + std::sin(a) * (std::cos(az) * k.R.col(0) + std::sin(az) * k.R.col(1)));
+    return t;
+}
+
+struct Run {
+    double settle_s = -1.0;  ///< from then on the error stays below 0.5 deg (-1: not within the run)
+    double final_deg = 180.0;
+    std::uint16_t first_flags = 0;
+};
+
+/// The production path closed loop from rest: Controller::step, the commanded
+/// q integrated (q += dq), dq_prev and (feed_residue) the residue fed back;
+/// every step's invariants checked.
+Run run_fast_path(const Controller& c, const VecJ& q0, const Target& t, int steps, bool feed_residue) {
+    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    const double qu = c.params().increment_quantum;
+    StepInput in;
+    in.q = q0;
+    in.target = t;
+    StepOutput out;
+    Run r;
+    for (int n = 0; n < steps; ++n) {
+        c.step(in, out);
+        if (n == 0) r.first_flags = out.flags;
+        REQUIRE(out.dq.allFinite());
+        for (int i = 0; i < kJoints; ++i) {
+            REQUIRE(std::abs(out.dq[i]) <= dqm[i]);
+            REQUIRE(std::abs(out.dq[i] - in.dq_prev[i]) <= ddqm[i]);
+            REQUIRE(in.q[i] + out.dq[i] <= c.soft_max()[i]);
+            REQUIRE(in.q[i] + out.dq[i] >= c.soft_min()[i]);
+            REQUIRE(std::abs(out.residue[i]) < qu);
+        }
+        in.q += out.dq;
+        in.dq_prev = out.dq;
+        if (feed_residue) in.residue = out.residue;
+        Kinematics k;
+        forward_kinematics(c.model(), in.q, k);
+        r.final_deg = view_error(k, t) * 180.0 / kPi;
+        if (r.final_deg < 0.5) {
+            if (r.settle_s < 0.0) r.settle_s = (n + 1) * c.params().cycle_s;
+        } else {
+            r.settle_s = -1.0;
+        }
+    }
+    return r;
+}
+
+}  // namespace
+
+TEST_CASE("fast path: a static target exactly opposite the view is left and reached within 5 s", "[controller][escape]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);  // default parameters
+    const VecJ q0 = escape_pose();
+    Kinematics k;
+    forward_kinematics(m, q0, k);
+    const int steps = static_cast<int>(5.0 / c.params().cycle_s);  // 5 s
+    for (int variant = 0; variant < 3; ++variant) {
+        // 0: point target, residue fed back; 1: point, no residue (residue_in = 0
+        // every cycle); 2: a direction target (eq. 25) exactly opposite
+        Target t = opposite_target(k, 0.0, 0.0);
+        if (variant == 2) {
+            t.direction = true;
+            t.p = -k.R.col(2);
+        }
+        // the premise: (y1, y2) is zero to rounding, the exact projection point
+        const Vec3 d = t.direction ? t.p : Vec3((t.p - k.x).normalized());
+        const Vec3 y = k.R.transpose() * d;
+        REQUIRE(std::hypot(y.x(), y.y()) < kEscapeExactRho);
+        REQUIRE(y.z() < 0.0);
+        const Run r = run_fast_path(c, q0, t, steps, variant != 1);
+        std::printf("escape: exactly opposite (%s): below 0.5 deg from %.3f s, %.4f deg at 5 s\n",
+                    variant == 0 ? "point, residue fed back" : variant == 1 ? "point, no residue" : "direction",
+                    r.settle_s, r.final_deg);
+        CAPTURE(variant);
+        CHECK((r.first_flags & kFlagEscaped) != 0);
+        CHECK((r.first_flags & (kFlagTaskUndefined | kFlagInputInvalid)) == 0);
+        CHECK(r.settle_s > 0.0);
+        CHECK(r.settle_s <= 5.0);
+        CHECK(r.final_deg < 0.5);
+    }
+}
+
+TEST_CASE("fast path: static targets within 1 deg of opposite are reached within 5 s", "[controller][escape]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const VecJ q0 = escape_pose();
+    Kinematics k;
+    forward_kinematics(m, q0, k);
+    const int steps = static_cast<int>(5.0 / c.params().cycle_s);
+    double worst = 0.0;
+    for (double short_deg : {0.05, 0.3, 1.0}) {
+        for (int a = 0; a < 8; ++a) {
+            const double az = 0.3 + a * kPi / 4.0;
+            const Target t = opposite_target(k, short_deg, az);
+            const Run r = run_fast_path(c, q0, t, steps, true);
+            std::printf("escape: %.2f deg short, azimuth %.2f rad: below 0.5 deg from %.3f s, %.4f deg at 5 s\n",
+                        short_deg, az, r.settle_s, r.final_deg);
+            CAPTURE(short_deg, az);
+            CHECK((r.first_flags & kFlagEscaped) != 0);  // inside the escape region
+            CHECK(r.settle_s > 0.0);
+            CHECK(r.settle_s <= 5.0);
+            CHECK(r.final_deg < 0.5);
+            worst = std::max(worst, r.settle_s);
+        }
+    }
+    std::printf("escape: slowest %.3f s\n", worst);
+}
+
+// ---------------------------------------------------------------- the residue
+TEST_CASE("the quantiser's residue: the sent increments sum to the limited ones within one quantum",
+          "[controller][limits][residue]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const double qu = c.params().increment_quantum;
+    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    const VecJ mid = (c.soft_min() + c.soft_max()) * 0.5;
+    const unsigned seed = 31337u;
+    std::printf("residue seed %u\n", seed);
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0), u01(0.0, 1.0);
+    VecJ q = mid, dq_prev = VecJ::Zero(), residue = VecJ::Zero();
+    VecJ sum_sent = VecJ::Zero(), sum_limited = VecJ::Zero(), worst = VecJ::Zero(), excursion = VecJ::Zero();
+    long rounded_outward = 0, speed_scaled = 0, accel_limited = 0, slow = 0, box_clamped = 0;
+    VecJ des = VecJ::Zero();
+    int hold = 0;
+    for (int n = 0; n < 20000; ++n) {
+        // desired increments of every size, 1e-7 to 3 times the speed limit
+        // (log-uniform), each held for 1 to 60 cycles (so that the joints speed
+        // up, brake and reverse at the acceleration limit), toward mid-range
+        // where a joint is more than 0.1 rad off it, so that the braking bounds
+        // stay out of it
+        if (hold-- <= 0) {
+            hold = static_cast<int>(1 + 59 * u01(rng));
+            for (int i = 0; i < kJoints; ++i) {
+                des[i] = std::pow(10.0, -7.0 + 7.5 * u01(rng)) * dqm[i] * u(rng);
+                if (std::abs(q[i] - mid[i]) > 0.1) des[i] = -std::copysign(std::abs(des[i]), q[i] - mid[i]);
+            }
+        }
+        std::uint16_t f = 0;
+        const VecJ r_in = residue;
+        VecJ limited;
+        const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, &residue, &limited);
+        if (f & kFlagSpeedScaled) ++speed_scaled;
+        if (f & kFlagAccelLimited) ++accel_limited;
+        if (f & kFlagPositionLimited) ++box_clamped;  // (the per-joint clamp; rounding at the box's edges)
+        for (int i = 0; i < kJoints; ++i) {
+            const double k = dq[i] / qu;
+            REQUIRE(std::abs(k - std::round(k)) < 1e-6);  // whole quanta
+            REQUIRE(std::abs(dq[i]) <= dqm[i]);
+            REQUIRE(std::abs(dq[i] - dq_prev[i]) <= ddqm[i]);
+            REQUIRE(q[i] + dq[i] <= c.soft_max()[i]);
+            REQUIRE(q[i] + dq[i] >= c.soft_min()[i]);
+            REQUIRE(std::abs(residue[i]) < qu);
+            REQUIRE(std::abs(limited[i] + r_in[i] - dq[i] - residue[i]) < 1e-12 * qu + 1e-18);
+            // not toward zero: the residue pushed beyond a bound, rounded inward the other way
+            if (dq[i] != std::trunc((limited[i] + r_in[i]) / qu) * qu) ++rounded_outward;
+            if (limited[i] != 0.0 && std::abs(limited[i]) < qu) ++slow;
+            sum_sent[i] += dq[i];
+            sum_limited[i] += limited[i];
+            worst[i] = std::max(worst[i], std::abs(sum_sent[i] - sum_limited[i]));
+            excursion[i] = std::max(excursion[i], std::abs(q[i] - mid[i]));
+            REQUIRE(std::abs(sum_sent[i] - sum_limited[i]) <= qu * (1.0 + 1e-6));
+        }
+        q += dq;
+        dq_prev = dq;
+    }
+    std::printf("residue: 20000 steps, |sum sent - sum limited| max %.3g quanta, %ld speed-scaled, %ld accel-limited, "
+                "%ld box-clamped, %ld joint-steps slower than 1 quantum, %ld rounded away from trunc, max |q - mid| %.3f rad\n",
+                worst.maxCoeff() / qu, speed_scaled, accel_limited, box_clamped, slow, rounded_outward,
+                excursion.maxCoeff());
+    CHECK(speed_scaled > 1000);  // the limits were active
+    CHECK(accel_limited > 1000);
+    CHECK(slow > 1000);
+    // fed back from zero, the residue has the sign of the motion that left it,
+    // and truncation toward zero never leaves the box: the sent increment is
+    // trunc(limited + residue_in) throughout
+    CHECK(rounded_outward == 0);
+}
+
+TEST_CASE("the quantiser's residue keeps every bound at the soft limits", "[controller][limits][residue]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const double qu = c.params().increment_quantum;
+    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    const unsigned seed = 4711u;
+    std::printf("residue at the limits seed %u\n", seed);
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0), u01(0.0, 1.0);
+    long limited_steps = 0, rounded_inward = 0;
+    for (int episode = 0; episode < 200; ++episode) {
+        // from rest anywhere, driven toward a random side at up to 3x the speed
+        // limit, so that the braking bounds bind and the joints stop at their limits
+        // every fifth cycle an arbitrary residue_in in (-quantum, quantum) (not
+        // one a previous step left: the input is not trusted)
+        VecJ q = random_q_soft(c, rng), dq_prev = VecJ::Zero(), residue = VecJ::Zero(), dir;
+        for (int i = 0; i < kJoints; ++i) dir[i] = u(rng) < 0.0 ? -1.0 : 1.0;
+        for (int n = 0; n < 400; ++n) {
+            VecJ des;
+            for (int i = 0; i < kJoints; ++i) des[i] = dir[i] * 3.0 * dqm[i] * u01(rng) + 0.5 * qu * u(rng);
+            if (n % 5 == 4)
+                for (int i = 0; i < kJoints; ++i) residue[i] = 0.999 * qu * u(rng);
+            const VecJ r_in = residue;
+            std::uint16_t f = 0;
+            VecJ limited;
+            const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, &residue, &limited);
+            if (f & kFlagPositionLimited) ++limited_steps;
+            for (int i = 0; i < kJoints; ++i) {
+                if (dq[i] != std::trunc((limited[i] + r_in[i]) / qu) * qu) ++rounded_inward;
+                const double k = dq[i] / qu;
+                REQUIRE(std::abs(k - std::round(k)) < 1e-6);
+                REQUIRE(std::abs(dq[i]) <= dqm[i]);
+                REQUIRE(std::abs(dq[i] - dq_prev[i]) <= ddqm[i]);
+                REQUIRE(q[i] + dq[i] <= c.soft_max()[i]);
+                REQUIRE(q[i] + dq[i] >= c.soft_min()[i]);
+                REQUIRE(std::abs(residue[i]) < qu);
+            }
+            q += dq;
+            dq_prev = dq;
+        }
+    }
+    std::printf("residue at the limits: %ld position-limited steps, %ld increments rounded away from trunc into the box\n",
+                limited_steps, rounded_inward);
+    CHECK(limited_steps > 10000);
+    CHECK(rounded_inward > 0);  // the arbitrary residues did reach across the box's edges
+}
+
+TEST_CASE("a motion slower than one quantum per cycle still moves", "[controller][limits][residue]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const double qu = c.params().increment_quantum;
+    VecJ q = (c.soft_min() + c.soft_max()) * 0.5, dq_prev = VecJ::Zero(), residue = VecJ::Zero();
+    const VecJ q0 = q;
+    VecJ des;
+    des << 0.3, -0.3, 0.07, -0.07, 0.999, -0.5;
+    des *= qu;  // every joint below one quantum per cycle
+    for (int n = 0; n < 1000; ++n) {
+        std::uint16_t f = 0;
+        const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, &residue);
+        for (int i = 0; i < kJoints; ++i) REQUIRE(std::abs(dq[i]) <= qu);
+        q += dq;
+        dq_prev = dq;
+    }
+    for (int i = 0; i < kJoints; ++i) {
+        CAPTURE(i);
+        CHECK(std::abs((q[i] - q0[i]) - 1000.0 * des[i]) <= qu * (1.0 + 1e-9));
+    }
+    // without the residue (plain truncation toward zero) none of it moves
+    q = q0;
+    dq_prev = VecJ::Zero();
+    for (int n = 0; n < 1000; ++n) {
+        std::uint16_t f = 0;
+        const VecJ dq = c.limit(q, dq_prev, des, f);
+        q += dq;
+        dq_prev = dq;
+    }
+    CHECK(q == q0);
+}
+
+TEST_CASE("step: the residue is carried and non-finite residues are refused", "[controller][residue]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const double qu = c.params().increment_quantum;
+    VecJ q;
+    q << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    Kinematics k;
+    forward_kinematics(m, q, k);
+    StepInput in;
+    in.q = q;
+    in.target.p = k.x + 1.5 * k.R.col(2);  // on the view axis: the law asks for (almost) nothing
+    in.residue = VecJ::Constant(0.75 * qu);
+    StepOutput out;
+    c.step(in, out);
+    for (int i = 0; i < kJoints; ++i) {
+        CHECK(std::abs(out.residue[i]) < qu);
+        // limited + residue_in = dq + residue_out, with |limited| tiny here
+        CHECK(std::abs(out.dq[i] + out.residue[i] - 0.75 * qu) < 0.01 * qu);
+    }
+    in.residue[3] = std::nan("");
+    c.step(in, out);
+    CHECK((out.flags & kFlagInputInvalid) != 0);
+    CHECK(out.dq.allFinite());
+    CHECK(out.residue == VecJ::Zero());
+    // a residue beyond one quantum (not from a previous step) is clamped: every bound holds
+    in.residue = VecJ::Constant(1.0);
+    c.step(in, out);
+    for (int i = 0; i < kJoints; ++i) {
+        CHECK(std::abs(out.dq[i]) <= c.max_increment_change()[i]);
+        CHECK(std::abs(out.residue[i]) < qu);
+    }
 }

@@ -18,6 +18,11 @@ struct LimitBounds {
     const double* q_hi;
     double quantum;
     double inv_quantum;  ///< 1 / quantum (0 if quantum = 0)
+    /// quantum less a rounding margin: the residue's bound and how far a sent
+    /// increment may lie outside the limiter's speed and acceleration box (whose
+    /// bounds are one quantum tighter than the true ones), so that the sent
+    /// increment stays strictly inside the true bounds whatever their rounding
+    double widen;
     /// every joint's soft range exceeds twice its free distance, so at most the
     /// nearer soft limit's braking bound can be below the speed box
     bool one_side;
@@ -207,10 +212,16 @@ struct JointBox {
     d2 dp[3];  ///< dq_prev
     d2 lo[3];
     d2 hi[3];
+    /// the bounds of the sent (quantised) increment: the speed and acceleration
+    /// bounds widened by L.widen back to (just inside) the true ones, the
+    /// braking bounds as they are
+    d2 los[3];
+    d2 his[3];
 };
 
 inline void joint_box(const LimitBounds& L, const double* q, const double* dq_prev, JointBox& B) {
     const d2 lift = splat(1e300);
+    const d2 w = splat(L.widen);
     for (int j = 0; j < 3; ++j) {
         const d2 dp = load2(dq_prev + 2 * j);
         const d2 dd = load2(L.ddq_max + 2 * j);
@@ -219,6 +230,8 @@ inline void joint_box(const LimitBounds& L, const double* q, const double* dq_pr
         const d2 qv = load2(q + 2 * j);
         d2 hi = min2(dm, dp + dd);
         d2 lo = max2(-dm, dp - dd);
+        d2 his = hi + w;
+        d2 los = lo - w;
         const d2 d_hi = load2(L.q_hi + 2 * j) - qv;
         const d2 d_lo = qv - load2(L.q_lo + 2 * j);
         // braking bound max(sqrt(2 dd D) - dd, 0) toward a limit at distance D,
@@ -234,19 +247,29 @@ inline void joint_box(const LimitBounds& L, const double* q, const double* dq_pr
             // the bound where that limit is the nearer one, lifted on the other side
             // (bound + 1e300 is 1e300 to rounding, as above)
             const d2 bound = max2(b, splat(0.0)) + far;
-            hi = min2(hi, bound + reinterpret_cast<d2>(~hi_near & reinterpret_cast<i2>(lift)));
-            lo = max2(lo, -(bound + reinterpret_cast<d2>(hi_near & reinterpret_cast<i2>(lift))));
+            const d2 bh = bound + reinterpret_cast<d2>(~hi_near & reinterpret_cast<i2>(lift));
+            const d2 bl = -(bound + reinterpret_cast<d2>(hi_near & reinterpret_cast<i2>(lift)));
+            hi = min2(hi, bh);
+            lo = max2(lo, bl);
+            his = min2(his, bh);
+            los = max2(los, bl);
         } else {
             const d2 b_hi = fastmath::sqrt2(2.0 * dd * max2(d_hi, splat(0.0))) - dd;
             const d2 b_lo = fastmath::sqrt2(2.0 * dd * max2(d_lo, splat(0.0))) - dd;
             const d2 far_hi = reinterpret_cast<d2>(~(d_hi < fd) & reinterpret_cast<i2>(lift));
             const d2 far_lo = reinterpret_cast<d2>(~(d_lo < fd) & reinterpret_cast<i2>(lift));
-            hi = min2(hi, max2(b_hi, splat(0.0)) + far_hi);
-            lo = max2(lo, -(max2(b_lo, splat(0.0)) + far_lo));
+            const d2 bh = max2(b_hi, splat(0.0)) + far_hi;
+            const d2 bl = -(max2(b_lo, splat(0.0)) + far_lo);
+            hi = min2(hi, bh);
+            lo = max2(lo, bl);
+            his = min2(his, bh);
+            los = max2(los, bl);
         }
         B.dp[j] = dp;
         B.lo[j] = lo;
         B.hi[j] = hi;
+        B.los[j] = los;
+        B.his[j] = his;
     }
 }
 
@@ -257,8 +280,11 @@ inline void joint_box(const LimitBounds& L, const double* q, const double* dq_pr
 /// scarcest resource (each operation blocks it for several cycles): the scale
 /// factors are found with products by the bounds' reciprocals and one division
 /// for both, and each joint takes one square root, for its nearer soft limit.
-inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* dq_des, double* dq_out,
-                        std::uint16_t& flags, double& speed_scale) {
+/// res_in / res_out: the quantiser's residue (controller.hpp, StepInput);
+/// limited (may be nullptr): the increment before quantisation.
+inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* dq_des, const double* res_in,
+                        double* dq_out, double* res_out, double* limited, std::uint16_t& flags,
+                        double& speed_scale) {
     d2 des[3];
     for (int j = 0; j < 3; ++j) des[j] = load2(dq_des + 2 * j);
     // 1. speed: s = 1 / max(1, m_s), m_s = max_i |des_i| / dq_max_i: one factor
@@ -310,19 +336,48 @@ inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* d
         vmax = max2(vmax, abs2(v[j]));
     }
     flags = flag_if(flags, (clamped[0] | clamped[1]) != 0, kFlagPositionLimited);
-    // 4. quantise toward zero, trunc(v / quantum) quantum, with the reciprocal:
-    //    where v / quantum is within rounding of a whole number the product may
-    //    round up to it, so |result| may exceed |v| by that rounding (~1e-16 |v|);
-    //    the bounds above are one quantum tighter than the true ones, so no true
-    //    bound is crossed.
-    // |v| / quantum < 2^31: truncate two at a time through int32 (exact)
-    if (L.quantum > 0.0 && maxd(vmax[0], vmax[1]) < 2147483647.0 * L.quantum) {
-        for (int j = 0; j < 3; ++j)
-            store2(dq_out + 2 * j, fastmath::trunc2_i32(v[j] * L.inv_quantum) * L.quantum);
+    if (limited)
+        for (int j = 0; j < 3; ++j) store2(limited + 2 * j, v[j]);
+    // 4. quantise with the residue: x = v + r (r clamped to |r| <= widen), the
+    //    sent increment t = trunc(x / quantum) quantum (toward zero, with the
+    //    reciprocal: where x / quantum is within rounding of a whole number the
+    //    product may round up to it), moved by one quantum toward the inside
+    //    where it lies beyond a bound of the sent increment (his/los: the
+    //    limiter's bounds, one quantum tighter than the true ones, widened back
+    //    for speed and acceleration; the braking bound as it is).  x lies within
+    //    one quantum of [lo, hi] and t within one quantum of x, so one step
+    //    suffices: t is inside [los, his] and |x - t| < quantum, except where the
+    //    braking bound is what binds (then |x - t| < 2 quantum); the residue
+    //    x - t is clamped to |r| <= widen (motion toward a soft limit beyond one
+    //    quantum is not owed).  Without a residue (r = 0), t = trunc(v): the
+    //    quantisation toward zero of before.
+    // |x| / quantum < 2^31: truncate two at a time through int32 (exact)
+    const d2 wv = splat(L.widen);
+    if (L.quantum > 0.0 && maxd(vmax[0], vmax[1]) < 2147483000.0 * L.quantum) {
+        const d2 qv = splat(L.quantum);
+        for (int j = 0; j < 3; ++j) {
+            const d2 x = v[j] + max2(min2(load2(res_in + 2 * j), wv), -wv);
+            d2 t = fastmath::trunc2_i32(x * L.inv_quantum) * qv;
+            t -= reinterpret_cast<d2>((t > B.his[j]) & reinterpret_cast<i2>(qv));
+            t += reinterpret_cast<d2>((t < B.los[j]) & reinterpret_cast<i2>(qv));
+            store2(dq_out + 2 * j, t);
+            store2(res_out + 2 * j, max2(min2(x - t, wv), -wv));
+        }
     } else {
-        for (int j = 0; j < 3; ++j) store2(dq_out + 2 * j, v[j]);
-        if (L.quantum > 0.0)
-            for (int i = 0; i < kJoints; ++i) dq_out[i] = trunc_to(dq_out[i], L.inv_quantum, L.quantum);
+        for (int j = 0; j < 3; ++j) {
+            for (int k = 0; k < 2; ++k) {
+                const int i = 2 * j + k;
+                const double x = v[j][k] + maxd(mind(res_in[i], L.widen), -L.widen);
+                double t = x;
+                if (L.quantum > 0.0) {
+                    t = trunc_to(x, L.inv_quantum, L.quantum);
+                    if (t > B.his[j][k]) t -= L.quantum;
+                    if (t < B.los[j][k]) t += L.quantum;
+                }
+                dq_out[i] = t;
+                res_out[i] = maxd(mind(x - t, L.widen), -L.widen);
+            }
+        }
     }
 }
 
@@ -338,7 +393,7 @@ const char* to_string(ParamError e) {
         case ParamError::BadNullspace: return "nullspace gain must be >= 0 and limit band > 0";
         case ParamError::BadMargin: return "limit margin must be >= 0 and leave room between the soft limits";
         case ParamError::BadQuantum: return "increment quantum must be >= 0 and below a quarter of a_max T^2";
-        case ParamError::BadGeometry: return "min distance must be > 0 and escape rho in (0, 1e-3]";
+        case ParamError::BadGeometry: return "min distance must be > 0 and escape rho in (0, 0.5]";
         case ParamError::BadTaskDecel: return "task deceleration must be >= 0";
     }
     return "unknown";
@@ -357,7 +412,7 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
     if (!(p.task_decel >= 0.0)) return ParamError::BadTaskDecel;
     if (!(p.damping_sigma >= 0.0) || !(p.damping_max >= 0.0)) return ParamError::BadDamping;
     if (!(p.nullspace_gain >= 0.0) || !(p.limit_band > 0.0)) return ParamError::BadNullspace;
-    if (!(p.geometry.min_distance > 0.0) || !(p.geometry.escape_rho > 0.0 && p.geometry.escape_rho <= 1e-3))
+    if (!(p.geometry.min_distance > 0.0) || !(p.geometry.escape_rho > 0.0 && p.geometry.escape_rho <= 0.5))
         return ParamError::BadGeometry;
     const double T = p.cycle_s;
     bool one_side = true;
@@ -385,6 +440,8 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
     }
     one_side_ = one_side;
     inv_quantum_ = p.increment_quantum > 0.0 ? 1.0 / p.increment_quantum : 0.0;
+    // (the bounds are ~1e-2 rad: 1e-9 of a quantum is far above their rounding)
+    quantum_w_ = p.increment_quantum * (1.0 - 1e-9);
     bool any_rot = false;
     for (int i = 0; i < kJoints; ++i) any_rot |= model.has_rot[i];
     zyyxyx_ = !any_rot && __builtin_memcmp(model.axis, kAxesZYYXYX, sizeof kAxesZYYXYX) == 0;
@@ -452,23 +509,27 @@ VecJ Controller::resolve(const Mat2J& Jt, const Vec2& r, const VecJ& q, std::uin
 
 detail::LimitBounds Controller::limit_bounds() const {
     return {dq_max_.data(), ddq_max_.data(), inv_dq_max_.data(), inv_ddq_max_.data(), free_dist_.data(),
-            q_lo_.data(),   q_hi_.data(),    params_.increment_quantum, inv_quantum_,  one_side_};
+            q_lo_.data(),   q_hi_.data(),    params_.increment_quantum, inv_quantum_,  quantum_w_,
+            one_side_};
 }
 
 VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
-                       double* speed_scale) const {
+                       double* speed_scale, VecJ* residue, VecJ* limited) const {
     // 1. speed: one factor for the whole vector, so the direction is kept
     // 2. acceleration: one factor for the change of increment
     // 3. per joint: the intersection of the speed box, the acceleration box
     //    around dq_prev and the braking bounds that keep the joint able to stop
     //    inside its soft limits at a_max (recursively feasible; docs/controller.md),
-    //    then quantisation toward zero.  limit_pairs() above does all three.
-    VecJ dq;
+    //    then quantisation with the residue.  limit_pairs() above does all four.
+    VecJ dq, r_out;
+    const VecJ r_in = residue ? *residue : VecJ::Zero();
     double s = 1.0;
     const LimitBounds L = limit_bounds();
     JointBox B;
     joint_box(L, q.data(), dq_prev.data(), B);
-    limit_pairs(L, B, dq_des.data(), dq.data(), flags, s);
+    limit_pairs(L, B, dq_des.data(), r_in.data(), dq.data(), r_out.data(), limited ? limited->data() : nullptr, flags,
+                s);
+    if (residue) *residue = r_out;
     if (speed_scale) *speed_scale = s;
     return dq;
 }
@@ -486,16 +547,18 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     out.qdot = VecJ::Zero();
     out.speed_scale = 1.0;
     // every input finite: x * 0 is NaN exactly for x = +-inf and NaN, so one
-    // sum tests all 18 values without a branch per value
+    // sum tests all 24 values without a branch per value
     // (summed first: a sum overflowing to inf, |values| ~ 1e308, counts as invalid too)
     d2 fin = load2(in.target.p.data()) + load2(in.target.v.data()) + d2{in.target.p.z(), in.target.v.z()};
-    for (int j = 0; j < 3; ++j) fin += load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j);
+    for (int j = 0; j < 3; ++j)
+        fin += load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j) + load2(in.residue.data() + 2 * j);
     fin *= 0.0;
     if (!configured_ || !(fin[0] + fin[1] == 0.0)) {
         out.flags |= kFlagInputInvalid;
         const VecJ q = in.q.allFinite() ? in.q : VecJ((q_lo_ + q_hi_) * 0.5);
         const VecJ dp = in.dq_prev.allFinite() ? in.dq_prev : VecJ::Zero();
         out.dq = stop_increment(q, dp, &out.flags);
+        out.residue = VecJ::Zero();
         return;
     }
     if (params_.task != TaskKind::Stereographic) {
@@ -507,16 +570,18 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         if (!e.defined || !e.Jt.allFinite() || !e.psi.allFinite() || !e.P.allFinite()) {
             out.flags |= kFlagTaskUndefined;
             out.dq = stop_increment(in.q, in.dq_prev, &out.flags);
+            out.residue = VecJ::Zero();
             return;
         }
         if (e.escaped) out.flags |= kFlagEscaped;
-        out.psi = e.psi;
-        out.qdot = resolve(e.Jt, -params_.kp * e.psi - e.P, in.q, out.flags);
+        out.psi = e.escape_gain * e.psi;
+        out.qdot = resolve(e.Jt, -params_.kp * out.psi - e.P, in.q, out.flags);
         if (!out.qdot.allFinite()) {
             out.qdot = VecJ::Zero();
             out.flags |= kFlagTaskUndefined;
         }
-        out.dq = limit(in.q, in.dq_prev, out.qdot * params_.cycle_s, out.flags, &out.speed_scale);
+        out.residue = in.residue;
+        out.dq = limit(in.q, in.dq_prev, out.qdot * params_.cycle_s, out.flags, &out.speed_scale, &out.residue);
         return;
     }
 
@@ -562,6 +627,7 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         if (!(n > 0.5)) {
             out.flags |= kFlagTaskUndefined;
             out.dq = stop_increment(in.q, in.dq_prev, &out.flags);
+            out.residue = VecJ::Zero();
             return;
         }
         const d2 k = {1.0 / n, 1.0};
@@ -604,6 +670,7 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         if (!(n >= params_.geometry.min_distance)) {
             out.flags |= kFlagTaskUndefined;
             out.dq = stop_increment(in.q, in.dq_prev, &out.flags);
+            out.residue = VecJ::Zero();
             return;
         }
         kd = 1.0 / n;
@@ -616,17 +683,30 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     double y0 = zx * ky, y1 = zy * ky, y2 = zz * ky;
     double rho2 = y0 * y0 + y1 * y1;
     double hx = zx, hy = zy;  // y_k^2 a = hk^2 h
+    // escape region (task.hpp, TaskGeometry::escape_rho): behind the camera
+    // within escape_rho of the projection point the law's task value (p0, p1)
+    // is raised to length escape_rho in the direction of (y0, y1); at the
+    // projection point itself (no direction) y is the escape direction
     const double er = params_.geometry.escape_rho;
+    double p0 = y0, p1 = y1;
     // nested so that the first test, almost never true, is the only branch the
     // usual step sees (the side of the target, zz < 0, varies from step to step)
     if (rho2 < er * er && zz < 0.0) {
-        y0 = er;
-        y1 = 0.0;
-        y2 = -std::sqrt(1.0 - er * er);
-        rho2 = er * er;
-        hx = y0;
-        hy = y1;
-        h = (1.0 - y2) / rho2;
+        if (rho2 < kEscapeExactRho * kEscapeExactRho) {
+            y0 = er;
+            y1 = 0.0;
+            y2 = -std::sqrt(1.0 - er * er);
+            rho2 = er * er;
+            hx = y0;
+            hy = y1;
+            h = (1.0 - y2) / rho2;
+            p0 = y0;
+            p1 = y1;
+        } else {
+            const double g = er / std::sqrt(rho2);
+            p0 = y0 * g;
+            p1 = y1 * g;
+        }
         out.flags |= kFlagEscaped;
     }
     const double wk = point ? kd : 1.0;
@@ -634,7 +714,7 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     // tangent basis (eq. 41) in the camera frame
     const double v1x = -1.0 + hx * hx * h, v1y = hx * hy * h, v1z = y0;
     const double v2x = hx * hy * h, v2y = -1.0 + hy * hy * h, v2z = y1;
-    out.psi = Vec2(y0, y1);
+    out.psi = Vec2(p0, p1);
     double kp = params_.kp;
     if (params_.task_decel > 0.0) {
         // chord c = |y - e_z|; K = min(Kp, sqrt(2 decel / c))
@@ -642,8 +722,8 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         const double lim2 = 2.0 * params_.task_decel / std::sqrt(c2);  // K^2 bound (c2 > 0 here or kp*kp wins)
         if (kp * kp > lim2) kp = std::sqrt(lim2);
     }
-    const double r0 = -kp * y0 + (v1x * wx + v1y * wy + v1z * wz);
-    const double r1 = -kp * y1 + (v2x * wx + v2y * wy + v2z * wz);
+    const double r0 = -kp * p0 + (v1x * wx + v1y * wy + v1z * wz);
+    const double r1 = -kp * p1 + (v2x * wx + v2y * wy + v2z * wz);
     // pass 2: lane 0 = a1, lane 1 = a2, from the camera back to the base;
     // column i of J~ / (kd s_i) as the pair (row 0, row 1)
     X = d2{v1x, v2x};
@@ -742,7 +822,7 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         store2(out.qdot.data() + 2 * j, qd[j]);
         store2(des + 2 * j, dd[j]);
     }
-    limit_pairs(L, B, des, out.dq.data(), out.flags, out.speed_scale);
+    limit_pairs(L, B, des, in.residue.data(), out.dq.data(), out.residue.data(), nullptr, out.flags, out.speed_scale);
 }
 
 }  // namespace camtrack

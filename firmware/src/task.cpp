@@ -98,11 +98,18 @@ void evaluate_task(TaskKind kind, const Kinematics& k, const Target& t, const Ta
     switch (kind) {
         case TaskKind::Stereographic: {
             // scaled form: psi~ = [y1, y2]; J~ = (y3+1)/2 dPsi/dy Y = [[1,0,-y1 a],[0,1,-y2 a]] Y
+            // escape region (TaskGeometry::escape_rho): the law's task value is
+            // raised to length escape_rho; at the projection point itself the
+            // escape direction replaces y
             const double rho2 = y.x() * y.x() + y.y() * y.y();
             if (y.z() < 0.0 && rho2 < g.escape_rho * g.escape_rho) {
-                y = Vec3(g.escape_rho, 0.0, -std::sqrt(1.0 - g.escape_rho * g.escape_rho));
+                if (rho2 < kEscapeExactRho * kEscapeExactRho) {
+                    y = Vec3(g.escape_rho, 0.0, -std::sqrt(1.0 - g.escape_rho * g.escape_rho));
+                    out.y = y;
+                } else {
+                    out.escape_gain = g.escape_rho / std::sqrt(rho2);
+                }
                 out.escaped = true;
-                out.y = y;
             }
             const double rr = y.x() * y.x() + y.y() * y.y();
             const double a = (y.z() >= 0.0) ? 1.0 / (1.0 + y.z()) : (1.0 - y.z()) / rr;

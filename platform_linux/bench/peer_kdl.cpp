@@ -143,8 +143,15 @@ struct PeerKdl::Impl {
         const Eigen::MatrixXd Ydq = R.transpose() * Ddq + skew(y) * R.transpose() * Jw;
         const Eigen::Vector3d Ydt = R.transpose() * Ddt;
         // scaled stereographic task with the tangent basis (task.hpp)
+        // escape region (task.hpp): psi raised to length er; at the projection point the escape direction
         const double er = p.geometry.escape_rho;
-        if (y.z() < 0.0 && y.head<2>().squaredNorm() < er * er) y = Eigen::Vector3d(er, 0.0, -std::sqrt(1.0 - er * er));
+        double escape_gain = 1.0;
+        if (y.z() < 0.0 && y.head<2>().squaredNorm() < er * er) {
+            if (y.head<2>().squaredNorm() < kEscapeExactRho * kEscapeExactRho)
+                y = Eigen::Vector3d(er, 0.0, -std::sqrt(1.0 - er * er));
+            else
+                escape_gain = er / y.head<2>().norm();
+        }
         const double rho2 = y.head<2>().squaredNorm();
         const double a = (y.z() >= 0.0) ? 1.0 / (1.0 + y.z()) : (1.0 - y.z()) / rho2;
         const Eigen::Vector3d v1(-1.0 + y.x() * y.x() * a, y.x() * y.y() * a, y.x());
@@ -153,7 +160,7 @@ struct PeerKdl::Impl {
         Jt.row(0) = -(v1.transpose() * Ydq);
         Jt.row(1) = -(v2.transpose() * Ydq);
         const Eigen::Vector2d P(-v1.dot(Ydt), -v2.dot(Ydt));
-        const Eigen::Vector2d psi(y.x(), y.y());
+        const Eigen::Vector2d psi = escape_gain * Eigen::Vector2d(y.x(), y.y());
         // braking-distance bound on the gain (controller.hpp task_decel): K = min(Kp, sqrt(2 decel / |y - e_z|))
         double K = p.kp;
         if (p.task_decel > 0.0) K = std::min(K, std::sqrt(2.0 * p.task_decel / (y - Eigen::Vector3d::UnitZ()).norm()));

@@ -11,8 +11,9 @@
 // The desired increment q' T is then limited: uniform speed scaling (the
 // direction is kept), uniform scaling of the change of increment (acceleration),
 // a braking-distance bound per joint that keeps every joint inside its soft
-// limits with the acceleration it has, and quantisation toward zero to the
-// bus's increment resolution.  See docs/controller.md.
+// limits with the acceleration it has, and quantisation to the bus's increment
+// resolution with the residue carried from cycle to cycle (StepInput::residue).
+// See docs/controller.md.
 #pragma once
 
 #include "camtrack/task.hpp"
@@ -52,7 +53,7 @@ enum class ParamError : std::uint8_t {
     BadNullspace,        ///< nullspace_gain < 0 or limit_band <= 0
     BadMargin,           ///< margin < 0 or leaves no room between the soft limits
     BadQuantum,          ///< quantum < 0, or not small against v_max T and a_max T^2
-    BadGeometry,         ///< min_distance <= 0, escape_rho not in (0, 1e-3]
+    BadGeometry,         ///< min_distance <= 0, escape_rho not in (0, 0.5]
     BadTaskDecel,        ///< task_decel < 0
 };
 const char* to_string(ParamError e);
@@ -60,7 +61,7 @@ const char* to_string(ParamError e);
 /// Status bits of a step.
 enum StepFlags : std::uint16_t {
     kFlagTaskUndefined = 1u << 0,   ///< the task has no value here: the step only decelerates
-    kFlagEscaped = 1u << 1,         ///< exact projection point: escape direction used
+    kFlagEscaped = 1u << 1,         ///< escape region (|y1, y2| < escape_rho behind): task value raised to escape_rho
     kFlagDamped = 1u << 2,          ///< damped least squares active
     kFlagSpeedScaled = 1u << 3,     ///< speed limit scaled the increment
     kFlagAccelLimited = 1u << 4,    ///< acceleration limit scaled the change
@@ -68,14 +69,33 @@ enum StepFlags : std::uint16_t {
     kFlagInputInvalid = 1u << 6,    ///< non-finite input: the step only decelerates
 };
 
+/// The quantiser's residue (increment_quantum > 0).  The limiter's increment
+/// (speed, acceleration, braking bounds applied: the "limited" increment l) is
+/// not a whole number of quanta; the step sends
+///   dq = a whole multiple of the quantum within one quantum of l + residue_in,
+///        toward zero where that is inside every bound (|dq_i| <= v_max,i T,
+///        |dq_i - dq_prev,i| <= a_max,i T^2, the braking bound toward the
+///        soft limits), else the neighbouring multiple that is,
+///   residue_out = l + residue_in - dq,  |residue_out,i| < quantum,
+/// so that, with residue_out fed back as the next residue_in, the sum of the
+/// sent increments stays within one quantum of the sum of the limited ones and
+/// motions slower than one quantum per cycle still move.  Exception: where a
+/// braking bound (a soft limit ahead) is what limits joint i, motion toward
+/// that limit beyond one quantum is not owed: residue_out,i is clamped to
+/// (-quantum, quantum).  residue_in is clamped likewise (any input is safe);
+/// zero (the default) gives plain truncation toward zero, the behaviour
+/// without a residue.  The stop paths (kFlagTaskUndefined, kFlagInputInvalid)
+/// return residue_out = 0.
 struct StepInput {
     VecJ q = VecJ::Zero();        ///< commanded joint position (the integral of all increments)
     VecJ dq_prev = VecJ::Zero();  ///< the previous cycle's increment
     Target target;                ///< with velocity (feedforward) or zero velocity (paper's variant)
+    VecJ residue = VecJ::Zero();  ///< previous StepOutput::residue (limited, not yet sent), |residue_i| < quantum
 };
 
 struct StepOutput {
     VecJ dq = VecJ::Zero();       ///< increment to command this cycle, rad
+    VecJ residue = VecJ::Zero();  ///< limited increment + residue_in - dq: feed back as the next StepInput::residue
     VecJ qdot = VecJ::Zero();     ///< the law's joint velocity before limits, rad/s
     Vec2 psi = Vec2::Zero();      ///< task value as used (scaled form for the default task)
     double speed_scale = 1.0;     ///< factor the speed limit applied (1 = none)
@@ -104,9 +124,12 @@ public:
     /// guarantees as step().  Returns the increment for this cycle.
     VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags = nullptr) const;
 
-    /// The limiter alone: bring a desired increment within every limit.
+    /// The limiter alone: bring a desired increment within every limit and
+    /// quantise it.  residue (optional, in/out): the quantiser's residue as in
+    /// StepInput/StepOutput (nullptr: zero in, discarded).  limited (optional,
+    /// out): the limited increment before quantisation.
     VecJ limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
-               double* speed_scale = nullptr) const;
+               double* speed_scale = nullptr, VecJ* residue = nullptr, VecJ* limited = nullptr) const;
 
     /// Redundancy resolution alone (generic path): q' for task Jacobian Jt and
     /// task-space velocity r.
@@ -132,6 +155,7 @@ private:
     VecJ inv_dq_max_ = VecJ::Zero(), inv_ddq_max_ = VecJ::Zero();  ///< reciprocals (the limiter multiplies)
     VecJ band_inv_ = VecJ::Zero();
     double inv_quantum_ = 0.0;
+    double quantum_w_ = 0.0;  ///< quantum (1 - 1e-9): the residue's bound (LimitBounds::widen)
     VecJ band_lo_ = VecJ::Zero(), band_hi_ = VecJ::Zero();  ///< inner edges of the avoidance bands
     VecJ null_k_ = VecJ::Zero();                           ///< mobility * nullspace_gain / limit_band
     /// the joint translations t_i and the tool's as (t_x, 0, t_y, 0, t_z, 0): the

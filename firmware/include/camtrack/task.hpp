@@ -45,17 +45,32 @@ struct TaskEval {
     Vec2 P = Vec2::Zero();      ///< time-dependent term of eq. 4 (scaled likewise)
     Vec3 y = Vec3::Zero();      ///< R^T (p - x)/|p - x| (or R^T d), as used (after an escape)
     bool defined = false;       ///< false where the parametrisation has no value or Jacobian
-    bool escaped = false;       ///< the exact projection point was replaced by the escape direction
+    bool escaped = false;       ///< inside the escape region (TaskGeometry::escape_rho)
+    /// factor the law applies to psi (>= 1; escape_rho / rho in the escape region, else 1):
+    /// r = -K escape_gain psi - P
+    double escape_gain = 1.0;
 };
+
+/// Below this |(y1, y2)| (y3 < 0) the view is taken as exactly opposite: the
+/// direction of (y1, y2) is rounding noise and the escape direction is used.
+constexpr double kEscapeExactRho = 1e-9;
 
 /// Limits of the geometric inputs.
 struct TaskGeometry {
     double min_distance = 0.05;  ///< m; a target closer to the lens than this is unusable
-    /// Below this |(y1, y2)| with y3 < 0, the view is taken as exactly opposite
-    /// (the unstable equilibrium of section VII) and replaced by the escape
-    /// direction: y = (escape_rho, 0, -sqrt(1 - escape_rho^2)), i.e. the camera
-    /// starts turning about its own y axis.
-    double escape_rho = 1e-9;
+    /// Radius of the escape region around the projection point (the unstable
+    /// equilibrium y = (0, 0, -1) of section VII).  Where y3 < 0 and
+    /// rho = |(y1, y2)| < escape_rho, the law's task value Psi~ = (y1, y2) is
+    /// raised to length escape_rho, same direction (TaskEval::escape_gain =
+    /// escape_rho / rho): the camera leaves the neighbourhood at the constant
+    /// view speed K escape_rho instead of K rho (exponentially slowly from
+    /// rho ~ 0), and the factor is 1 at the region's edge (continuous).  At
+    /// the projection point itself (rho < kEscapeExactRho, no direction) y is
+    /// replaced by the escape direction y = (escape_rho, 0, -sqrt(1 -
+    /// escape_rho^2)): the camera starts turning about its own y axis, toward
+    /// its +x.  0.05 (2.9 deg): from exactly opposite, at rest, the view is
+    /// within 0.5 deg in 3.8 s on the KR16 (docs/controller.md).
+    double escape_rho = 0.05;
     double singular_eps = 1e-6;  ///< denominators of the non-default tasks below this: undefined
 };
 
