@@ -5,6 +5,7 @@
 #include <Eigen/LU>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 
 #include "camtrack/controller.hpp"
@@ -650,7 +651,7 @@ TEST_CASE("a motion slower than one quantum per cycle still moves", "[controller
     CHECK(q == q0);
 }
 
-TEST_CASE("step: the residue is carried and non-finite residues are refused", "[controller][residue]") {
+TEST_CASE("step: the residue is carried, and any residue input is safe", "[controller][residue]") {
     const RobotModel m = kr16();
     Controller c;
     REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
@@ -670,11 +671,23 @@ TEST_CASE("step: the residue is carried and non-finite residues are refused", "[
         // limited + residue_in = dq + residue_out, with |limited| tiny here
         CHECK(std::abs(out.dq[i] + out.residue[i] - 0.75 * qu) < 0.01 * qu);
     }
+    // a non-finite residue is clamped like any other: finite output inside every bound
     in.residue[3] = std::nan("");
+    in.residue[4] = std::numeric_limits<double>::infinity();
+    c.step(in, out);
+    CHECK((out.flags & kFlagInputInvalid) == 0);
+    CHECK(out.dq.allFinite());
+    CHECK(out.residue.allFinite());
+    for (int i = 0; i < kJoints; ++i) {
+        CHECK(std::abs(out.dq[i]) <= c.max_increment_change()[i]);
+        CHECK(std::abs(out.residue[i]) < qu);
+    }
+    // the stop paths return no residue
+    in.target.p = Vec3(std::nan(""), 0, 0);
     c.step(in, out);
     CHECK((out.flags & kFlagInputInvalid) != 0);
-    CHECK(out.dq.allFinite());
     CHECK(out.residue == VecJ::Zero());
+    in.target.p = k.x + 1.5 * k.R.col(2);
     // a residue beyond one quantum (not from a previous step) is clamped: every bound holds
     in.residue = VecJ::Constant(1.0);
     c.step(in, out);

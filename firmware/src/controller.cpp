@@ -18,11 +18,14 @@ struct LimitBounds {
     const double* q_hi;
     double quantum;
     double inv_quantum;  ///< 1 / quantum (0 if quantum = 0)
-    /// quantum less a rounding margin: the residue's bound and how far a sent
-    /// increment may lie outside the limiter's speed and acceleration box (whose
-    /// bounds are one quantum tighter than the true ones), so that the sent
-    /// increment stays strictly inside the true bounds whatever their rounding
+    /// quantum less a rounding margin: how far a sent increment may lie outside
+    /// the limiter's speed and acceleration box (whose bounds are one quantum
+    /// tighter than the true ones), so that it stays strictly inside the true
+    /// bounds whatever their rounding
     double widen;
+    /// every |increment| the quantiser sees (the speed box plus two quanta) is
+    /// below 2^31 quanta: it truncates through int32
+    bool trunc_i32;
     /// every joint's soft range exceeds twice its free distance, so at most the
     /// nearer soft limit's braking bound can be below the speed box
     bool one_side;
@@ -212,16 +215,16 @@ struct JointBox {
     d2 dp[3];  ///< dq_prev
     d2 lo[3];
     d2 hi[3];
-    /// the bounds of the sent (quantised) increment: the speed and acceleration
-    /// bounds widened by L.widen back to (just inside) the true ones, the
-    /// braking bounds as they are
-    d2 los[3];
-    d2 his[3];
+    /// the quantiser's clamp (limit_pairs, stage 4): truncation toward zero of
+    /// any value in [xlo, xhi] is inside every true bound
+    d2 xlo[3];
+    d2 xhi[3];
 };
 
 inline void joint_box(const LimitBounds& L, const double* q, const double* dq_prev, JointBox& B) {
     const d2 lift = splat(1e300);
     const d2 w = splat(L.widen);
+    const d2 qu = splat(L.quantum);
     for (int j = 0; j < 3; ++j) {
         const d2 dp = load2(dq_prev + 2 * j);
         const d2 dd = load2(L.ddq_max + 2 * j);
@@ -230,6 +233,9 @@ inline void joint_box(const LimitBounds& L, const double* q, const double* dq_pr
         const d2 qv = load2(q + 2 * j);
         d2 hi = min2(dm, dp + dd);
         d2 lo = max2(-dm, dp - dd);
+        // the bounds of the sent increment (his, los): the speed and acceleration
+        // bounds widened by L.widen, back to just inside the true ones; the
+        // braking bounds as they are
         d2 his = hi + w;
         d2 los = lo - w;
         const d2 d_hi = load2(L.q_hi + 2 * j) - qv;
@@ -268,8 +274,12 @@ inline void joint_box(const LimitBounds& L, const double* q, const double* dq_pr
         B.dp[j] = dp;
         B.lo[j] = lo;
         B.hi[j] = hi;
-        B.los[j] = los;
-        B.his[j] = his;
+        // truncation toward zero moves a value by less than a quantum toward
+        // zero: across los only where los > 0, across his only where his < 0
+        // (the acceleration box excludes zero), so there the clamp is a quantum
+        // further in (his - quantum >= los there: the box is nonempty)
+        B.xhi[j] = his - reinterpret_cast<d2>((his < 0.0) & reinterpret_cast<i2>(qu));
+        B.xlo[j] = los + reinterpret_cast<d2>((los > 0.0) & reinterpret_cast<i2>(qu));
     }
 }
 
@@ -326,56 +336,51 @@ inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* d
     flags = flag_if(flags, accel, kFlagAccelLimited);
     // 3. per joint: into the box (speed, acceleration around dq_prev, braking)
     i2 clamped = {0, 0};
-    d2 vmax = splat(0.0);
     d2 v[3];
     for (int j = 0; j < 3; ++j) {
         // v > hi (or NaN): hi; then v < lo: lo (min2/max2 are exactly these selects)
         const d2 v0 = B.dp[j] + sa * diff[j];
         v[j] = max2(min2(v0, B.hi[j]), B.lo[j]);
         clamped |= (v[j] != v0);
-        vmax = max2(vmax, abs2(v[j]));
     }
     flags = flag_if(flags, (clamped[0] | clamped[1]) != 0, kFlagPositionLimited);
     if (limited)
         for (int j = 0; j < 3; ++j) store2(limited + 2 * j, v[j]);
-    // 4. quantise with the residue: x = v + r (r clamped to |r| <= widen), the
-    //    sent increment t = trunc(x / quantum) quantum (toward zero, with the
-    //    reciprocal: where x / quantum is within rounding of a whole number the
-    //    product may round up to it), moved by one quantum toward the inside
-    //    where it lies beyond a bound of the sent increment (his/los: the
-    //    limiter's bounds, one quantum tighter than the true ones, widened back
-    //    for speed and acceleration; the braking bound as it is).  x lies within
-    //    one quantum of [lo, hi] and t within one quantum of x, so one step
-    //    suffices: t is inside [los, his] and |x - t| < quantum, except where the
-    //    braking bound is what binds (then |x - t| < 2 quantum); the residue
-    //    x - t is clamped to |r| <= widen (motion toward a soft limit beyond one
-    //    quantum is not owed).  Without a residue (r = 0), t = trunc(v): the
-    //    quantisation toward zero of before.
-    // |x| / quantum < 2^31: truncate two at a time through int32 (exact)
-    const d2 wv = splat(L.widen);
-    if (L.quantum > 0.0 && maxd(vmax[0], vmax[1]) < 2147483000.0 * L.quantum) {
+    // 4. quantise with the residue r (controller.hpp): xc = clamp(v + r, xlo,
+    //    xhi), the sent increment t = trunc(xc / quantum) quantum, toward zero
+    //    (with the reciprocal: where the quotient is within rounding of a whole
+    //    number the product may round up to it, ~1e-16 |xc|, far inside the
+    //    margin of the speed and acceleration bounds; toward a braking bound
+    //    the same as the truncation of v without a residue), the new residue
+    //    xc - t, |xc - t| < quantum.  [xlo, xhi] (joint_box) is the limiter's
+    //    box widened back to the true speed and acceleration bounds, the braking
+    //    bounds as they are, a quantum tighter on the side toward zero where the
+    //    box excludes zero: truncating anything in it stays inside every bound,
+    //    whatever r is (a NaN r gives xhi, +-inf a bound).  With r from previous
+    //    steps the clamp acts only where a braking bound binds.  With r = 0,
+    //    t = trunc(v): the quantisation toward zero without a residue.
+    if (L.trunc_i32) {
+        // |clamp(x)| < 2^31 quanta (configure()): two at a time through int32 (exact)
         const d2 qv = splat(L.quantum);
         for (int j = 0; j < 3; ++j) {
-            const d2 x = v[j] + max2(min2(load2(res_in + 2 * j), wv), -wv);
-            d2 t = fastmath::trunc2_i32(x * L.inv_quantum) * qv;
-            t -= reinterpret_cast<d2>((t > B.his[j]) & reinterpret_cast<i2>(qv));
-            t += reinterpret_cast<d2>((t < B.los[j]) & reinterpret_cast<i2>(qv));
+            const d2 xc = max2(min2(v[j] + load2(res_in + 2 * j), B.xhi[j]), B.xlo[j]);
+            const d2 t = fastmath::trunc2_i32(xc * L.inv_quantum) * qv;
             store2(dq_out + 2 * j, t);
-            store2(res_out + 2 * j, max2(min2(x - t, wv), -wv));
+            store2(res_out + 2 * j, xc - t);
         }
     } else {
+        // no quantum (then no residue), or one so small that increments reach 2^31 quanta
         for (int j = 0; j < 3; ++j) {
             for (int k = 0; k < 2; ++k) {
                 const int i = 2 * j + k;
-                const double x = v[j][k] + maxd(mind(res_in[i], L.widen), -L.widen);
-                double t = x;
+                double t = v[j][k], r = 0.0;
                 if (L.quantum > 0.0) {
-                    t = trunc_to(x, L.inv_quantum, L.quantum);
-                    if (t > B.his[j][k]) t -= L.quantum;
-                    if (t < B.los[j][k]) t += L.quantum;
+                    const double xc = maxd(mind(v[j][k] + res_in[i], B.xhi[j][k]), B.xlo[j][k]);
+                    t = trunc_to(xc, L.inv_quantum, L.quantum);
+                    r = xc - t;
                 }
                 dq_out[i] = t;
-                res_out[i] = maxd(mind(x - t, L.widen), -L.widen);
+                res_out[i] = r;
             }
         }
     }
@@ -442,6 +447,9 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
     inv_quantum_ = p.increment_quantum > 0.0 ? 1.0 / p.increment_quantum : 0.0;
     // (the bounds are ~1e-2 rad: 1e-9 of a quantum is far above their rounding)
     quantum_w_ = p.increment_quantum * (1.0 - 1e-9);
+    bool small = p.increment_quantum > 0.0;
+    for (int i = 0; i < kJoints; ++i) small &= (dq_max_[i] + 2.0 * p.increment_quantum) * inv_quantum_ < 2147483000.0;
+    trunc_i32_ = small;
     bool any_rot = false;
     for (int i = 0; i < kJoints; ++i) any_rot |= model.has_rot[i];
     zyyxyx_ = !any_rot && __builtin_memcmp(model.axis, kAxesZYYXYX, sizeof kAxesZYYXYX) == 0;
@@ -510,7 +518,7 @@ VecJ Controller::resolve(const Mat2J& Jt, const Vec2& r, const VecJ& q, std::uin
 detail::LimitBounds Controller::limit_bounds() const {
     return {dq_max_.data(), ddq_max_.data(), inv_dq_max_.data(), inv_ddq_max_.data(), free_dist_.data(),
             q_lo_.data(),   q_hi_.data(),    params_.increment_quantum, inv_quantum_,  quantum_w_,
-            one_side_};
+            trunc_i32_,     one_side_};
 }
 
 VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
@@ -547,11 +555,11 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     out.qdot = VecJ::Zero();
     out.speed_scale = 1.0;
     // every input finite: x * 0 is NaN exactly for x = +-inf and NaN, so one
-    // sum tests all 24 values without a branch per value
+    // sum tests all 18 values without a branch per value (the residue needs no
+    // test: limit_pairs() clamps v + residue into the bounds, a NaN to a bound)
     // (summed first: a sum overflowing to inf, |values| ~ 1e308, counts as invalid too)
     d2 fin = load2(in.target.p.data()) + load2(in.target.v.data()) + d2{in.target.p.z(), in.target.v.z()};
-    for (int j = 0; j < 3; ++j)
-        fin += load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j) + load2(in.residue.data() + 2 * j);
+    for (int j = 0; j < 3; ++j) fin += load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j);
     fin *= 0.0;
     if (!configured_ || !(fin[0] + fin[1] == 0.0)) {
         out.flags |= kFlagInputInvalid;
@@ -574,8 +582,8 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
             return;
         }
         if (e.escaped) out.flags |= kFlagEscaped;
-        out.psi = e.escape_gain * e.psi;
-        out.qdot = resolve(e.Jt, -params_.kp * out.psi - e.P, in.q, out.flags);
+        out.psi = e.psi;
+        out.qdot = resolve(e.Jt, -params_.kp * e.escape_gain * e.psi - e.P, in.q, out.flags);
         if (!out.qdot.allFinite()) {
             out.qdot = VecJ::Zero();
             out.flags |= kFlagTaskUndefined;
@@ -684,11 +692,19 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     double rho2 = y0 * y0 + y1 * y1;
     double hx = zx, hy = zy;  // y_k^2 a = hk^2 h
     // escape region (task.hpp, TaskGeometry::escape_rho): behind the camera
-    // within escape_rho of the projection point the law's task value (p0, p1)
-    // is raised to length escape_rho in the direction of (y0, y1); at the
-    // projection point itself (no direction) y is the escape direction
+    // within escape_rho of the projection point the law's task value is
+    // raised to length escape_rho in the direction of (y0, y1), i.e. the gain
+    // is multiplied by escape_rho / rho; at the projection point itself (no
+    // direction) y is the escape direction
+    // the gain first, from the true y (the escape multiplies it)
+    double kp = params_.kp;
+    if (params_.task_decel > 0.0) {
+        // chord c = |y - e_z|; K = min(Kp, sqrt(2 decel / c))
+        const double c2 = rho2 + (1.0 - y2) * (1.0 - y2);
+        const double lim2 = 2.0 * params_.task_decel / std::sqrt(c2);  // K^2 bound (c2 > 0 here or kp*kp wins)
+        if (kp * kp > lim2) kp = std::sqrt(lim2);
+    }
     const double er = params_.geometry.escape_rho;
-    double p0 = y0, p1 = y1;
     // nested so that the first test, almost never true, is the only branch the
     // usual step sees (the side of the target, zz < 0, varies from step to step)
     if (rho2 < er * er && zz < 0.0) {
@@ -700,12 +716,8 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
             hx = y0;
             hy = y1;
             h = (1.0 - y2) / rho2;
-            p0 = y0;
-            p1 = y1;
         } else {
-            const double g = er / std::sqrt(rho2);
-            p0 = y0 * g;
-            p1 = y1 * g;
+            kp *= er / std::sqrt(rho2);
         }
         out.flags |= kFlagEscaped;
     }
@@ -714,16 +726,9 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     // tangent basis (eq. 41) in the camera frame
     const double v1x = -1.0 + hx * hx * h, v1y = hx * hy * h, v1z = y0;
     const double v2x = hx * hy * h, v2y = -1.0 + hy * hy * h, v2z = y1;
-    out.psi = Vec2(p0, p1);
-    double kp = params_.kp;
-    if (params_.task_decel > 0.0) {
-        // chord c = |y - e_z|; K = min(Kp, sqrt(2 decel / c))
-        const double c2 = rho2 + (1.0 - y2) * (1.0 - y2);
-        const double lim2 = 2.0 * params_.task_decel / std::sqrt(c2);  // K^2 bound (c2 > 0 here or kp*kp wins)
-        if (kp * kp > lim2) kp = std::sqrt(lim2);
-    }
-    const double r0 = -kp * p0 + (v1x * wx + v1y * wy + v1z * wz);
-    const double r1 = -kp * p1 + (v2x * wx + v2y * wy + v2z * wz);
+    out.psi = Vec2(y0, y1);
+    const double r0 = -kp * y0 + (v1x * wx + v1y * wy + v1z * wz);
+    const double r1 = -kp * y1 + (v2x * wx + v2y * wy + v2z * wz);
     // pass 2: lane 0 = a1, lane 1 = a2, from the camera back to the base;
     // column i of J~ / (kd s_i) as the pair (row 0, row 1)
     X = d2{v1x, v2x};

@@ -69,23 +69,26 @@ enum StepFlags : std::uint16_t {
     kFlagInputInvalid = 1u << 6,    ///< non-finite input: the step only decelerates
 };
 
-/// The quantiser's residue (increment_quantum > 0).  The limiter's increment
-/// (speed, acceleration, braking bounds applied: the "limited" increment l) is
-/// not a whole number of quanta; the step sends
-///   dq = a whole multiple of the quantum within one quantum of l + residue_in,
-///        toward zero where that is inside every bound (|dq_i| <= v_max,i T,
-///        |dq_i - dq_prev,i| <= a_max,i T^2, the braking bound toward the
-///        soft limits), else the neighbouring multiple that is,
-///   residue_out = l + residue_in - dq,  |residue_out,i| < quantum,
-/// so that, with residue_out fed back as the next residue_in, the sum of the
-/// sent increments stays within one quantum of the sum of the limited ones and
-/// motions slower than one quantum per cycle still move.  Exception: where a
-/// braking bound (a soft limit ahead) is what limits joint i, motion toward
-/// that limit beyond one quantum is not owed: residue_out,i is clamped to
-/// (-quantum, quantum).  residue_in is clamped likewise (any input is safe);
-/// zero (the default) gives plain truncation toward zero, the behaviour
-/// without a residue.  The stop paths (kFlagTaskUndefined, kFlagInputInvalid)
-/// return residue_out = 0.
+/// The quantiser's residue (increment_quantum > 0).  The limiter's increment l
+/// (speed, acceleration and braking bounds applied, not yet quantised) is not a
+/// whole number of quanta; the step sends
+///   dq = trunc(xc / quantum) quantum,   xc = l + residue_in clamped into the
+///        bounds of the sent increment (|dq_i| <= v_max,i T, |dq_i - dq_prev,i|
+///        <= a_max,i T^2, the braking bound toward the soft limits, and
+///        q + dq within the soft limits; tightened by a quantum on the side
+///        toward zero where the acceleration box excludes zero),
+///   residue_out = xc - dq,   |residue_out,i| < quantum,
+/// a whole multiple of the quantum inside every bound whatever residue_in is
+/// (NaN and infinities included).  Fed back (StepInput::residue = the previous
+/// StepOutput::residue, zero at the start), the residue has the sign of the
+/// motion that left it and the clamp does not act (xc = l + residue_in) except
+/// where a braking bound binds, so the sum of the sent increments stays within
+/// one quantum of the sum of the limited ones and motions slower than one
+/// quantum per cycle still move; where a braking bound binds, what the clamp
+/// removes (motion toward a soft limit the limiter already stops) is dropped.
+/// A zero residue_in (the default) gives dq = trunc(l): the quantisation toward
+/// zero without a residue.  The stop paths (kFlagTaskUndefined,
+/// kFlagInputInvalid) return residue_out = 0.
 struct StepInput {
     VecJ q = VecJ::Zero();        ///< commanded joint position (the integral of all increments)
     VecJ dq_prev = VecJ::Zero();  ///< the previous cycle's increment
@@ -97,7 +100,7 @@ struct StepOutput {
     VecJ dq = VecJ::Zero();       ///< increment to command this cycle, rad
     VecJ residue = VecJ::Zero();  ///< limited increment + residue_in - dq: feed back as the next StepInput::residue
     VecJ qdot = VecJ::Zero();     ///< the law's joint velocity before limits, rad/s
-    Vec2 psi = Vec2::Zero();      ///< task value as used (scaled form for the default task)
+    Vec2 psi = Vec2::Zero();      ///< task value as used (scaled form for the default task; before the escape gain)
     double speed_scale = 1.0;     ///< factor the speed limit applied (1 = none)
     std::uint16_t flags = 0;
 };
@@ -155,7 +158,8 @@ private:
     VecJ inv_dq_max_ = VecJ::Zero(), inv_ddq_max_ = VecJ::Zero();  ///< reciprocals (the limiter multiplies)
     VecJ band_inv_ = VecJ::Zero();
     double inv_quantum_ = 0.0;
-    double quantum_w_ = 0.0;  ///< quantum (1 - 1e-9): the residue's bound (LimitBounds::widen)
+    double quantum_w_ = 0.0;  ///< quantum (1 - 1e-9) (LimitBounds::widen)
+    bool trunc_i32_ = false;  ///< increments below 2^31 quanta (LimitBounds::trunc_i32)
     VecJ band_lo_ = VecJ::Zero(), band_hi_ = VecJ::Zero();  ///< inner edges of the avoidance bands
     VecJ null_k_ = VecJ::Zero();                           ///< mobility * nullspace_gain / limit_band
     /// the joint translations t_i and the tool's as (t_x, 0, t_y, 0, t_z, 0): the

@@ -69,7 +69,7 @@ struct TaskGeometry {
     /// replaced by the escape direction y = (escape_rho, 0, -sqrt(1 -
     /// escape_rho^2)): the camera starts turning about its own y axis, toward
     /// its +x.  0.05 (2.9 deg): from exactly opposite, at rest, the view is
-    /// within 0.5 deg in 3.8 s on the KR16 (docs/controller.md).
+    /// within 0.5 deg in 3.7 s on the KR16 (docs/controller.md).
     double escape_rho = 0.05;
     double singular_eps = 1e-6;  ///< denominators of the non-default tasks below this: undefined
 };
