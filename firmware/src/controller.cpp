@@ -277,7 +277,9 @@ inline void joint_box(const LimitBounds& L, const double* q, const double* dq_pr
         // truncation toward zero moves a value by less than a quantum toward
         // zero: across los only where los > 0, across his only where his < 0
         // (the acceleration box excludes zero), so there the clamp is a quantum
-        // further in (his - quantum >= los there: the box is nonempty)
+        // further in (his - quantum >= los there to rounding, as the box is
+        // nonempty; where rounding crosses them, the clamp's max, last, gives
+        // xlo = los < 0, whose truncation is below his as well)
         B.xhi[j] = his - reinterpret_cast<d2>((his < 0.0) & reinterpret_cast<i2>(qu));
         B.xlo[j] = los + reinterpret_cast<d2>((los > 0.0) & reinterpret_cast<i2>(qu));
     }

@@ -98,7 +98,7 @@ struct StepInput {
 
 struct StepOutput {
     VecJ dq = VecJ::Zero();       ///< increment to command this cycle, rad
-    VecJ residue = VecJ::Zero();  ///< limited increment + residue_in - dq: feed back as the next StepInput::residue
+    VecJ residue = VecJ::Zero();  ///< xc - dq (see above; = limited + residue_in - dq unclamped): the next StepInput::residue
     VecJ qdot = VecJ::Zero();     ///< the law's joint velocity before limits, rad/s
     Vec2 psi = Vec2::Zero();      ///< task value as used (scaled form for the default task; before the escape gain)
     double speed_scale = 1.0;     ///< factor the speed limit applied (1 = none)
