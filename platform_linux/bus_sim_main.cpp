@@ -290,6 +290,7 @@ int main(int argc, char** argv) {
         {"feedback_sent", u(ps.feedback_sent)},
         {"leader_samples_sent", u(ps.leader_samples_sent)},
         {"drive_watchdog_stops", u(ps.drive_watchdog_stops)},
+        {"fault_reset_edges", u(ps.fault_reset_edges)},
         {"invariant_violations", u(ps.invariant_violations)},
         {"injected_drop", u(ps.injected_drop)},
         {"injected_corrupt", u(ps.injected_corrupt)},

@@ -450,17 +450,20 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
             StepInput in;
             in.q = q_cmd_;
             in.dq_prev = dq_prev_;
+            in.residue = residue_;
             if (predict && estimator_.count() > 0 && !leader_estimate(t_ns, in.target.p, in.target.v))
                 ++rejects_.leader_outside_workspace;  // not used: the step below decelerates
             if (predict && leader_estimate(t_ns, in.target.p, in.target.v)) {
                 StepOutput out;
                 controller_.step(in, out);
                 dq = out.dq;
+                residue_ = out.residue;
                 flags = out.flags;
                 record_.p_est = in.target.p;
                 record_.v_est = in.target.v;
             } else {
                 dq = controller_.stop_increment(q_cmd_, dq_prev_, &flags);
+                residue_ = VecJ::Zero();
             }
             break;
         }
@@ -469,6 +472,7 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
             dq = controller_.stop_increment(q_cmd_, dq_prev_, &flags);
             break;
     }
+    if (state_ != ControllerState::Tracking && state_ != ControllerState::Holding) residue_ = VecJ::Zero();
     const std::uint64_t s1 = clock.now_ns();
     const std::uint64_t step_ns = s1 - s0;
     timing_.step_hist.add(step_ns);
@@ -581,6 +585,7 @@ void Follower::cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock) {
         ++timing_.stalls;
         dq_before_stall_ = dq_prev_;  // the following-error bound keeps its lag allowance for a cycle
         dq_prev_ = VecJ::Zero();
+        residue_ = VecJ::Zero();
     } else {
         dq_before_stall_ = VecJ::Zero();
     }

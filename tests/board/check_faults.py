@@ -6,8 +6,10 @@ separate processes on vcan0, via run_closed_loop.sh: on the emulated board or
 on a host with vcan0) and checks, from what crossed the bus (the simulated
 drives' record of every SYNC and command) and the follower's own counters:
 the state machine reacts within the bound of docs/safety.md, the motion
-invariants hold throughout, tracking resumes after recovery, and the rejection
-counters equal the number of faults injected.  Prints 'N passed, M failed'.
+invariants hold throughout, a fault stays latched (no motion) until the
+operator's acknowledge (camtrack-ack, an OPERATOR_CMD frame) and tracking
+resumes after it, and the rejection counters equal the number of faults
+injected.  Prints 'N passed, M failed'.
 """
 import argparse
 import csv
@@ -50,6 +52,9 @@ def first(rows, pred, start=0):
         if pred(rows[i]):
             return i
     return None
+
+
+ACK = "camtrack-ack --can vcan0"
 
 
 def marked(name, command):
@@ -99,6 +104,27 @@ class Runner:
                                                          r["cycles_startup"], r["cycles_tracking"], r["cycles_holding"],
                                                          r["cycles_stopping"], r["cycles_fault"]))
         return r, f
+
+    def latched(self, name, d, codes):
+        """From the fault (one of codes) to the acknowledge: fault in every cycle, enable
+        off (no motion); after it: start-up, then tracking; the summary keeps the fault."""
+        rows = follower_rows(d)
+        m = mark(d, "ack")
+        k = first(rows, lambda x: x[2] in codes and x[1] == FAULT)
+        if m is None or k is None:
+            check("%s: fault, then the acknowledge" % name, False, "fault row %s, ack mark %s" % (k, m))
+            return
+        before = [x for x in rows[k:] if x[0] < m[0] - 0.011]
+        bad = sum(1 for x in before if x[1] != FAULT)
+        check("%s: the fault stays latched until the acknowledge (%.2f s)" % (name, m[0] - rows[k][0]),
+              before and bad == 0, "%d of %d cycles before the acknowledge not in fault" % (bad, len(before)))
+        back = first(rows, lambda x: x[1] == TRACKING and x[0] >= m[0] - 0.011, k)
+        check("%s: tracking again after the acknowledge" % name, back is not None,
+              "%.3f s after it" % (rows[back][0] - m[1]) if back is not None else "never")
+        f = load(os.path.join(d, "follower.json"))
+        check("%s: the summary keeps the fault after the acknowledge" % name,
+              f["acknowledges"] >= 1 and f["fault_count"] >= 1 and f["last_fault"] != "none",
+              "acknowledges %d, faults %d, last fault %s" % (f["acknowledges"], f["fault_count"], f["last_fault"]))
 
 
 def main():
@@ -158,7 +184,7 @@ def main():
         summary_rows.append(("leader silent 1 s", 1, 1, "holding after %s cycles" % (hold - arrive if ok else "?")))
 
     if want("silent-drive"):
-        d = R.run("silent-drive", 8, ["--silent-drive", "3:2:2.5"])
+        d = R.run("silent-drive", 8, ["--silent-drive", "3:2:2.5"], inject=marked("ack", ACK), inject_after=5)
         r, f = R.common("silent-drive", d)
         rows = bus_rows(d)
         gone = first(rows, lambda x: x[0] >= 2.0)
@@ -168,13 +194,11 @@ def main():
               "after %s cycles" % (stop - gone if gone is not None and stop is not None else "?"))
         flt = first(rows, lambda x: x[1] == FAULT, stop or 0)
         check("silent-drive: then fault", flt is not None)
-        back = first(rows, lambda x: x[1] == TRACKING, flt or len(rows))
-        check("silent-drive: tracking again after recovery", back is not None,
-              "at %.3f s" % rows[back][0] if back is not None else "never")
+        R.latched("silent-drive", d, (1,))
         summary_rows.append(("drive 3 silent 0.5 s", 1, 1, "stopping after %s cycles" % (stop - gone if ok else "?")))
 
     if want("drive-fault"):
-        d = R.run("drive-fault", 8, ["--fault-drive", "5:2"])
+        d = R.run("drive-fault", 8, ["--fault-drive", "5:2"], inject=marked("ack", ACK), inject_after=5)
         r, f = R.common("drive-fault", d)
         rows = bus_rows(d)
         at = first(rows, lambda x: x[0] >= 2.0)
@@ -182,8 +206,9 @@ def main():
         ok = at is not None and stop is not None and stop - at <= 2
         check("drive-fault: controlled stop within 2 cycles", ok,
               "after %s cycles" % (stop - at if at is not None and stop is not None else "?"))
-        back = first(rows, lambda x: x[1] == TRACKING, stop or len(rows))
-        check("drive-fault: drive reset and tracking again", back is not None)
+        R.latched("drive-fault", d, (2,))
+        check("drive-fault: the drive was reset by the acknowledge's SYNC fault-reset bit, once",
+              r.get("fault_reset_edges") == 1, "%s rising edges" % r.get("fault_reset_edges"))
         summary_rows.append(("drive 5 reports a fault", 1, 1, "stopping after %s cycles" % (stop - at if ok else "?")))
 
     if want("jump"):
@@ -208,7 +233,8 @@ def main():
             (rows[k][0] - m[0]) * 1e3, late * 1e3, (m[1] - m[0]) * 1e3)
 
     if want("iface-down"):
-        d = R.run("iface-down", 10, [], inject=marked("down", "ip link set vcan0 down") + "; sleep 0.5; ip link set vcan0 up")
+        d = R.run("iface-down", 10, [], inject=marked("down", "ip link set vcan0 down") + "; sleep 0.5; ip link set vcan0 up"
+                  "; sleep 2; " + marked("ack", ACK))
         r, f = R.common("iface-down", d)
         check("iface-down: the follower saw the interface go down", f["bus_down_events"] >= 1)
         # the first symptom the cycle sees is either ENETDOWN on a send (BusDown, 5)
@@ -216,16 +242,13 @@ def main():
         late, txt = reaction(d, "down", (5, 1))
         check("iface-down: stopping or fault within 2 cycles (+10 ms clock resolution)",
               late is not None and late <= 2 * cycle + 0.011, txt)
-        rows = follower_rows(d)
-        k = first(rows, lambda x: x[2] in (5, 1))
-        back = first(rows, lambda x: x[1] == TRACKING, k if k is not None else len(rows))
-        check("iface-down: tracking again once the interface is up", back is not None)
+        R.latched("iface-down", d, (5, 1))
         summary_rows.append(("interface down 0.5 s", 1, f["bus_down_events"], txt))
 
     if want("error-frames"):
         inj = ("camtrack-can-inject --can vcan0 --type passive; sleep 0.3; " +
                marked("busoff", "camtrack-can-inject --can vcan0 --type busoff") + "; sleep 0.5; "
-               "camtrack-can-inject --can vcan0 --type restarted")
+               "camtrack-can-inject --can vcan0 --type restarted; sleep 2; " + marked("ack", ACK))
         d = R.run("error-frames", 10, [], inject=inj)
         r, f = R.common("error-frames", d)
         check("error-frames: error-passive counted", f["bus_passive_events"] >= 1)
@@ -233,11 +256,31 @@ def main():
         late, txt = reaction(d, "busoff", (4,))  # FaultCode::BusOff
         check("error-frames: bus-off makes the follower fault within 2 cycles (+10 ms clock resolution)",
               late is not None and late <= 2 * cycle + 0.011, txt)
-        rows = follower_rows(d)
-        k = first(rows, lambda x: x[2] == 4)
-        back = first(rows, lambda x: x[1] == TRACKING, k if k is not None else len(rows))
-        check("error-frames: tracking again after the restart", back is not None)
+        R.latched("error-frames", d, (4,))
         summary_rows.append(("error-passive, bus-off, restart error frames", 3, f["bus_error_events"], txt))
+
+    if want("babbler"):
+        # a node babbling random 5-byte payloads on drive 1's feedback id (cangen from
+        # can-utils: nobody here wrote it), 40,000 frames at ~10,000 frames/s (what a
+        # 1 Mbit/s bus carries), while tracking: none may be used, every one counted
+        n = 40000
+        d = R.run("babbler", 10, [], inject="cangen vcan0 -I 181 -L 5 -D r -g 0.1 -n %d" % n, inject_after=3)
+        r, f = R.common("babbler", d)
+        refused = (f["rejected_crc"] + f["rejected_out_of_range"] + f["rejected_counter_repeated"] +
+                   f["rejected_counter_window"] + f["rejected_feedback_not_current"] +
+                   f["rejected_feedback_implausible"])
+        check("babbler: every babbled frame refused and counted, none used", refused == n,
+              "%d refused of %d (CRC %d, range %d, repeated %d, window %d, not current %d, implausible %d)" % (
+                  refused, n, f["rejected_crc"], f["rejected_out_of_range"], f["rejected_counter_repeated"],
+                  f["rejected_counter_window"], f["rejected_feedback_not_current"], f["rejected_feedback_implausible"]))
+        check("babbler: no fault (tracking throughout, to the operator stop at the end)",
+              f["fault_count"] == 0 and r["cycles_fault"] == 0,
+              "faults %d, last fault %s, %d fault cycles" % (f["fault_count"], f["last_fault"], r["cycles_fault"]))
+        check("babbler: view error within the normal bound", r["max_error_deg"] < 0.5,
+              "max %.3f deg" % r["max_error_deg"])
+        check("babbler: the kernel dropped none of them", f["rx_overflow"] == 0, "%d dropped" % f["rx_overflow"])
+        summary_rows.append(("babbling node: 40,000 random payloads on 0x181 (cangen)", n, refused,
+                             "none used, tracking throughout, max %.3f deg" % r["max_error_deg"]))
 
     with open(os.path.join(a.work, "summary.json"), "w") as fjs:
         json.dump([{"fault": n, "injected": i, "detected": dd, "reaction": x} for n, i, dd, x in summary_rows], fjs, indent=1)

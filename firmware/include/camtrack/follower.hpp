@@ -276,6 +276,7 @@ private:
     VecJ q_cmd_ = VecJ::Zero();
     VecJ dq_prev_ = VecJ::Zero();
     VecJ dq_before_stall_ = VecJ::Zero();  ///< the stall cycle: the increment before the stall
+    VecJ residue_ = VecJ::Zero();  ///< the quantiser's residue, carried from step to step (StepInput::residue)
     VecJ dq_ = VecJ::Zero();
     bool enable_ = false;
     int healthy_cycles_ = 0;
