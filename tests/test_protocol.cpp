@@ -670,6 +670,19 @@ TEST_CASE("alive counter window: steps 1 .. max_step accepted, every other step 
     a.reset(4);
     CHECK_FALSE(a.synchronised(4));
     CHECK(a.check(4, 2).status == AliveStatus::Accepted);
+    // resync after a timeout: the next frame is taken whatever its step, the gap counted
+    a.resync(4);
+    AliveResult g = a.check(4, 12);  // 2 -> 12: beyond the window, but after a timeout
+    CHECK(g.status == AliveStatus::Skipped);
+    CHECK(g.missed == 9);
+    CHECK(a.check(4, 12).status == AliveStatus::Repeated);  // and the window is back
+    CHECK(a.check(4, 5).status == AliveStatus::OutOfWindow);  // 12 -> 5: 9 ahead, beyond the window of 8
+    a.resync(4);
+    CHECK(a.check(4, 13).status == AliveStatus::Accepted);  // step 1: nothing lost
+    a.resync(4);
+    g = a.check(4, 13);  // the same counter after a silence: 15 frames lost
+    CHECK(g.status == AliveStatus::Skipped);
+    CHECK(g.missed == 15);
 }
 
 TEST_CASE("alive counter streams of decoded messages", "[protocol][alive]") {

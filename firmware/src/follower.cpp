@@ -255,7 +255,7 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
         if (fb_missing_[i] > 0) any_missing = true;
         if (fb_missing_[i] >= w.drive_timeout_cycles) {
             timeout = true;
-            alive_.reset(3 + static_cast<std::size_t>(i));  // resynchronise the stream when the drive returns
+            alive_.resync(3 + static_cast<std::size_t>(i));  // take the drive up again when it returns
         }
         if (drive_status_[i] == proto::DriveStatus::Fault) drive_fault = true;
         if (drive_status_[i] == proto::DriveStatus::Disabled) drive_disabled = true;
@@ -276,8 +276,8 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     else if (leader_missing_ < 1000000) ++leader_missing_;
     leader_fresh_ = false;
     if (leader_missing_ > w.leader_stale_cycles) {
-        alive_.reset(9);  // resynchronise LEADER_A and LEADER_B when the leader returns
-        alive_.reset(10);
+        alive_.resync(9);  // take LEADER_A and LEADER_B up again when the leader returns
+        alive_.resync(10);
     }
     Vec3 lp, lv;
     const bool outside = estimator_.count() > 0 && !leader_estimate(t_ns, lp, lv);

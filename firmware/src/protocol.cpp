@@ -418,6 +418,13 @@ AliveResult AliveCounterCheck::classify(std::size_t stream, std::uint8_t counter
     const std::uint8_t last = last_[stream];
     if (last == kNone) return r;  // first frame since reset
     const auto step = static_cast<std::uint8_t>((counter - last) & (kCounterModulo - 1));
+    if (resync_[stream]) {  // after the stream's timeout: any step, the gap counted
+        if (step != 1) {
+            r.status = AliveStatus::Skipped;
+            r.missed = static_cast<std::uint8_t>((step + kCounterModulo - 1) & (kCounterModulo - 1));
+        }
+        return r;
+    }
     if (step == 0) {
         r.status = AliveStatus::Repeated;
     } else if (step > max_step_) {
@@ -437,10 +444,14 @@ AliveResult AliveCounterCheck::check(std::size_t stream, std::uint8_t counter) {
 
 void AliveCounterCheck::reset() {
     for (std::uint8_t& c : last_) c = kNone;
+    for (bool& b : resync_) b = false;
 }
 
 void AliveCounterCheck::reset(std::size_t stream) {
-    if (stream < kStreams) last_[stream] = kNone;
+    if (stream < kStreams) {
+        last_[stream] = kNone;
+        resync_[stream] = false;
+    }
 }
 
 }  // namespace camtrack::proto

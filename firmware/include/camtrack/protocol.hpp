@@ -299,7 +299,10 @@ public:
     /// Skipped and every other check of the frame passed).  No effect for a
     /// stream >= kStreams or a counter > 15.
     void accept(std::size_t stream, std::uint8_t counter) {
-        if (stream < kStreams && counter < kCounterModulo) last_[stream] = counter;
+        if (stream < kStreams && counter < kCounterModulo) {
+            last_[stream] = counter;
+            resync_[stream] = false;
+        }
     }
     /// classify(), then accept() if Accepted or Skipped.
     AliveResult check(std::size_t stream, std::uint8_t counter);
@@ -309,6 +312,15 @@ public:
     void reset();
     /// Forget one stream's last counter (no effect for stream >= kStreams).
     void reset(std::size_t stream);
+    /// Resynchronise one stream after its timeout: its next frame is taken
+    /// whatever its step (a sender that lost more than max_step - 1 frames comes
+    /// back), and the frames missing since the last one are still counted, as
+    /// Skipped with missed = (counter - last - 1) mod 16 (15 for a step of 0:
+    /// after a silence the same counter means 15 frames lost).  No effect for
+    /// stream >= kStreams or a stream without a last counter.
+    void resync(std::size_t stream) {
+        if (stream < kStreams) resync_[stream] = true;
+    }
     /// True if the stream has a last counter (a frame was accepted since its reset).
     bool synchronised(std::size_t stream) const { return stream < kStreams && last_[stream] != kNone; }
 
@@ -317,6 +329,7 @@ private:
     std::uint8_t max_step_ = kDefaultMaxStep;
     std::uint8_t last_[kStreams] = {kNone, kNone, kNone, kNone, kNone, kNone, kNone,
                                     kNone, kNone, kNone, kNone, kNone, kNone, kNone};
+    bool resync_[kStreams] = {};
 };
 
 }  // namespace camtrack::proto
