@@ -85,6 +85,7 @@ int main(int argc, char** argv) {
     }
     filters.push_back({ids.leader_a, 0x7FF});
     filters.push_back({ids.leader_b, 0x7FF});
+    filters.push_back({ids.operator_cmd, 0x7FF});  // the operator's acknowledge and stop
 
     platform::StderrDiag diag;
     platform::SocketCanBus bus;
