@@ -30,6 +30,7 @@ void each_counter(const Follower& fw, const hal::CanBus& bus, F f) {
     f("leader_outside_workspace_cycles", r.leader_outside_workspace);
     f("rejected_feedback_implausible", r.feedback_implausible);
     f("loop_stalls", fw.timing().stalls);
+    f("view_stuck_samples", fw.timing().view_stuck_samples);
     f("rejected_out_of_range", r.out_of_range);
     f("rejected_leader_jump", r.leader_jump);
     f("leader_incomplete", r.leader_incomplete);

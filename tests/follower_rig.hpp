@@ -39,19 +39,21 @@ struct Rig {
     long k = 0;
     std::vector<ControllerState> states;
 
-    static sim::PeerOptions peer_options(const std::string& scenario, const sim::FaultPlan& fp) {
+    static sim::PeerOptions peer_options(const std::string& scenario, const sim::FaultPlan& fp,
+                                         const RobotSpec& spec = kr16_spec()) {
         sim::PeerOptions o;
         o.scenario = *sim::find_scenario(scenario);
-        build_model(kr16_spec(), o.model);
+        REQUIRE(build_model(spec, o.model) == ModelError::Ok);
         o.faults = fp;
         return o;
     }
     Rig(const std::string& scenario, const FollowerConfig& c, const sim::FaultPlan& fp = {})
         : Rig(peer_options(scenario, fp), c) {}
-    Rig(const sim::PeerOptions& po, const FollowerConfig& c) : peers(po), cfg(c), T(c.control.cycle_s) {
+    Rig(const sim::PeerOptions& po, const FollowerConfig& c, const RobotSpec& spec = kr16_spec())
+        : peers(po), cfg(c), T(c.control.cycle_s) {
         REQUIRE(fbus.connect(pbus));
         RobotModel m;
-        build_model(kr16_spec(), m);
+        REQUIRE(build_model(spec, m) == ModelError::Ok);
         REQUIRE(follower.configure(m, cfg) == ConfigError::Ok);
     }
     /// Called before each cycle with the cycle index and its nominal time: send

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <random>
 #include <vector>
 
@@ -404,4 +405,88 @@ TEST_CASE("CTRL_STATUS and CTRL_DIAG alive counters advance by 1 per frame of th
     REQUIRE(dg.size() >= 39);
     for (const auto* v : {&st, &dg})
         for (std::size_t i = 1; i < v->size(); ++i) CHECK((*v)[i] == ((*v)[i - 1] + 1) % 16);
+}
+
+// ---------------------------------------------------------------- 4. the projection point
+
+namespace {
+
+/// A static leader at `p` (LEADER_A/B every cycle, 8 ms old), for rigs without the peers' leader.
+void static_leader(Rig& r, const Vec3& p) {
+    auto ctr = std::make_shared<std::uint8_t>(0);
+    r.before_cycle = [&r, p, ctr](long, std::uint64_t) {
+        send_leader(r.pbus, r.cfg.ids, p, 0.008, *ctr);
+        *ctr = static_cast<std::uint8_t>((*ctr + 1) % 16);
+    };
+}
+
+}  // namespace
+
+TEST_CASE("through the follower: a static target exactly opposite the view, and 1 deg short, ends below 0.5 deg "
+          "within 5 s, the stuck flag never raised",
+          "[hostile][escape]") {
+    for (double short_deg : {0.0, 1.0}) {
+        sim::PeerOptions po = tracking_peers(false);
+        po.scenario.q0 << 0.0, -1.0, 0.3, 0.0, -0.8, 0.0;  // the camera can turn freely here
+        Kinematics k;
+        forward_kinematics(po.model, po.scenario.q0, k);
+        // 1.5 m away along -view, tilted by short_deg about the camera's x axis
+        const double a = (180.0 - short_deg) * kPi / 180.0;
+        const Vec3 dir = k.R * Vec3(0.0, std::sin(a), std::cos(a));
+        const Vec3 target = k.x + 1.5 * dir;
+        Rig r(po, FollowerConfig{});
+        static_leader(r, target);
+        double first_below = -1.0;
+        bool stuck = false;
+        r.after_cycle = [&](long i) {
+            stuck = stuck || r.follower.view_stuck();
+            if (first_below < 0 && r.follower.state() == ControllerState::Tracking) {
+                Kinematics kk;
+                forward_kinematics(po.model, r.follower.last_record().q_cmd, kk);
+                Target t;
+                t.p = target;
+                if (view_error(kk, t) * 180.0 / kPi < 0.5) first_below = static_cast<double>(i) * r.T;
+            }
+        };
+        r.run(1500);  // 6 s
+        std::printf("escape through the follower, %.0f deg short of opposite: below 0.5 deg after %.2f s\n",
+                    short_deg, first_below);
+        CHECK(first_below > 0.0);
+        CHECK(first_below <= 5.0);
+        CHECK_FALSE(stuck);
+        CHECK(r.follower.timing().view_stuck_samples == 0);
+        CHECK(r.peers.stats().invariant_violations == 0);
+    }
+}
+
+TEST_CASE("a camera held by its joint limits: ViewErrorStuck in CTRL_STATUS, not a fault", "[hostile][escape]") {
+    RobotSpec spec = kr16_spec();
+    sim::PeerOptions po0 = tracking_peers(false);
+    const VecJ q0 = po0.scenario.q0;
+    for (int i = 0; i < kJoints; ++i) {  // every joint may move 0.01 rad inside its soft limits
+        spec.joints[static_cast<std::size_t>(i)].lower = q0[i] - 0.03;
+        spec.joints[static_cast<std::size_t>(i)].upper = q0[i] + 0.03;
+    }
+    sim::PeerOptions po = po0;
+    REQUIRE(build_model(spec, po.model) == ModelError::Ok);
+    Kinematics k;
+    forward_kinematics(po.model, q0, k);
+    const Vec3 target = k.x + 1.5 * (k.R * Vec3(1.0, 0.0, 0.0));  // 90 deg off the view
+    Rig r(po, FollowerConfig{}, spec);
+    static_leader(r, target);
+    bool flag = false;
+    r.on_sent = [&](const hal::CanFrame& f, long) {
+        proto::Message m;
+        if (proto::decode(r.cfg.ids, f, m) == proto::DecodeResult::Ok && m.kind == proto::Kind::CtrlStatus)
+            flag = flag || (m.status.flags & proto::kStatusViewErrorStuck) != 0;
+    };
+    r.run(750);  // 3 s
+    std::printf("held camera: view error %.1f deg, stuck flag %d, %u samples\n", r.follower.view_error_deg(),
+                r.follower.view_stuck(), r.follower.timing().view_stuck_samples);
+    CHECK(r.follower.view_error_deg() > 80.0);
+    CHECK(r.follower.view_stuck());
+    CHECK(flag);
+    CHECK(r.follower.state() == ControllerState::Tracking);  // supervision, not a fault
+    CHECK(r.follower.fault_count() == 0);
+    CHECK(r.peers.stats().invariant_violations == 0);
 }

@@ -382,7 +382,7 @@ TEST_CASE("encoders reject out-of-range values and leave the frame untouched", "
     CHECK(encode_leader_b(kIds, {0.0, -1e-5}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_ctrl_status(kIds, {ControllerState::Fault, 0, 0, 0, 0, -1e-6}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_ctrl_status(kIds, {ControllerState::Fault, 0, 0, 0, 0, nan}, 0, f) == EncodeResult::OutOfRange);
-    CHECK(encode_ctrl_status(kIds, {ControllerState::Fault, 0, 0, 0, 0x04, 0.0}, 0, f) == EncodeResult::OutOfRange);
+    CHECK(encode_ctrl_status(kIds, {ControllerState::Fault, 0, 0, 0, 0x08, 0.0}, 0, f) == EncodeResult::OutOfRange);
     CHECK(encode_ctrl_status(kIds, {static_cast<ControllerState>(5), 0, 0, 0, 0, 0.0}, 0, f) ==
           EncodeResult::OutOfRange);
     CHECK(encode_ctrl_diag(kIds, {kDiagPages, {0, 0, 0}}, 0, f) == EncodeResult::OutOfRange);
@@ -502,8 +502,8 @@ TEST_CASE("decode rejects out-of-range values and set reserved bits", "[protocol
 
     REQUIRE(encode_ctrl_status(kIds, {}, 0, f) == EncodeResult::Ok);
     CHECK(reject(with_field(f, 12, 4, 5)) == DecodeResult::OutOfRange);
-    CHECK(accept(with_field(f, 40, 8, 3)) == DecodeResult::Ok);
-    CHECK(reject(with_field(f, 40, 8, 4)) == DecodeResult::OutOfRange);  // undefined flag
+    CHECK(accept(with_field(f, 40, 8, 7)) == DecodeResult::Ok);
+    CHECK(reject(with_field(f, 40, 8, 8)) == DecodeResult::OutOfRange);  // undefined flag
 
     REQUIRE(encode_ctrl_diag(kIds, {}, 0, f) == EncodeResult::Ok);
     CHECK(accept(with_field(f, 12, 4, 6)) == DecodeResult::Ok);

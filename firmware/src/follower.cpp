@@ -63,7 +63,9 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
         !(w.drive_timeout_cycles >= 1 && w.drive_timeout_cycles <= 1000) || !(w.following_error_rad > 0.0) ||
         !within(w.following_error_lag_s, 0.0, 10.0) || !(w.deadline_budget_s > 0.0) ||
         !(w.overrun_fault_cycles >= 1) || !(w.recovery_cycles >= 1) ||
-        !(w.ack_timeout_cycles >= 1 && w.ack_timeout_cycles <= 100000) || !within(w.leader_min_interval_s, 1e-6, 1.0) ||
+        !(w.ack_timeout_cycles >= 1 && w.ack_timeout_cycles <= 100000) || !within(w.view_stuck_deg, 0.0, 180.0) ||
+        !within(w.view_stuck_window_s, 0.1, 6.0) || !within(w.view_stuck_progress_deg, 0.0, 180.0) ||
+        !(w.view_stuck_target_speed_mps >= 0.0) || !within(w.leader_min_interval_s, 1e-6, 1.0) ||
         !within(w.leader_max_extrapolation_s, 1e-3, 1.0) || !within(w.drive_sync_timeout_cycles, 1.0, 100.0) ||
         !within(w.feedback_jump_margin_rad, 0.0, 1.0) || !(w.counter_max_step >= 1 && w.counter_max_step <= 8) ||
         !w.leader_workspace_min.allFinite() || !w.leader_workspace_max.allFinite() ||
@@ -83,6 +85,13 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
     estimator_.configure(c.estimator, eb);
     alive_.reset();
     alive_.set_max_step(static_cast<std::uint8_t>(w.counter_max_step));
+    view_every_ = static_cast<int>(0.1 / c.control.cycle_s + 0.5);
+    if (view_every_ < 1) view_every_ = 1;
+    view_window_ = static_cast<int>(w.view_stuck_window_s / (view_every_ * c.control.cycle_s) + 0.5);
+    if (view_window_ < 1) view_window_ = 1;
+    if (view_window_ > kViewRing - 1) view_window_ = kViewRing - 1;
+    view_count_ = view_head_ = view_tick_ = 0;
+    view_stuck_ = false;
     state_ = ControllerState::Startup;
     fault_ = FaultCode::None;
     configured_ = true;
@@ -491,6 +500,32 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
     record_.flags = flags;
 }
 
+void Follower::supervise_view() {
+    if (state_ != ControllerState::Tracking) {
+        view_count_ = view_tick_ = 0;
+        view_stuck_ = false;
+        return;
+    }
+    if (++view_tick_ < view_every_) return;
+    view_tick_ = 0;
+    Kinematics k;
+    forward_kinematics(controller_.model(), q_cmd_, k);
+    Target tg;
+    tg.p = record_.p_est;
+    view_error_deg_ = view_error(k, tg) * (180.0 / kPi);
+    view_ring_[view_head_] = view_error_deg_;
+    view_head_ = (view_head_ + 1) % kViewRing;
+    if (view_count_ < kViewRing) ++view_count_;
+    const WatchdogParams& w = config_.watchdog;
+    view_stuck_ = false;
+    if (view_count_ > view_window_) {
+        const double before = view_ring_[(view_head_ + kViewRing - 1 - view_window_) % kViewRing];
+        view_stuck_ = view_error_deg_ > w.view_stuck_deg && before - view_error_deg_ < w.view_stuck_progress_deg &&
+                      record_.v_est.norm() < w.view_stuck_target_speed_mps;
+    }
+    if (view_stuck_) ++timing_.view_stuck_samples;
+}
+
 void Follower::send(hal::CanBus& bus, const hal::CanFrame& f) {
     if (bus.send(f) != hal::IoResult::Ok) ++rejects_.tx_failed;
 }
@@ -524,7 +559,8 @@ void Follower::send_all(hal::CanBus& bus) {
         st.fault_count = fault_count_;
         st.flags = static_cast<std::uint8_t>(
             (config_.watchdog.auto_recovery ? proto::kStatusAutoRecovery : 0u) |
-            (state_ == ControllerState::Fault && !config_.watchdog.auto_recovery ? proto::kStatusAwaitingAck : 0u));
+            (state_ == ControllerState::Fault && !config_.watchdog.auto_recovery ? proto::kStatusAwaitingAck : 0u) |
+            (view_stuck_ ? proto::kStatusViewErrorStuck : 0u));
         st.cycle_time_hwm = static_cast<double>(timing_.cycle_ns_hwm) * 1e-9;
         if (proto::encode_ctrl_status(config_.ids, st, status_counter_, f) == proto::EncodeResult::Ok) send(bus, f);
         status_counter_ = static_cast<std::uint8_t>((status_counter_ + 1) % proto::kCounterModulo);
@@ -593,6 +629,7 @@ void Follower::cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock) {
     receive_all(bus);
     supervise(t_ns, bus);
     choose_increment(t_ns, clock);
+    supervise_view();
     send_all(bus);
     const std::uint64_t end = clock.now_ns();
     last_sync_sent_ns_ = end;  // the SYNC left at most this late

@@ -216,7 +216,7 @@ EncodeResult encode_leader_b(const Ids& ids, const LeaderB& msg, std::uint8_t co
 EncodeResult encode_ctrl_status(const Ids& ids, const CtrlStatus& msg, std::uint8_t counter, hal::CanFrame& out) {
     const auto state = static_cast<std::uint8_t>(msg.state);
     std::int32_t cycle = 0;
-    if (state > 4 || (msg.flags & ~(kStatusAutoRecovery | kStatusAwaitingAck)) != 0 ||
+    if (state > 4 || (msg.flags & ~kStatusFlags) != 0 ||
         !quantize_saturating(kCycleTimeScale, msg.cycle_time_hwm, cycle)) {
         return EncodeResult::OutOfRange;
     }
@@ -325,7 +325,7 @@ bool decode_payload(std::uint64_t v, Message& m) {
             const std::uint32_t state = get(v, 12, 4);
             if (state > 4) return false;
             const std::uint32_t flags = get(v, 40, 8);
-            if ((flags & ~static_cast<std::uint32_t>(kStatusAutoRecovery | kStatusAwaitingAck)) != 0) return false;
+            if ((flags & ~static_cast<std::uint32_t>(kStatusFlags)) != 0) return false;
             m.status.state = static_cast<ControllerState>(state);
             m.status.fault_code = static_cast<std::uint8_t>(get(v, 16, 8));
             m.status.last_fault = static_cast<std::uint8_t>(get(v, 24, 8));

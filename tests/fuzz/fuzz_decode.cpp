@@ -64,7 +64,7 @@ void check_ranges(const proto::Message& m) {
         case Kind::CtrlStatus:
             if (static_cast<unsigned>(m.status.state) > 4) fail("CTRL_STATUS state out of range");
             if (!(m.status.cycle_time_hwm >= 0.0)) fail("CTRL_STATUS negative time");
-            if ((m.status.flags & ~(proto::kStatusAutoRecovery | proto::kStatusAwaitingAck)) != 0)
+            if ((m.status.flags & ~proto::kStatusFlags) != 0)
                 fail("CTRL_STATUS undefined flag");
             if (m.status.fault_count > 255) fail("CTRL_STATUS fault count above 255");
             break;

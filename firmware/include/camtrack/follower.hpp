@@ -69,6 +69,14 @@ struct WatchdogParams {
     /// one than v_max * (time between the two + one cycle) + this margin is
     /// rejected (RejectCounters::feedback_implausible): no drive moves that fast.
     double feedback_jump_margin_rad = 0.002;
+    /// View supervision (a flag, not a fault): while tracking a target slower than
+    /// view_stuck_target_speed_mps, a view error above view_stuck_deg that did not
+    /// decrease by view_stuck_progress_deg over view_stuck_window_s (0.1 .. 6 s)
+    /// raises CTRL_STATUS's ViewErrorStuck (e.g. a joint limit holds the camera).
+    double view_stuck_deg = 10.0;
+    double view_stuck_window_s = 2.0;
+    double view_stuck_progress_deg = 2.0;
+    double view_stuck_target_speed_mps = 0.1;
     /// Alive counters: a step of 1 .. counter_max_step is accepted (step - 1 frames
     /// lost); a repeat or any other step is rejected.  1 .. 8.
     int counter_max_step = 5;
@@ -161,6 +169,7 @@ struct TimingStats {
     std::uint32_t overruns = 0;             ///< cycles whose frames left after the deadline budget
     std::uint32_t consecutive_overruns = 0;
     std::uint32_t stalls = 0;               ///< gaps between cycles longer than the drives' SYNC watchdog
+    std::uint32_t view_stuck_samples = 0;   ///< view samples (every 0.1 s) with the ViewErrorStuck flag raised
     std::uint64_t step_ns_hwm = 0;          ///< control step alone
     std::uint64_t cycle_ns_hwm = 0;         ///< receive-to-send
     std::uint64_t wake_late_ns_hwm = 0;     ///< how late the cycle started against its nominal time
@@ -206,6 +215,10 @@ public:
     FaultCode last_fault() const { return last_fault_; }
     std::uint32_t fault_count() const { return fault_count_; }
     std::uint32_t acknowledges() const { return acknowledges_; }
+    /// The view error is large and not decreasing while the target is slow (see
+    /// WatchdogParams::view_stuck_deg); the last sampled view error, deg.
+    bool view_stuck() const { return view_stuck_; }
+    double view_error_deg() const { return view_error_deg_; }
     const RejectCounters& rejects() const { return rejects_; }
     const TimingStats& timing() const { return timing_; }
     const CycleRecord& last_record() const { return record_; }
@@ -223,6 +236,7 @@ private:
     void supervise(std::uint64_t t_ns, hal::CanBus& bus);
     void enter(ControllerState s, FaultCode f = FaultCode::None);
     void raise_fault(FaultCode f);  ///< fault_ := f, counted as a new fault if none was active
+    void supervise_view();          ///< after the step: the view-error supervision
     void choose_increment(std::uint64_t t_ns, hal::Clock& clock);
     void send_all(hal::CanBus& bus);
     void send(hal::CanBus& bus, const hal::CanFrame& f);
@@ -277,6 +291,17 @@ private:
     VecJ dq_prev_ = VecJ::Zero();
     VecJ dq_before_stall_ = VecJ::Zero();  ///< the stall cycle: the increment before the stall
     VecJ residue_ = VecJ::Zero();  ///< the quantiser's residue, carried from step to step (StepInput::residue)
+
+    // view supervision: the view error sampled every view_every_ cycles (0.1 s)
+    static constexpr int kViewRing = 64;
+    double view_ring_[kViewRing] = {};
+    int view_count_ = 0;  ///< samples in the ring since tracking began (saturating at kViewRing)
+    int view_head_ = 0;
+    int view_tick_ = 0;
+    int view_every_ = 25;
+    int view_window_ = 20;  ///< samples spanning view_stuck_window_s
+    bool view_stuck_ = false;
+    double view_error_deg_ = 0.0;
     VecJ dq_ = VecJ::Zero();
     bool enable_ = false;
     int healthy_cycles_ = 0;

@@ -153,6 +153,8 @@ struct LeaderB {
 /// CTRL_STATUS flags.
 constexpr std::uint8_t kStatusAutoRecovery = 1u << 0;  ///< faults restart by themselves (configured; off by default)
 constexpr std::uint8_t kStatusAwaitingAck = 1u << 1;   ///< in fault, waiting for an operator's acknowledge
+constexpr std::uint8_t kStatusViewErrorStuck = 1u << 2;  ///< tracking: the view error is large and not decreasing
+constexpr std::uint8_t kStatusFlags = kStatusAutoRecovery | kStatusAwaitingAck | kStatusViewErrorStuck;
 
 /// CTRL_STATUS, controller -> bus, every N cycles.
 struct CtrlStatus {
