@@ -269,7 +269,9 @@ TEST_CASE("bus-off: fault at once, latched when the bus is back, tracking after 
     r.run(1);
     CHECK(r.follower.state() == ControllerState::Fault);
     CHECK(r.follower.fault() == FaultCode::BusOff);
+    r.send_operator();  // an acknowledge received while the bus is off is not kept for later
     r.run(50);
+    CHECK(r.follower.rejects().operator_ignored == 1);
     r.fbus.set_state(hal::BusState::ErrorActive);
     r.run(500);
     CHECK(r.follower.state() == ControllerState::Fault);  // no restart by itself

@@ -300,6 +300,14 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     const bool off = bs == hal::BusState::BusOff, down = bs == hal::BusState::Down;
     const bool overrun = timing_.consecutive_overruns >= static_cast<std::uint32_t>(w.overrun_fault_cycles);
 
+    // the operator's commands of this cycle: taken now, so that none is left over
+    // to act later (e.g. after a bus-off)
+    const bool op_stop = op_stop_received_;
+    const bool ack = ack_received_;
+    op_stop_received_ = ack_received_ = false;
+    fault_reset_ = false;
+    if (ack && (state_ != ControllerState::Fault || off || down)) ++rejects_.operator_ignored;
+
     // reactions, most severe first
     if (off || down) {
         // nothing reaches the drives: their own watchdog stops them (docs/safety.md)
@@ -317,11 +325,6 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
                                  : following ? FaultCode::FollowingError
                                  : overrun ? FaultCode::DeadlineOverrun
                                            : FaultCode::None;
-    const bool op_stop = op_stop_received_;
-    const bool ack = ack_received_;
-    op_stop_received_ = ack_received_ = false;
-    fault_reset_ = false;
-    if (ack && state_ != ControllerState::Fault) ++rejects_.operator_ignored;
     switch (state_) {
         case ControllerState::Startup: {
             if (stop_requested_) return;
