@@ -264,8 +264,15 @@ def main():
         # can-utils: nobody here wrote it), 40,000 frames at ~10,000 frames/s (what a
         # 1 Mbit/s bus carries), while tracking: none may be used, every one counted
         n = 40000
-        d = R.run("babbler", 10, [], inject="cangen vcan0 -I 181 -L 5 -D r -g 0.1 -n %d" % n, inject_after=3)
+        # (cangen takes 4 s at its nominal rate, up to 7.3 s seen on a loaded host: the run
+        # lasts 20 s so that every frame arrives while the follower runs, which is checked)
+        d = R.run("babbler", 20, [], inject=marked("babble", "cangen vcan0 -I 181 -L 5 -D r -g 0.1 -n %d" % n),
+                  inject_after=3)
         r, f = R.common("babbler", d)
+        m = mark(d, "babble")
+        rows = follower_rows(d)
+        check("babbler: cangen sent its frames while the follower ran", m is not None and rows and m[1] < rows[-1][0],
+              "cangen %s, the follower's last cycle at %.2f s" % (m, rows[-1][0] if rows else -1))
         refused = (f["rejected_crc"] + f["rejected_out_of_range"] + f["rejected_counter_repeated"] +
                    f["rejected_counter_window"] + f["rejected_feedback_not_current"] +
                    f["rejected_feedback_implausible"])
