@@ -261,11 +261,11 @@ def main():
 
     if want("babbler"):
         # a node babbling random 5-byte payloads on drive 1's feedback id (cangen from
-        # can-utils: nobody here wrote it), 40,000 frames at ~10,000 frames/s (what a
-        # 1 Mbit/s bus carries), while tracking: none may be used, every one counted
+        # can-utils: nobody here wrote it), 40,000 frames 0.1 ms apart plus cangen's own
+        # time per frame (about 7.5 s of guest time in all), while tracking: none may be
+        # used, every one counted.  The run lasts 20 s so that every frame arrives while
+        # the follower runs, which is checked.
         n = 40000
-        # (cangen takes 4 s at its nominal rate, up to 7.3 s seen on a loaded host: the run
-        # lasts 20 s so that every frame arrives while the follower runs, which is checked)
         d = R.run("babbler", 20, [], inject=marked("babble", "cangen vcan0 -I 181 -L 5 -D r -g 0.1 -n %d" % n),
                   inject_after=3)
         r, f = R.common("babbler", d)
