@@ -25,6 +25,7 @@ namespace {
 
 std::uint8_t expected_len(const proto::Ids& ids, std::uint32_t id) {
     if (id == ids.sync) return proto::kLenSync;
+    if (id == ids.operator_cmd) return proto::kLenOperatorCmd;
     for (std::uint32_t d : ids.drive_fb)
         if (id == d) return proto::kLenDriveFeedback;
     return 8;
