@@ -15,24 +15,12 @@
 
 #include "camtrack/follower.hpp"
 #include "camtrack/hal/loopback.hpp"
+#include "follower_rig.hpp"
 #include "sim/bus_peers.hpp"
 
 using namespace camtrack;
 
-namespace {
-
-class CreepingClock final : public hal::Clock {
-public:
-    std::uint64_t now_ns() override { return now_ += step_; }
-    std::uint64_t sleep_until(std::uint64_t d) override { return now_ = std::max(now_, d); }
-    void set(std::uint64_t t) { now_ = t; }
-    std::uint64_t step_ = 0;
-
-private:
-    std::uint64_t now_ = 0;
-};
-
-}  // namespace
+using camtrack::test::CreepingClock;  // tests/follower_rig.hpp
 
 TEST_CASE("motion invariants hold over 1,000,000 random cycles with random faults", "[invariants][random]") {
     const unsigned seed = 1000003u;
