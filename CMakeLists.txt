@@ -10,13 +10,15 @@ endif()
 
 option(CAMTRACK_BUILD_PLATFORM "Build the Linux platform (programs, SocketCAN)" ON)
 option(CAMTRACK_BUILD_TESTS "Build the tests" ON)
-option(CAMTRACK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(CAMTRACK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer (float-cast-overflow included)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
 if(CAMTRACK_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
-  add_link_options(-fsanitize=address,undefined)
+  # -fsanitize=undefined does not include float-cast-overflow (a double outside
+  # the range of the integer it is converted to: undefined behaviour)
+  add_compile_options(-fsanitize=address,undefined,float-cast-overflow -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined,float-cast-overflow)
 endif()
 
 add_subdirectory(hal)

@@ -27,7 +27,7 @@ foreach(_s IN LISTS _fw_rel)
   get_filename_component(_abs ${_s} ABSOLUTE BASE_DIR ${PROJECT_SOURCE_DIR}/firmware)
   list(APPEND _fw_sources ${_abs})
 endforeach()
-add_executable(camtrack_noheap_test test_noheap.cpp ${_fw_sources})
+add_executable(camtrack_noheap_test test_noheap.cpp alloc_counter.cpp ${_fw_sources})
 target_include_directories(camtrack_noheap_test PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
 target_link_libraries(camtrack_noheap_test PRIVATE camtrack_hal Eigen3::Eigen camtrack_catch_main)
 target_compile_definitions(camtrack_noheap_test PRIVATE EIGEN_RUNTIME_NO_MALLOC EIGEN_NO_IO)
@@ -35,7 +35,7 @@ catch_discover_tests(camtrack_noheap_test TEST_PREFIX "noheap: " EXTRA_ARGS --wa
 
 if(CAMTRACK_BUILD_PLATFORM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_scenarios.cpp)
   add_executable(camtrack_scenario_tests test_scenarios.cpp test_follower.cpp test_invariants.cpp test_plant.cpp
-    test_hostile_bus.cpp)
+    test_hostile_bus.cpp alloc_counter.cpp)
   target_link_libraries(camtrack_scenario_tests PRIVATE camtrack_sim camtrack_catch_main)
   catch_discover_tests(camtrack_scenario_tests TEST_PREFIX "scenario: " EXTRA_ARGS --warn NoTests)
 endif()

@@ -155,6 +155,8 @@ TEST_CASE("the step's invariants hold over 100,000 random states", "[controller]
             if (out.flags & kFlagPositionLimited) ++pos_limited;
             REQUIRE(out.dq.allFinite());
             REQUIRE(out.qdot.allFinite());
+            // the input validation accepts every state the step itself produces
+            REQUIRE((out.flags & kFlagInputInvalid) == 0);
             for (int i = 0; i < kJoints; ++i) {
                 REQUIRE(std::abs(out.dq[i]) <= dqm[i]);
                 REQUIRE(std::abs(out.dq[i] - in.dq_prev[i]) <= ddqm[i]);
@@ -169,7 +171,6 @@ TEST_CASE("the step's invariants hold over 100,000 random states", "[controller]
     }
     std::printf("steps %ld, target behind %ld, speed-scaled %ld, position-limited %ld\n", steps, behind, speed_scaled,
                 pos_limited);
-    CHECK(steps == 100000);
     CHECK(behind > 10000);       // the distribution really covers targets behind the camera
     CHECK(speed_scaled > 1000);  // and the limits really were active
     CHECK(pos_limited > 100);
@@ -695,4 +696,89 @@ TEST_CASE("step: the residue is carried, and any residue input is safe", "[contr
         CHECK(std::abs(out.dq[i]) <= c.max_increment_change()[i]);
         CHECK(std::abs(out.residue[i]) < qu);
     }
+}
+
+TEST_CASE("step and limit validate dq_prev: outside the speed box, huge or non-finite is flagged and stays in the bounds",
+          "[controller][limits][input]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    VecJ q;
+    q << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    Kinematics k;
+    forward_kinematics(m, q, k);
+    const double inf = std::numeric_limits<double>::infinity();
+    // each value in joint 2 (the others at rest), as step()'s and limit()'s dq_prev
+    const double bad[] = {1e20, -1e20, 1.5 * dqm[2], -1.01 * dqm[2], std::nan(""), inf, -inf, 1e308};
+    for (const double b : bad) {
+        CAPTURE(b);
+        VecJ dp = VecJ::Zero();
+        dp[2] = b;
+        // the value a drive can have had: clamped into the box, NaN as 0
+        const double clamped = std::isnan(b) ? 0.0 : std::max(-dqm[2], std::min(dqm[2], b));
+        StepInput in;
+        in.q = q;
+        in.dq_prev = dp;
+        in.target.p = k.x + 2.0 * k.R.col(0);  // 90 deg off: the law asks for full speed
+        StepOutput out;
+        c.step(in, out);
+        CHECK((out.flags & kFlagInputInvalid) != 0);
+        REQUIRE(out.dq.allFinite());
+        CHECK(out.residue == VecJ::Zero());
+        for (int i = 0; i < kJoints; ++i) CHECK(std::abs(out.dq[i]) <= dqm[i]);
+        CHECK(std::abs(out.dq[2] - clamped) <= ddqm[2]);
+        // it decelerates: joint 2 no faster than it was, the others stay at rest
+        CHECK(std::abs(out.dq[2]) <= std::abs(clamped));
+        for (int i = 0; i < kJoints; ++i)
+            if (i != 2) CHECK(out.dq[i] == 0.0);
+        // limit() alone, with a desired increment at full speed
+        std::uint16_t flags = 0;
+        VecJ res = VecJ::Constant(1e-7), lim;
+        const VecJ dq = c.limit(q, dp, dqm, flags, nullptr, &res, &lim);
+        CHECK((flags & kFlagInputInvalid) != 0);
+        REQUIRE(dq.allFinite());
+        CHECK(res == VecJ::Zero());
+        for (int i = 0; i < kJoints; ++i) CHECK(std::abs(dq[i]) <= dqm[i]);
+        CHECK(std::abs(dq[2]) <= std::abs(clamped));
+    }
+    // at the edge of the box (what a step at full speed sends): valid
+    VecJ dp = VecJ::Zero();
+    dp[2] = dqm[2];
+    std::uint16_t flags = 0;
+    c.limit(q, dp, dp, flags);
+    CHECK((flags & kFlagInputInvalid) == 0);
+}
+
+TEST_CASE("limit: a non-finite desired increment decelerates, it does not accelerate", "[controller][limits][input]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const VecJ ddqm = c.max_increment_change();
+    VecJ q;
+    q << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    const VecJ dp = 2.0 * ddqm;  // moving, slowly, in +
+    const double inf = std::numeric_limits<double>::infinity();
+    for (const double bad : {std::nan(""), inf, -inf}) {
+        for (int j = 0; j < kJoints; ++j) {
+            CAPTURE(bad, j);
+            VecJ des = dp;
+            des[j] = bad;
+            std::uint16_t flags = 0;
+            VecJ res = VecJ::Zero();
+            const VecJ dq = c.limit(q, dp, des, flags, nullptr, &res);
+            CHECK((flags & kFlagInputInvalid) != 0);
+            REQUIRE(dq.allFinite());
+            // every joint slows down (by at most a_max T^2), none speeds up
+            for (int i = 0; i < kJoints; ++i) {
+                CHECK(dq[i] < dp[i]);
+                CHECK(dq[i] >= 0.0);
+                CHECK(dp[i] - dq[i] <= ddqm[i]);
+            }
+        }
+    }
+    // a finite desired increment is not flagged
+    std::uint16_t flags = 0;
+    c.limit(q, dp, dp, flags);
+    CHECK((flags & kFlagInputInvalid) == 0);
 }

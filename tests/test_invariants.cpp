@@ -15,6 +15,7 @@
 
 #include "camtrack/follower.hpp"
 #include "camtrack/hal/loopback.hpp"
+#include "alloc_counter.hpp"
 #include "follower_rig.hpp"
 #include "sim/bus_peers.hpp"
 
@@ -22,7 +23,9 @@ using namespace camtrack;
 
 using camtrack::test::CreepingClock;  // tests/follower_rig.hpp
 
-TEST_CASE("motion invariants hold over 1,000,000 random cycles with random faults", "[invariants][random]") {
+TEST_CASE("motion invariants hold, and Follower::cycle allocates nothing, over 1,000,000 random cycles with random "
+          "faults in every state",
+          "[invariants][random][noheap]") {
     const unsigned seed = 1000003u;
     std::printf("invariants seed %u\n", seed);
     std::mt19937_64 rng(seed);
@@ -37,6 +40,8 @@ TEST_CASE("motion invariants hold over 1,000,000 random cycles with random fault
     long stuck_episodes = 0, following_errors = 0, following_without_stuck = 0;
     long outside_episodes = 0, outside_faults = 0, outside_wrong = 0, sto_episodes = 0, sto_faults = 0;
     long state_cycles[5] = {};
+    long cycle_allocs = 0;     // heap allocations inside Follower::cycle (alloc_counter.cpp)
+    long faults_by_code[11] = {};  // episodes in which each FaultCode was the follower's fault
     for (long e = 0; e < episodes; ++e) {
         FollowerConfig cfg = defaults;
         cfg.watchdog.recovery_cycles = 20 + static_cast<int>(u(rng) * 100);
@@ -128,10 +133,16 @@ TEST_CASE("motion invariants hold over 1,000,000 random cycles with random fault
         const long busoff_at = u(rng) < 0.2 ? static_cast<long>(u(rng) * cycles) : -1;
         const long busoff_len = 1 + static_cast<long>(u(rng) * 100);
         const long overrun_at = u(rng) < 0.2 ? static_cast<long>(u(rng) * cycles) : -1;
+        // the interface goes down for a while (unplugged), in 5 % of the episodes
+        const long down_at = u(rng) < 0.05 ? static_cast<long>(u(rng) * cycles) : -1;
+        const long down_len = 1 + static_cast<long>(u(rng) * 100);
+        // an operator's stop (OPERATOR_CMD) at a random time in 10 %, a stop request (SIGINT) near the end in 5 %
+        const long opstop_at = u(rng) < 0.1 ? static_cast<long>(u(rng) * cycles) : -1;
+        const long sigint_at = u(rng) < 0.05 ? cycles - 1 - static_cast<long>(u(rng) * 400) : -1;
         // the loop stalls (2 to 50 periods without a cycle, as after a page fault)
         const long stall_at = u(rng) < 0.2 ? static_cast<long>(u(rng) * cycles) : -1;
         const long stall_len = 2 + static_cast<long>(u(rng) * 49);
-        bool saw[10] = {};
+        bool saw[11] = {};  // by FaultCode (None .. OperatorStop)
         // stuck drive: how far the follower commanded it away from where it stuck, while moving
         double stuck_q = 0.0, stuck_dev = 0.0;
         bool stuck_known = false;
@@ -145,7 +156,18 @@ TEST_CASE("motion invariants hold over 1,000,000 random cycles with random fault
             clock.step_ = (overrun_at >= 0 && c >= overrun_at && c < overrun_at + 5) ? 1000000 : 0;
             if (c == busoff_at) fbus.set_state(hal::BusState::BusOff);
             if (c == busoff_at + busoff_len) fbus.set_state(hal::BusState::ErrorActive);
+            if (c == down_at) fbus.set_state(hal::BusState::Down);
+            if (c == down_at + down_len) fbus.set_state(hal::BusState::ErrorActive);
+            if (c == sigint_at) f.request_stop();
             peers.poll(t, pbus);
+            if (c == opstop_at) {
+                hal::CanFrame sf;
+                proto::OperatorCommand oc;
+                oc.action = proto::OperatorAction::Stop;
+                REQUIRE(proto::encode_operator_cmd(cfg.ids, oc, ack_counter, sf) == proto::EncodeResult::Ok);
+                ack_counter = static_cast<std::uint8_t>((ack_counter + 1) % 16);
+                pbus.send(sf);
+            }
             if (!cfg.watchdog.auto_recovery && u(rng) < 0.005) {
                 hal::CanFrame af;
                 proto::OperatorCommand oc;
@@ -154,7 +176,9 @@ TEST_CASE("motion invariants hold over 1,000,000 random cycles with random fault
                 pbus.send(af);
             }
             if (c >= stall_at && c < stall_at + stall_len && stall_at >= 0) continue;  // no cycle: stalled
+            const long allocs_before = test::alloc_count();
             f.cycle(tns, fbus, clock);
+            cycle_allocs += test::alloc_count() - allocs_before;
             saw[static_cast<int>(f.fault())] = true;
             if (!f.last_record().dq.allFinite() || !f.last_record().q_cmd.allFinite()) ++nonfinite;
             ++state_cycles[static_cast<int>(f.state())];
@@ -214,6 +238,7 @@ TEST_CASE("motion invariants hold over 1,000,000 random cycles with random fault
             ++sto_episodes;  // tripped while the drive had to follow
             sto_faults += saw[static_cast<int>(FaultCode::DriveDisabled)] ? 1 : 0;
         }
+        for (int code = 0; code < 11; ++code) faults_by_code[code] += saw[code] ? 1 : 0;
         faults_seen += f.state_changes() > 0 ? 1 : 0;
         holds_seen += peers.stats().state_cycles[2] > 0 ? 1 : 0;
         refused += static_cast<long>(peers.stats().commands_refused);
@@ -228,6 +253,18 @@ TEST_CASE("motion invariants hold over 1,000,000 random cycles with random fault
                 "(%ld without); joint outside limits %ld, refused %ld (%ld wrongly); safe torque off %ld, fault %ld\n",
                 stalls_injected, stalls_seen, replays, replays_refused, stuck_episodes, following_errors,
                 following_without_stuck, outside_episodes, outside_faults, outside_wrong, sto_episodes, sto_faults);
+    std::printf("episodes per fault: timeout %ld, drive fault %ld, following %ld, bus-off %ld, bus down %ld, "
+                "overrun %ld, outside %ld, stop request %ld, disabled %ld, operator stop %ld; allocations in cycle %ld\n",
+                faults_by_code[1], faults_by_code[2], faults_by_code[3], faults_by_code[4], faults_by_code[5],
+                faults_by_code[6], faults_by_code[7], faults_by_code[8], faults_by_code[9], faults_by_code[10],
+                cycle_allocs);
+    // the whole cycle allocates nothing, in every state and through every fault,
+    // acknowledge, automatic recovery, stall and replay above
+    CHECK(cycle_allocs == 0);
+    for (int code = 1; code < 11; ++code) {
+        CAPTURE(code);
+        CHECK(faults_by_code[code] > 0);
+    }
     CHECK(violations == 0);
     CHECK(refused == 0);
     CHECK(nonfinite == 0);

@@ -434,6 +434,7 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
         q_hi_[i] = hi;
         // the limiter works with bounds one quantum tighter, so that quantising
         // toward zero can never push a result across a true bound
+        dq_true_[i] = dqm;
         dq_max_[i] = dqm - p.increment_quantum;
         ddq_max_[i] = ddq - p.increment_quantum;
         free_dist_[i] = (dq_max_[i] + ddq_max_[i]) * (dq_max_[i] + ddq_max_[i]) / (2.0 * ddq_max_[i]);
@@ -523,6 +524,25 @@ detail::LimitBounds Controller::limit_bounds() const {
             trunc_i32_,     one_side_};
 }
 
+bool Controller::safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ& dq_prev_safe) const {
+    bool ok = true;
+    for (int i = 0; i < kJoints; ++i) {
+        // q: finite (any finite q keeps the limiter's arithmetic finite: the
+        // braking bounds are clamped at zero beyond a limit); else the middle of
+        // the soft range, where no braking bound binds
+        const bool q_ok = q[i] - q[i] == 0.0;
+        q_safe[i] = q_ok ? q[i] : 0.5 * (q_lo_[i] + q_hi_[i]);
+        // dq_prev: inside the true speed box |dq_prev| <= v_max T, which every
+        // increment the limiter sends satisfies (NaN fails the comparison); else
+        // clamped into it, NaN to 0, so that the stop that follows is computed
+        // from a value a drive can have and is itself within v_max T
+        const bool d_ok = std::abs(dq_prev[i]) <= dq_true_[i];
+        dq_prev_safe[i] = d_ok ? dq_prev[i] : (dq_prev[i] > 0.0 ? dq_true_[i] : (dq_prev[i] < 0.0 ? -dq_true_[i] : 0.0));
+        ok = ok && q_ok && d_ok;
+    }
+    return ok;
+}
+
 VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
                        double* speed_scale, VecJ* residue, VecJ* limited) const {
     // 1. speed: one factor for the whole vector, so the direction is kept
@@ -531,7 +551,31 @@ VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, s
     //    around dq_prev and the braking bounds that keep the joint able to stop
     //    inside its soft limits at a_max (recursively feasible; docs/controller.md),
     //    then quantisation with the residue.  limit_pairs() above does all four.
-    VecJ dq, r_out;
+    // Inputs first (controller.hpp): an invalid state or a non-finite desired
+    // increment is flagged, and the limiter decelerates from the state made safe.
+    VecJ dq, r_out, qs, dps;
+    const bool state_ok = safe_state(q, dq_prev, qs, dps);
+    const bool des_ok = dq_des.allFinite();
+    if (!configured_ || !state_ok || !des_ok) {
+        flags |= kFlagInputInvalid;
+        VecJ lim;
+        if (configured_) {
+            const VecJ zero = VecJ::Zero();
+            double s = 1.0;
+            std::uint16_t f = 0;
+            const LimitBounds L = limit_bounds();
+            JointBox B;
+            joint_box(L, qs.data(), dps.data(), B);
+            limit_pairs(L, B, zero.data(), zero.data(), dq.data(), r_out.data(), lim.data(), f, s);
+            flags |= f;
+        } else {
+            dq = lim = VecJ::Zero();
+        }
+        if (residue) *residue = VecJ::Zero();
+        if (limited) *limited = lim;
+        if (speed_scale) *speed_scale = 1.0;
+        return dq;
+    }
     const VecJ r_in = residue ? *residue : VecJ::Zero();
     double s = 1.0;
     const LimitBounds L = limit_bounds();
@@ -563,11 +607,14 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     d2 fin = load2(in.target.p.data()) + load2(in.target.v.data()) + d2{in.target.p.z(), in.target.v.z()};
     for (int j = 0; j < 3; ++j) fin += load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j);
     fin *= 0.0;
-    if (!configured_ || !(fin[0] + fin[1] == 0.0)) {
+    // and dq_prev inside the true speed box |dq_prev| <= v_max T (every increment
+    // the limiter sends is; NaN fails the comparison): a larger one did not come
+    // from a previous step, and the acceleration box around it would be empty
+    i2 over = {0, 0};
+    for (int j = 0; j < 3; ++j) over |= ~(abs2(load2(in.dq_prev.data() + 2 * j)) <= load2(dq_true_.data() + 2 * j));
+    if (!configured_ || !(fin[0] + fin[1] == 0.0) || (over[0] | over[1]) != 0) {
         out.flags |= kFlagInputInvalid;
-        const VecJ q = in.q.allFinite() ? in.q : VecJ((q_lo_ + q_hi_) * 0.5);
-        const VecJ dp = in.dq_prev.allFinite() ? in.dq_prev : VecJ::Zero();
-        out.dq = stop_increment(q, dp, &out.flags);
+        out.dq = configured_ ? limit(in.q, in.dq_prev, VecJ::Zero(), out.flags) : VecJ::Zero();
         out.residue = VecJ::Zero();
         return;
     }

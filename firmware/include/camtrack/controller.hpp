@@ -66,7 +66,8 @@ enum StepFlags : std::uint16_t {
     kFlagSpeedScaled = 1u << 3,     ///< speed limit scaled the increment
     kFlagAccelLimited = 1u << 4,    ///< acceleration limit scaled the change
     kFlagPositionLimited = 1u << 5, ///< a braking / soft-limit bound clamped a joint
-    kFlagInputInvalid = 1u << 6,    ///< non-finite input: the step only decelerates
+    /// input not valid (below): the step only decelerates, from the state made valid
+    kFlagInputInvalid = 1u << 6,
 };
 
 /// The quantiser's residue (increment_quantum > 0).  The limiter's increment l
@@ -121,6 +122,14 @@ public:
     ///   q_i + dq_i within [q_min,i + margin, q_max,i - margin]
     /// provided StepInput came from previous steps starting inside the soft
     /// limits at rest.
+    ///
+    /// Inputs are validated (as Ruckig validates its input parameters): a
+    /// non-finite q, dq_prev or target, or a dq_prev outside the speed box
+    /// |dq_prev_i| <= v_max,i T (no previous step sends one; 1e20 included), or
+    /// an unconfigured controller, sets kFlagInputInvalid, and the step only
+    /// decelerates, from the state made valid (safe_state below): the output is
+    /// finite, |dq_i| <= v_max,i T, |dq_i - clamp(dq_prev,i)| <= a_max,i T^2,
+    /// residue 0.  A non-finite residue needs no flag: it is clamped (above).
     void step(const StepInput& in, StepOutput& out) const;
 
     /// Decelerate uniformly to rest within the limits (controlled stop); same
@@ -130,7 +139,11 @@ public:
     /// The limiter alone: bring a desired increment within every limit and
     /// quantise it.  residue (optional, in/out): the quantiser's residue as in
     /// StepInput/StepOutput (nullptr: zero in, discarded).  limited (optional,
-    /// out): the limited increment before quantisation.
+    /// out): the limited increment before quantisation.  Validates its inputs
+    /// like step(): an invalid q or dq_prev, or a non-finite dq_des (a NaN
+    /// desired increment decelerates, it never accelerates), sets
+    /// kFlagInputInvalid and decelerates toward rest from the state made valid,
+    /// residue out 0.
     VecJ limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
                double* speed_scale = nullptr, VecJ* residue = nullptr, VecJ* limited = nullptr) const;
 
@@ -150,10 +163,16 @@ public:
 private:
     VecJ nullspace_gradient(const VecJ& q) const;
     detail::LimitBounds limit_bounds() const;
+    /// Input validation of the limiter's state: true if q is finite and
+    /// |dq_prev_i| <= v_max,i T; q_safe, dq_prev_safe: the state made valid
+    /// (non-finite q: middle of the soft range; dq_prev clamped into the box,
+    /// NaN: 0).
+    bool safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ& dq_prev_safe) const;
 
     RobotModel model_{};
     ControllerParams params_{};
     VecJ q_lo_ = VecJ::Zero(), q_hi_ = VecJ::Zero();
+    VecJ dq_true_ = VecJ::Zero();  ///< v_max T: the valid range of dq_prev (safe_state)
     VecJ dq_max_ = VecJ::Zero(), ddq_max_ = VecJ::Zero(), free_dist_ = VecJ::Zero();
     VecJ inv_dq_max_ = VecJ::Zero(), inv_ddq_max_ = VecJ::Zero();  ///< reciprocals (the limiter multiplies)
     VecJ band_inv_ = VecJ::Zero();
