@@ -195,6 +195,10 @@ int main(int argc, char** argv) {
     po.publish_leader = !no_leader;
     if (duration <= 0) duration = sc->duration_s;
     sim::BusPeers peers(po);
+    // one sample per SYNC for the whole run (and a margin): nothing allocates
+    // while the drives answer (a growing recorder delayed the feedback by up to
+    // 1.4 ms at each doubling of its storage)
+    peers.reserve_samples(static_cast<std::size_t>(duration / po.cycle_s * 1.1) + 1000);
 
     const platform::CanFilter filters[] = {{po.ids.sync, 0x7FF}, {po.ids.cmd_a, 0x7FF}, {po.ids.cmd_b, 0x7FF}};
     platform::SocketCanBus bus;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "camtrack/follower.hpp"
+#include "alloc_counter.hpp"
 #include "camtrack/hal/loopback.hpp"
 #include "sim/bus_peers.hpp"
 
@@ -38,6 +39,10 @@ struct Rig {
     double T;
     long k = 0;
     std::vector<ControllerState> states;
+    /// Heap allocations inside Follower::cycle and inside the peers' poll() and
+    /// on_frame() (tests/alloc_counter.hpp), summed over run().
+    long follower_allocs = 0, peer_allocs = 0;
+    static long alloc_count() { return test::alloc_count(); }
 
     static sim::PeerOptions peer_options(const std::string& scenario, const sim::FaultPlan& fp,
                                          const RobotSpec& spec = kr16_spec()) {
@@ -74,13 +79,19 @@ struct Rig {
             const std::uint64_t tns = tns_of(k);
             clock.set(tns);
             bus_clock.set(tns);
+            long a0 = alloc_count();
             peers.poll(t, pbus);
+            peer_allocs += alloc_count() - a0;
             if (before_cycle) before_cycle(k, tns);
+            a0 = alloc_count();
             follower.cycle(tns, fbus, clock);
+            follower_allocs += alloc_count() - a0;
             hal::CanFrame f;
             while (pbus.receive(f) == hal::IoResult::Ok) {
                 if (on_sent) on_sent(f, k);
+                a0 = alloc_count();
                 peers.on_frame(f, t, pbus);
+                peer_allocs += alloc_count() - a0;
             }
             states.push_back(follower.state());
             if (after_cycle) after_cycle(k);

@@ -490,3 +490,25 @@ TEST_CASE("a camera held by its joint limits: ViewErrorStuck in CTRL_STATUS, not
     CHECK(r.follower.fault_count() == 0);
     CHECK(r.peers.stats().invariant_violations == 0);
 }
+
+TEST_CASE("the simulated drives answer without allocating once the recorder is reserved (no latency step at "
+          "512, 1024, 2048, 4096 cycles)",
+          "[sim][noheap]") {
+    // 6000 cycles: past the vector's doublings at 4096 that made the reply
+    // latency jump on the board (0.34 ms at 512 ... 1.4 ms at 4096)
+    const long n = 6000;
+    test::Rig reserved("tracking", FollowerConfig{});
+    reserved.peers.reserve_samples(static_cast<std::size_t>(n) + 10);
+    reserved.run(n);
+    std::printf("allocations in the peers: %ld with the recorder reserved; in the follower: %ld\n",
+                reserved.peer_allocs, reserved.follower_allocs);
+    CHECK(reserved.peer_allocs == 0);
+    CHECK(reserved.follower_allocs == 0);
+    CHECK(reserved.peers.recorder().samples().size() >= static_cast<std::size_t>(n - 10));
+    CHECK(reserved.peers.stats().drive_watchdog_stops == 0);
+    // the probe sees the growth when nothing is reserved (so the check above can fail)
+    test::Rig grown("tracking", FollowerConfig{});
+    grown.run(n);
+    std::printf("allocations in the peers without the reserve: %ld\n", grown.peer_allocs);
+    CHECK(grown.peer_allocs >= 12);  // 2^13 > 6000: at least 13 doublings
+}

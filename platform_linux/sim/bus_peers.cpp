@@ -178,21 +178,6 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
     }
     q_ref_ += dq;
     plant_.command(dq, T);
-    // record the state at this SYNC
-    Sample s;
-    s.t = now_s;
-    {
-        Kinematics k;
-        forward_kinematics(o_.model, plant_.actual(), k);
-        Target t;
-        t.p = o_.scenario.leader(now_s);
-        s.angle_error_deg = view_error(k, t) * 180.0 / kPi;
-        s.p = t.p;
-    }
-    s.q = plant_.actual();
-    s.qdot = dq / T;
-    s.state = st;
-    rec_.add(s);
     // feedback (and, if planned, a replay of a frame two SYNCs old after it)
     for (int i = 0; i < kJoints; ++i) {
         fb_hist_ok_[1][i] = fb_hist_ok_[0][i];
@@ -220,6 +205,23 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
             fb_hist_ok_[0][i] = true;
         }
     }
+    // record the state at this SYNC, after the feedback is on the bus: the
+    // recorder's storage is reserved before the run (reserve_samples), and if a
+    // run outlasts it, its growth does not delay the drives' answers
+    Sample s;
+    s.t = now_s;
+    {
+        Kinematics k;
+        forward_kinematics(o_.model, plant_.actual(), k);
+        Target t;
+        t.p = o_.scenario.leader(now_s);
+        s.angle_error_deg = view_error(k, t) * 180.0 / kPi;
+        s.p = t.p;
+    }
+    s.q = plant_.actual();
+    s.qdot = dq / T;
+    s.state = st;
+    rec_.add(s);
 }
 
 double BusPeers::next_due() const {

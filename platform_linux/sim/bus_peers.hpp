@@ -90,6 +90,9 @@ public:
     double next_due() const;
 
     const Recorder& recorder() const { return rec_; }
+    /// Reserve (and touch) the recorder's storage for n SYNCs before the run, so
+    /// that recording allocates nothing while the drives answer.
+    void reserve_samples(std::size_t n) { rec_.reserve(n); }
     const PeerStats& stats() const { return stats_; }
     /// The first few invariant violations, described.
     const std::vector<std::string>& violation_notes() const { return notes_; }

@@ -35,6 +35,13 @@ class Recorder {
 public:
     explicit Recorder(VecJ v_max = VecJ::Ones()) : v_max_(std::move(v_max)) {}
     void add(const Sample& s) { samples_.push_back(s); }
+    /// Storage for n samples, allocated and its pages touched now (not while the
+    /// loop runs).
+    void reserve(std::size_t n) {
+        samples_.resize(samples_.size() + n);
+        samples_.resize(samples_.size() - n);
+    }
+    std::size_t capacity() const { return samples_.capacity(); }
     const std::vector<Sample>& samples() const { return samples_; }
     /// Summary over samples with from_s <= t <= to_s.
     Summary summarize(double from_s = 0.0, double to_s = 1e300) const;

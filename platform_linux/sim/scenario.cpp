@@ -103,6 +103,20 @@ std::vector<Scenario> make() {
         v.push_back(s);
     }
     {
+        // the tracking scenario's leader for 10 minutes (the board's endurance
+        // run); the path at 10 ms steps, linearly interpolated, so that building
+        // it costs every program little at start-up
+        Scenario s;
+        s.name = "endurance";
+        s.description = "tracking's gamepad leader for 600 s (board endurance run: drive answers, no timeout)";
+        s.duration_s = 600.0;
+        s.q0 = home();
+        const Vec3 centre = off_axis(s.q0, 2.0, 0.0);
+        auto g = std::make_shared<GamepadLeader>(centre, 2027u, s.duration_s + 5.0, 0.01);
+        s.leader = [g](double t) { return (*g)(t); };
+        v.push_back(s);
+    }
+    {
         Scenario s;
         s.name = "orthographic-behind";
         s.description = "section III-C: orthographic task from a start 170 deg off settles 180 deg wrong";

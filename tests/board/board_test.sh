@@ -2,7 +2,9 @@
 # The closed-loop tests over SocketCAN (vcan0 on the emulated arm64 board, or
 # on this host where vcan0 exists), as CTest runs them:
 #   board_test.sh BOARD_BUILD_DIR HOST_BUILD_DIR WORK_DIR TEST
-# TEST: approach | tracking | inject | faults | jitter | replay | example-config
+# TEST: approach | tracking | inject | faults | jitter | replay | example-config | endurance
+# (endurance: CAMTRACK_ENDURANCE_S seconds of tracking, 600 by default; not in
+# the CTest list: about 3.5 s of wall time per second of guest time)
 # Results stay in WORK_DIR/TEST; the checks print 'N passed, M failed'.
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
@@ -71,6 +73,14 @@ case "$TEST" in
       echo "== $clock"
       "$PY" "$HERE/check_closed_loop.py" jitter --dir "$R"
     done
+    ;;
+  endurance)
+    # a long run: the drives (camtrack-bus-sim) must answer every SYNC in time
+    # for the whole run (its recorder once grew on the reply path), the follower
+    # must track throughout without a drive timeout or any other fault
+    SECS=${CAMTRACK_ENDURANCE_S:-600}
+    CAMTRACK_BOARD_TIMEOUT=$((SECS * 6 + 600)) CAMTRACK_BOARD_MEMORY=1536 run "$D/run" endurance "$SECS"
+    "$PY" "$HERE/check_closed_loop.py" endurance --dir "$D/run" --seconds "$SECS" ${CONFIG:+--config "$CONFIG"}
     ;;
   faults)
     "$PY" "$HERE/check_faults.py" --run "$HERE/run_closed_loop.sh" ${CONFIG:+--config "$CONFIG"} \

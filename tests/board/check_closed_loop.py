@@ -233,6 +233,87 @@ def cmd_runs(a):
           "cycles %d to %d: %d not tracking" % (t0, t1, other))
 
 
+def sync_to_feedback(run_dir, sync_id=0x080, fb_ids=tuple(range(0x181, 0x187))):
+    """Per SYNC of the candump log: seconds from the SYNC to the last of the six
+    DRIVE_FB frames carrying its alive counter.  Returns (latencies as
+    (sync time, latency) pairs, SYNCs not answered by all six drives)."""
+    out, unanswered = [], 0
+    pending = None  # (t_sync, counter, {id: t})
+    fb = set(fb_ids)
+    with open(os.path.join(run_dir, "candump.log")) as f:
+        for line in f:
+            parts = line.split()
+            if len(parts) < 3 or "#" not in parts[2]:
+                continue
+            t = float(parts[0].strip("()"))
+            ident, data = parts[2].split("#", 1)
+            can_id = int(ident, 16)
+            if can_id != sync_id and can_id not in fb:
+                continue
+            if len(data) < 4:
+                continue
+            counter = int(data[2:4], 16) & 0x0F
+            if can_id == sync_id:
+                if pending is not None:
+                    if len(pending[2]) == len(fb):
+                        out.append((pending[0], max(pending[2].values()) - pending[0]))
+                    else:
+                        unanswered += 1
+                pending = (t, counter, {})
+            elif pending is not None and counter == pending[1] and can_id not in pending[2]:
+                pending[2][can_id] = t
+    if pending is not None and len(pending[2]) == len(fb):
+        out.append((pending[0], max(pending[2].values()) - pending[0]))
+    return out, unanswered
+
+
+def _quantile(v, q):
+    v = sorted(v)
+    return v[min(len(v) - 1, int(q * len(v)))] if v else float("nan")
+
+
+def cmd_endurance(a):
+    """A long tracking run: the drives answered every SYNC in time from the first
+    minute to the last (no growth of their reply latency), the follower tracked
+    throughout with no drive timeout and no fault."""
+    cfg = board_config.load(a.config)
+    T = cfg[("control", "cycle_s")]
+    budget = cfg[("watchdog", "deadline_budget_s")]
+    r = common(a.dir, "endurance", "endurance")
+    f = report_follower(a.dir, "endurance")
+    check("endurance: the follower ran the whole %d s" % a.seconds, f["duration_s"] >= 0.99 * a.seconds,
+          "%.1f s, %d cycles" % (f["duration_s"], f["cycles"]))
+    check("endurance: no fault, no drive timeout", f["fault_count"] == 0 and f["drive_timeout_cycles"] == 0
+          and f["last_fault"] == "none", "faults %d (last %s), drive timeout cycles %d" % (
+              f["fault_count"], f["last_fault"], f["drive_timeout_cycles"]))
+    check("endurance: the drives' SYNC watchdog never tripped", r["drive_watchdog_stops"] == 0,
+          "%d stops" % r["drive_watchdog_stops"])
+    check("endurance: the follower tracked for the whole run after start-up",
+          r["cycles_tracking"] >= 0.98 * a.seconds / T and r["cycles_holding"] == 0 and r["cycles_fault"] == 0,
+          "%d tracking, %d holding, %d fault cycles" % (r["cycles_tracking"], r["cycles_holding"], r["cycles_fault"]))
+    lat, unanswered = sync_to_feedback(a.dir)
+    check("endurance: every SYNC answered by all six drives", unanswered == 0 and len(lat) >= 0.99 * a.seconds / T,
+          "%d SYNCs answered, %d not" % (len(lat), unanswered))
+    if lat:
+        t0 = lat[0][0]
+        minutes = {}
+        for t, l in lat:
+            minutes.setdefault(int((t - t0) // 60), []).append(l)
+        for m in sorted(minutes):
+            v = minutes[m]
+            print("INFO endurance minute %d: %d SYNCs, SYNC-to-feedback median %.0f us, p99.9 %.0f us, max %.0f us" % (
+                m, len(v), _quantile(v, 0.5) * 1e6, _quantile(v, 0.999) * 1e6, max(v) * 1e6))
+        all_l = [l for _, l in lat]
+        worst = max(all_l)
+        check("endurance: SYNC-to-feedback latency within the deadline budget all run", worst < budget,
+              "max %.0f us, median %.0f us (budget %.0f us)" % (worst * 1e6, _quantile(all_l, 0.5) * 1e6, budget * 1e6))
+        first, last = minutes[min(minutes)], minutes[max(minutes)]
+        check("endurance: the latency does not grow (last minute's p99.9 <= first minute's x 2 + 50 us)",
+              _quantile(last, 0.999) <= 2 * _quantile(first, 0.999) + 50e-6,
+              "first %.0f us, last %.0f us" % (_quantile(first, 0.999) * 1e6, _quantile(last, 0.999) * 1e6))
+    decoder_clean(a.dir, "endurance")
+
+
 def _leader_defs():
     sys.path.insert(0, os.path.dirname(DECODER))
     import candump_decode  # noqa: E402
@@ -337,6 +418,10 @@ def main():
     rp = sub.add_parser("replay")
     rp.add_argument("--dir", required=True)
     rp.add_argument("--log", required=True)
+    en = sub.add_parser("endurance")
+    en.add_argument("--dir", required=True)
+    en.add_argument("--seconds", type=int, required=True)
+    en.add_argument("--config")
     ap = sub.add_parser("approach")
     ap.add_argument("--dir", required=True)
     a = p.parse_args()
@@ -345,7 +430,8 @@ def main():
         return 0
     try:
         {"tracking": cmd_tracking, "approach": cmd_approach, "inject": cmd_inject, "jitter": cmd_jitter,
-         "replay-extract": cmd_replay_extract, "replay": cmd_replay, "runs": cmd_runs}[a.cmd](a)
+         "replay-extract": cmd_replay_extract, "replay": cmd_replay, "runs": cmd_runs,
+         "endurance": cmd_endurance}[a.cmd](a)
     except (OSError, KeyError, ValueError) as e:
         check("results readable", False, repr(e))
     failed = results.count(False)

@@ -48,7 +48,8 @@ done
 # (on a shared 2-core host a wall-clock emulator stalls for 10 to 40 ms now and
 # then). CAMTRACK_BOARD_QEMU_ARGS= (set, empty) runs on the wall clock instead.
 export CAMTRACK_BOARD_QEMU_ARGS=${CAMTRACK_BOARD_QEMU_ARGS-"-icount shift=0,sleep=off"}
-bash "$ROOT/toolchain/board/board.sh" run --share "$OUT" --timeout "${CAMTRACK_BOARD_TIMEOUT:-900}" --smp "${CAMTRACK_BOARD_SMP:-2}" "${ENVS[@]}" -- \
+bash "$ROOT/toolchain/board/board.sh" run --share "$OUT" --timeout "${CAMTRACK_BOARD_TIMEOUT:-900}" --smp "${CAMTRACK_BOARD_SMP:-2}" \
+  --memory "${CAMTRACK_BOARD_MEMORY:-512}" "${ENVS[@]}" -- \
   sh "$OUT/bin/guest_closed_loop.sh" "$OUT/bin" "$OUT" "$@"
 rc=$?
 set -e
