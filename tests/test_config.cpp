@@ -271,6 +271,14 @@ TEST_CASE("a URDF robot from the configuration, relative to its directory", "[co
     REQUIRE(build_model(kr16_spec(), b) == ModelError::Ok);
     const VecJ q = (VecJ() << 0.3, -1.1, 0.7, 1.9, -0.4, 2.2).finished();
     CHECK((camera_transform(a, q) - camera_transform(b, q)).cwiseAbs().maxCoeff() < 1e-12);
+    // and the same limits, to every digit the URDF gives
+    for (int i = 0; i < kJoints; ++i) {
+        CAPTURE(i);
+        CHECK(a.limits.q_min[i] == b.limits.q_min[i]);
+        CHECK(a.limits.q_max[i] == b.limits.q_max[i]);
+        CHECK(a.limits.v_max[i] == b.limits.v_max[i]);
+        CHECK(a.limits.a_max[i] == b.limits.a_max[i]);
+    }
 }
 #endif  // CAMTRACK_HAVE_URDF
 
@@ -399,8 +407,8 @@ TEST_CASE("rules across keys", "[config]") {
         const auto e = errors_of("control:\n  cycle_s: 0.05\n  kp: 5\n");
         // KR16-2: A1-A3 2.72 rad/s, A4-A5 5.76 rad/s, A6 10.73 rad/s
         CHECK_THAT(message_for(e, "control.cycle_s"), Contains("0.13 rad a CMD frame can carry: joint 1 'A1'") &&
-                                                          Contains("joint 6 'A6' 10.7338 rad/s x 0.05 s") &&
-                                                          Contains("need cycle_s <= 0.01211127467 s"));
+                                                          Contains("joint 6 'A6' 10.7337749 rad/s x 0.05 s") &&
+                                                          Contains("need cycle_s <= 0.01211130299 s"));
     }
     SECTION("deadline budget inside the cycle") {
         const auto e = errors_of("control:\n  cycle_s: 0.002\nwatchdog:\n  deadline_budget_s: 0.002\n");
