@@ -38,3 +38,32 @@ def load(config=None):
     if config:
         _read(config, values)
     return values
+
+
+ROOT = os.path.dirname(os.path.dirname(HERE))
+DECODER = os.path.join(ROOT, "tests", "tools", "candump_decode.py")
+BUILTIN_URDF = os.path.join(ROOT, "tests", "data", "kuka_kr16_2.urdf")  # the built-in KR16-2's source
+
+
+def independent_invariants(run_dir, config=None):
+    """The motion invariants of a run computed a second time, by the independent
+    decoder from the decoded increment signals of candump.log (the first
+    computation is camtrack-bus-sim's, with the firmware's codec).  Returns the
+    decoder's "invariants" summary; raises ValueError if it cannot run."""
+    import json
+    import subprocess
+    import sys
+    cfg = load(config)
+    urdf = cfg.get(("robot", "urdf"), "~")
+    if urdf in ("~", "null", ""):
+        urdf = BUILTIN_URDF
+    elif not os.path.isabs(urdf):
+        urdf = os.path.join(os.path.dirname(os.path.abspath(config)), urdf)
+    if cfg.get(("robot", "acceleration"), "~") not in ("~", "null"):
+        raise ValueError("robot.acceleration is set: the independent check knows only the default (2 x velocity)")
+    cmd = [sys.executable, DECODER, "--invariants", "--urdf", urdf, "--cycle-s", str(cfg[("control", "cycle_s")]),
+           "--limit-margin", str(cfg[("control", "limit_margin")]), os.path.join(run_dir, "candump.log")]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode not in (0, 1):
+        raise ValueError("candump_decode.py --invariants: exit %d: %s" % (out.returncode, out.stderr.strip()))
+    return json.loads(out.stdout)["invariants"]

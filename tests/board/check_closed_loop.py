@@ -69,18 +69,33 @@ def report_follower(run_dir, label):
     return f
 
 
-def common(run_dir, name, label):
+def independent(run_dir, label, config=None):
+    """The invariants a second time, from the independent decoder's decoded increments."""
+    try:
+        inv = board_config.independent_invariants(run_dir, config)
+    except (OSError, ValueError) as e:
+        check("%s: the independent decoder computes the motion invariants" % label, False, str(e))
+        return
+    check("%s: no motion invariant violated, computed by the independent decoder" % label,
+          inv["violations"] == 0 and inv["cycles_checked"] > 0 and inv["position_checked"],
+          "%d violations over %d enabled cycles (max |dq|/(v_max T) %.3f, max |ddq|/(a_max T^2) %.3f)%s" % (
+              inv["violations"], inv["cycles_checked"], inv["max_speed_ratio"], inv["max_accel_ratio"],
+              "; " + "; ".join(inv["first_violations"]) if inv["first_violations"] else ""))
+
+
+def common(run_dir, name, label, config=None):
     r = load(os.path.join(run_dir, name + ".json"))
     check("%s: no motion invariant violated on the bus" % label, r["invariant_violations"] == 0,
           "%d violations" % r["invariant_violations"])
+    independent(run_dir, label, config)
     check("%s: no command refused by a drive" % label, r["commands_refused"] == 0, "%d refused" % r["commands_refused"])
     check("%s: the follower tracked" % label, r["cycles_tracking"] > 100, "%d tracking cycles" % r["cycles_tracking"])
     return r
 
 
 def cmd_tracking(a):
-    paper = common(a.noff, "tracking", "tracking without feedforward")
-    ff = common(a.ff, "tracking", "tracking with feedforward")
+    paper = common(a.noff, "tracking", "tracking without feedforward", a.config)
+    ff = common(a.ff, "tracking", "tracking with feedforward", a.config)
     fp = report_follower(a.noff, "no-feedforward")
     ff_f = report_follower(a.ff, "feedforward")
     check("tracking without feedforward within 1 deg", paper["max_error_deg"] < 1.0,
@@ -207,6 +222,7 @@ def cmd_runs(a):
     check("%s: no motion invariant violated on the bus" % a.name, r["invariant_violations"] == 0,
           "%d violations" % r["invariant_violations"])
     check("%s: no command refused by a drive" % a.name, r["commands_refused"] == 0, "%d refused" % r["commands_refused"])
+    independent(a.dir, a.name, a.config)
     f = report_follower(a.dir, a.name)
     check("%s: the follower used the configured cycle" % a.name,
           abs(f["duration_s"] / max(f["cycles"] + f["missed_periods"], 1) - cyc) < 0.05 * cyc,
@@ -279,7 +295,7 @@ def cmd_endurance(a):
     cfg = board_config.load(a.config)
     T = cfg[("control", "cycle_s")]
     budget = cfg[("watchdog", "deadline_budget_s")]
-    r = common(a.dir, "endurance", "endurance")
+    r = common(a.dir, "endurance", "endurance", a.config)
     f = report_follower(a.dir, "endurance")
     check("endurance: the follower ran the whole %d s" % a.seconds, f["duration_s"] >= 0.99 * a.seconds,
           "%.1f s, %d cycles" % (f["duration_s"], f["cycles"]))

@@ -99,6 +99,16 @@ class Runner:
         check("%s: motion invariants hold on the bus throughout" % name, r["invariant_violations"] == 0,
               "%d violations over %d SYNCs" % (r["invariant_violations"], r["syncs"]))
         check("%s: no increment refused by a drive" % name, r["commands_refused"] == 0)
+        # a second time, from the increments the independent decoder reads in candump.log
+        try:
+            inv = board_config.independent_invariants(d, self.a.config)
+            check("%s: motion invariants hold, computed by the independent decoder" % name,
+                  inv["violations"] == 0 and inv["cycles_checked"] > 0,
+                  "%d violations over %d enabled cycles%s" % (inv["violations"], inv["cycles_checked"],
+                                                               "; " + "; ".join(inv["first_violations"])
+                                                               if inv["first_violations"] else ""))
+        except (OSError, ValueError) as e:
+            check("%s: the independent decoder computes the motion invariants" % name, False, str(e))
         print("INFO %s: follower %d cycles, %d deadline overruns, %d missed periods, states startup/tracking/"
               "holding/stopping/fault = %d/%d/%d/%d/%d" % (name, f["cycles"], f["deadline_overruns"], f["missed_periods"],
                                                          r["cycles_startup"], r["cycles_tracking"], r["cycles_holding"],

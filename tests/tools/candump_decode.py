@@ -16,6 +16,20 @@ way protocol v2 (docs/protocol.md) prescribes:
     than +1 mod 16 = a gap (the frame is accepted; the missing frames are
     counted); the first frame is accepted.
 
+With --invariants (and --urdf, --cycle-s, --limit-margin) the motion invariants
+are computed a second time, from the decoded Increment_J1..J6 signals alone (the
+board tests' first computation is camtrack-bus-sim's, with the firmware's own
+codec): for every SYNC whose CMD_A and CMD_B (same alive counter, sent before
+it) both enable the drives, every joint's increment d satisfies
+  |d| <= v_max T,   |d - d_prev| <= a_max T^2   (d_prev: the previous cycle's
+                    increment; 0 after a disabled cycle or a SYNC gap above
+                    1.5 T, when the drives stopped on their watchdog),
+  q + d within [q_min + margin, q_max - margin] where d != 0, with q the
+                    commanded position: the drives' reported positions while the
+                    SYNC says start-up or fault, then the sum of the increments.
+Limits from the URDF's revolute joints in order (acceleration = accel-factor x
+velocity, the documented default).
+
 Prints a JSON summary to stdout; with --csv FILE also writes the decoded signals
 of every accepted frame, one row per signal.  Needs python-can (Debian
 python3-can) for reading the log: run it with /usr/bin/python3.
@@ -183,7 +197,106 @@ class Stats:
         }
 
 
-def decode_log(log_path, messages, csv_writer=None):
+class Invariants:
+    """The motion invariants from decoded signals (see the module docstring)."""
+
+    def __init__(self, q_min, q_max, v_max, a_max, cycle_s, margin, pos_tol=1e-6):
+        self.lo = [x + margin for x in q_min]
+        self.hi = [x - margin for x in q_max]
+        self.dq_max = [v * cycle_s for v in v_max]
+        self.ddq_max = [a * cycle_s * cycle_s for a in a_max]
+        self.T = cycle_s
+        self.pos_tol = pos_tol  # the reported positions' resolution (1e-6 rad)
+        self.cmd = {}           # "CMD_A"/"CMD_B" -> (counter, signals)
+        self.fb = [None] * 6
+        self.q = None
+        self.prev = None
+        self.last_sync_t = None
+        self.cycles_checked = 0
+        self.violations = 0
+        self.notes = []
+        self.max_speed_ratio = 0.0
+        self.max_accel_ratio = 0.0
+
+    def _violation(self, text):
+        self.violations += 1
+        if len(self.notes) < 5:
+            self.notes.append(text)
+
+    def feed(self, name, t, counter, sig):
+        if name in ("CMD_A", "CMD_B"):
+            self.cmd[name] = (counter, sig)
+        elif name.startswith("DRIVE_FB_"):
+            self.fb[int(name[-1]) - 1] = sig["ActualPosition"]
+        elif name == "SYNC":
+            self._sync(t, counter, int(sig["ControllerState"]))
+
+    def _sync(self, t, counter, state):
+        if self.last_sync_t is not None and t - self.last_sync_t > 1.5 * self.T:
+            self.prev = [0.0] * 6  # the drives stopped on their SYNC watchdog
+        self.last_sync_t = t
+        if state in (0, 4) and all(x is not None for x in self.fb):
+            self.q = list(self.fb)  # start-up, fault: commanded = reported
+        a, b = self.cmd.get("CMD_A"), self.cmd.get("CMD_B")
+        if not (a and b and a[0] == counter and b[0] == counter):
+            self.prev = None  # no command this cycle: the drives hold on their own
+            return
+        if not (a[1]["Enable"] and b[1]["Enable"]):
+            self.prev = [0.0] * 6
+            return
+        d = [a[1]["Increment_J%d" % (i + 1)] for i in range(3)] + [b[1]["Increment_J%d" % (i + 1)] for i in range(3, 6)]
+        self.cycles_checked += 1
+        for i in range(6):
+            self.max_speed_ratio = max(self.max_speed_ratio, abs(d[i]) / self.dq_max[i])
+            if abs(d[i]) > self.dq_max[i] + 1e-12:
+                self._violation("t=%.6f joint %d: |dq| %.7g > v_max T %.7g" % (t, i + 1, abs(d[i]), self.dq_max[i]))
+            if self.prev is not None:
+                self.max_accel_ratio = max(self.max_accel_ratio, abs(d[i] - self.prev[i]) / self.ddq_max[i])
+                if abs(d[i] - self.prev[i]) > self.ddq_max[i] + 1e-9:
+                    self._violation("t=%.6f joint %d: |dq - dq_prev| %.7g > a_max T^2 %.7g" % (
+                        t, i + 1, abs(d[i] - self.prev[i]), self.ddq_max[i]))
+            if self.q is not None:
+                qn = self.q[i] + d[i]
+                if d[i] != 0 and (qn > self.hi[i] + self.pos_tol or qn < self.lo[i] - self.pos_tol):
+                    self._violation("t=%.6f joint %d: commanded %.7g outside [%.7g, %.7g]" % (
+                        t, i + 1, qn, self.lo[i], self.hi[i]))
+                self.q[i] = qn
+        self.prev = d
+
+    def summary(self):
+        return {
+            "cycles_checked": self.cycles_checked,
+            "violations": self.violations,
+            "first_violations": self.notes,
+            "max_speed_ratio": round(self.max_speed_ratio, 6),
+            "max_accel_ratio": round(self.max_accel_ratio, 6),
+            "position_checked": self.q is not None,
+        }
+
+
+def urdf_limits(path, accel_factor):
+    """q_min, q_max, v_max, a_max of the URDF's revolute joints, in file order."""
+    import xml.etree.ElementTree as ET
+    q_min, q_max, v_max = [], [], []
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise ValueError("%s: %s" % (path, e))
+    for j in root.iter("joint"):
+        if j.get("type") != "revolute":
+            continue
+        lim = j.find("limit")
+        if lim is None:
+            raise ValueError("%s: joint %s has no <limit>" % (path, j.get("name")))
+        q_min.append(float(lim.get("lower")))
+        q_max.append(float(lim.get("upper")))
+        v_max.append(float(lim.get("velocity")))
+    if len(q_min) != 6:
+        raise ValueError("%s: %d revolute joints, not 6" % (path, len(q_min)))
+    return q_min, q_max, v_max, [accel_factor * v for v in v_max]
+
+
+def decode_log(log_path, messages, csv_writer=None, invariants=None):
     stats = {mid: Stats(m) for mid, m in messages.items()}
     unknown = {}
     total = error_frames = other_frames = 0
@@ -232,6 +345,8 @@ def decode_log(log_path, messages, csv_writer=None):
                     st.frames_missing += missing
             st.last_counter = counter
         st.accepted += 1
+        if invariants is not None:
+            invariants.feed(mdef.name, msg.timestamp, counter, {sg.name: sg.physical(sg.raw(data)) for sg in signals})
         if csv_writer is not None:
             for s in signals:
                 raw = s.raw(data)
@@ -248,7 +363,7 @@ def decode_log(log_path, messages, csv_writer=None):
                         s.unit,
                     ]
                 )
-    return {
+    out = {
         "frames": total,
         "duration_s": round(last_t - first_t, 6) if total else 0.0,
         "error_frames": error_frames,
@@ -256,6 +371,9 @@ def decode_log(log_path, messages, csv_writer=None):
         "unknown_ids": dict(sorted(unknown.items())),
         "messages": {st.mdef.name: st.summary() for _, st in sorted(stats.items())},
     }
+    if invariants is not None:
+        out["invariants"] = invariants.summary()
+    return out
 
 
 def main(argv=None):
@@ -277,7 +395,17 @@ def main(argv=None):
         "--fail-on-errors", action="store_true",
         help="exit 1 if any frame failed a check or a counter gap or repeat was seen"
     )
+    parser.add_argument("--invariants", action="store_true",
+                        help="check the motion invariants from the decoded increments (needs --urdf, --cycle-s, "
+                        "--limit-margin); --fail-on-errors then fails on a violation too")
+    parser.add_argument("--urdf", help="the follower's URDF (joint limits)")
+    parser.add_argument("--cycle-s", type=float, help="control cycle T, s")
+    parser.add_argument("--limit-margin", type=float, help="soft limit = hard limit -/+ this, rad")
+    parser.add_argument("--accel-factor", type=float, default=2.0,
+                        help="a_max = this x v_max (default 2, camtrack's default)")
     args = parser.parse_args(argv)
+    if args.invariants and (args.urdf is None or args.cycle_s is None or args.limit_margin is None):
+        parser.error("--invariants needs --urdf, --cycle-s and --limit-margin")
 
     try:
         messages = parse_dbc(args.dbc)
@@ -291,7 +419,10 @@ def main(argv=None):
             csv_file = open(args.csv, "w", newline="")
             writer = csv.writer(csv_file)
             writer.writerow(["timestamp", "message", "id", "counter", "signal", "raw", "value", "unit"])
-        summary = decode_log(args.log, messages, writer)
+        inv = None
+        if args.invariants:
+            inv = Invariants(*urdf_limits(args.urdf, args.accel_factor), args.cycle_s, args.limit_margin)
+        summary = decode_log(args.log, messages, writer, inv)
     except (OSError, ValueError) as e:
         print("candump_decode: %s" % e, file=sys.stderr)
         return 2
@@ -310,6 +441,8 @@ def main(argv=None):
         for m in summary["messages"].values():
             bad += m["wrong_length"] + m["crc_failures"] + m["out_of_range"]
             bad += m["counter_repeated"] + m["counter_gaps"]
+        if "invariants" in summary:
+            bad += summary["invariants"]["violations"]
         return 1 if bad else 0
     return 0
 

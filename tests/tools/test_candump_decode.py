@@ -57,6 +57,23 @@ def old_feedback(drive, c, raw_pos, status=1, fault=0):
     return 0x180 + drive, seal(0x180 + drive, [0, c | (status << 4), p & 0xFF, (p >> 8) & 0xFF, p >> 16, fault])
 
 
+def command(group, c, increments_raw, enable=True):
+    """CMD_A (group 0, joints 1-3) or CMD_B (group 1, joints 4-6), DLC 8: counter
+    bits 8-11, Enable bit 12, three signed 17-bit increments (2e-6 rad) at bits
+    13, 30, 47, packed here bit by bit."""
+    can_id = 0x100 + group
+    v = c << 8 | (1 if enable else 0) << 12
+    for k, raw in enumerate(increments_raw):
+        v |= (raw & 0x1FFFF) << (13 + 17 * k)
+    payload = list(v.to_bytes(8, "little"))
+    return can_id, seal(can_id, payload)
+
+
+URDF = os.path.join(HERE, "..", "data", "kuka_kr16_2.urdf")
+# KR16-2 (URDF): v_max T of joint 1 = 2.72271363311 x 0.004 = 0.010890854 rad = 5445.4 quanta;
+# a_max T^2 = 2 x 2.72271363311 x 0.004^2 = 8.7127e-5 rad = 43.56 quanta
+
+
 # Hand-packed frames; the same bytes are checked against the C++ encoder in
 # tests/test_protocol.cpp ("encoder output matches hand-packed golden frames").
 GOLDEN = [
@@ -310,6 +327,92 @@ class DecodeLogTest(unittest.TestCase):
                                   check=False)
             self.assertEqual(proc.returncode, 2)
             self.assertIn("Intel", proc.stderr)
+
+
+class InvariantsTest(unittest.TestCase):
+    """--invariants: the motion invariants from the decoded increments alone."""
+
+    def run_inv(self, frames, *extra):
+        with tempfile.TemporaryDirectory() as tmp:
+            log = os.path.join(tmp, "bus.log")
+            with open(log, "w") as f:
+                f.write("".join(line(*fr) for fr in sorted(frames, key=lambda fr: fr[0])))
+            proc = subprocess.run(
+                [sys.executable, TOOL, log, "--dbc", DBC, "--invariants", "--urdf", URDF, "--cycle-s", "0.004",
+                 "--limit-margin", "0.02", *extra], capture_output=True, text=True, check=False)
+            self.assertIn(proc.returncode, (0, 1), proc.stderr)
+            return proc, json.loads(proc.stdout)["invariants"]
+
+    def loop(self, joint1_raw, gap_after=None, start_raw=0):
+        """Two start-up cycles (drives at start_raw x 1e-6 rad), then one tracking
+        cycle per joint-1 increment (raw quanta); CMD before SYNC, feedback after,
+        as the follower and the drives send them; a SYNC gap of 3 cycles after
+        cycle gap_after."""
+        frames, t = [], 10.0
+        increments = [None, None] + list(joint1_raw)
+        for k, inc in enumerate(increments):
+            c = k % 16
+            if inc is None:
+                frames.append((t, *command(0, c, [0, 0, 0], enable=False)))
+                frames.append((t + 1e-5, *command(1, c, [0, 0, 0], enable=False)))
+                frames.append((t + 2e-5, *sync(k, state=0)))
+            else:
+                frames.append((t, *command(0, c, [inc, 0, 0])))
+                frames.append((t + 1e-5, *command(1, c, [0, 0, 0])))
+                frames.append((t + 2e-5, *sync(k, state=1)))
+            for d in range(1, 7):
+                frames.append((t + 1e-4 + 1e-5 * d, *feedback(d, c, start_raw if d == 1 else 0)))
+            t += 0.004 if k != gap_after else 0.012
+        return frames
+
+    def test_within_bounds(self):
+        ramp = [40 * i for i in range(1, 30)]  # 40 quanta per cycle more each cycle: below 43.56
+        proc, inv = self.run_inv(self.loop(ramp), "--fail-on-errors")
+        self.assertEqual(proc.returncode, 0, inv)
+        self.assertEqual(inv["violations"], 0)
+        self.assertEqual(inv["cycles_checked"], len(ramp))
+        self.assertTrue(inv["position_checked"])
+        self.assertGreater(inv["max_accel_ratio"], 0.9)
+
+    def test_acceleration_violation(self):
+        proc, inv = self.run_inv(self.loop([40, 80, 124]), "--fail-on-errors")  # +44 quanta > 43.56
+        self.assertEqual(inv["violations"], 1, inv)
+        self.assertIn("joint 1: |dq - dq_prev|", inv["first_violations"][0])
+        self.assertEqual(proc.returncode, 1)
+
+    def test_speed_violation(self):
+        # 5440 quanta (below v_max T) held, then 5446 (above): no acceleration issue, a speed one
+        ramp = list(range(40, 5440, 40)) + [5440, 5446]
+        _, inv = self.run_inv(self.loop(ramp))
+        self.assertEqual(inv["violations"], 1, inv)
+        self.assertIn("v_max T", inv["first_violations"][0])
+
+    def test_first_increment_after_a_sync_gap_is_checked_against_rest(self):
+        # at 40 quanta per cycle more, then a gap: the drives stopped, so the next
+        # increment (160, as if the drives had gone on) is a jump from 0
+        _, inv = self.run_inv(self.loop([40, 80, 120, 160], gap_after=4))
+        self.assertEqual(inv["violations"], 1, inv)
+        self.assertIn("|dq - dq_prev| 0.00032", inv["first_violations"][0])
+        _, inv = self.run_inv(self.loop([40, 80, 120, 160]))
+        self.assertEqual(inv["violations"], 0, inv)
+
+    def test_soft_limit(self):
+        # joint 1 starts 30 quanta (60 urad) inside its soft limit 3.22885911619 - 0.02
+        start = int((3.22885911619 - 0.02) * 1e6) - 60  # 1e-6 rad feedback units
+        _, inv = self.run_inv(self.loop([20, 30], start_raw=start))
+        self.assertEqual(inv["violations"], 1, inv)
+        self.assertIn("outside", inv["first_violations"][0])
+        _, inv = self.run_inv(self.loop([20, 10], start_raw=start))
+        self.assertEqual(inv["violations"], 0, inv)
+
+    def test_needs_its_limits(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            log = os.path.join(tmp, "x.log")
+            open(log, "w").close()
+            proc = subprocess.run([sys.executable, TOOL, log, "--invariants"], capture_output=True, text=True,
+                                  check=False)
+            self.assertEqual(proc.returncode, 2)
+            self.assertIn("--urdf", proc.stderr)
 
 
 if __name__ == "__main__":
