@@ -1,6 +1,20 @@
 find_package(Catch2 2.13 REQUIRED)
 include(Catch)
 
+# A test that cannot run here (an optional dependency is missing) is never left
+# out silently: it is registered anyway and reports itself as skipped (exit 77,
+# CTest's "Not Run (Skipped)" with the reason in its output).  CI configures
+# with -DCAMTRACK_REQUIRE_ALL_TESTS=ON, where a missing dependency is an error.
+option(CAMTRACK_REQUIRE_ALL_TESTS "Fail at configure time if an optional test dependency is missing" OFF)
+function(camtrack_unavailable_test name reason)
+  if(CAMTRACK_REQUIRE_ALL_TESTS)
+    message(FATAL_ERROR "test '${name}' cannot run: ${reason} (CAMTRACK_REQUIRE_ALL_TESTS=ON)")
+  endif()
+  message(WARNING "test '${name}' will report itself skipped: ${reason}")
+  add_test(NAME "${name}" COMMAND sh -c "echo 'SKIPPED: ${reason}'; exit 77")
+  set_tests_properties("${name}" PROPERTIES SKIP_RETURN_CODE 77)
+endfunction()
+
 add_library(camtrack_catch_main STATIC catch_main.cpp)
 target_link_libraries(camtrack_catch_main PUBLIC Catch2::Catch2)
 
@@ -11,10 +25,8 @@ set(CAMTRACK_UNIT_TESTS
   test_task.cpp
   test_controller.cpp
   test_estimator.cpp
+  test_protocol.cpp
 )
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_protocol.cpp)
-  list(APPEND CAMTRACK_UNIT_TESTS test_protocol.cpp)
-endif()
 add_executable(camtrack_unit_tests ${CAMTRACK_UNIT_TESTS})
 target_link_libraries(camtrack_unit_tests PRIVATE camtrack_firmware camtrack_catch_main)
 catch_discover_tests(camtrack_unit_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests)
@@ -33,7 +45,7 @@ target_link_libraries(camtrack_noheap_test PRIVATE camtrack_hal Eigen3::Eigen ca
 target_compile_definitions(camtrack_noheap_test PRIVATE EIGEN_RUNTIME_NO_MALLOC EIGEN_NO_IO)
 catch_discover_tests(camtrack_noheap_test TEST_PREFIX "noheap: " EXTRA_ARGS --warn NoTests)
 
-if(CAMTRACK_BUILD_PLATFORM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_scenarios.cpp)
+if(CAMTRACK_BUILD_PLATFORM)
   add_executable(camtrack_scenario_tests test_scenarios.cpp test_follower.cpp test_invariants.cpp test_plant.cpp
     test_hostile_bus.cpp alloc_counter.cpp)
   target_link_libraries(camtrack_scenario_tests PRIVATE camtrack_sim camtrack_catch_main)
@@ -45,6 +57,8 @@ find_program(CAMTRACK_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(CAMTRACK_SYSTEM_PYTHON)
   add_test(NAME "python: candump decoder against the DBC"
     COMMAND ${CAMTRACK_SYSTEM_PYTHON} -m unittest discover -s ${CMAKE_CURRENT_SOURCE_DIR}/tools -p "test_*.py" -v)
+else()
+  camtrack_unavailable_test("python: candump decoder against the DBC" "no /usr/bin/python3 (Debian python3, python3-can)")
 endif()
 
 # Host unit tests of the Linux backend (pure parts of SocketCAN, RT runtime).
@@ -60,6 +74,10 @@ if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_CONFIG_TESTS)
   target_link_libraries(camtrack_config_tests PRIVATE camtrack_catch_main)
   camtrack_config_tests(camtrack_config_tests)
   catch_discover_tests(camtrack_config_tests TEST_PREFIX "config: " EXTRA_ARGS --warn NoTests)
+  if(NOT CAMTRACK_CONFIG_URDF)
+    camtrack_unavailable_test("config: URDF robots (tests/test_urdf.cpp and the URDF cases of test_config.cpp)"
+      "built without URDF support (CAMTRACK_CONFIG_URDF=OFF; Debian liburdfdom-dev)")
+  endif()
 endif()
 
 # SocketCAN tests over vcan: on the emulated arm64 board with the cross-compiled
@@ -130,5 +148,10 @@ if(TARGET camtrack-bench AND CAMTRACK_BENCH_KDL_LIBRARY AND CAMTRACK_BENCH_KDL_I
   foreach(_m kr16 kr16-tilted)
     add_test(NAME "bench: the step equals the KDL + JacobiSVD peer on every input class (${_m})"
       COMMAND camtrack-bench --model ${_m} --steps 2000 --inputs 1024 --reps 1)
+  endforeach()
+elseif(TARGET camtrack-bench)
+  foreach(_m kr16 kr16-tilted)
+    camtrack_unavailable_test("bench: the step equals the KDL + JacobiSVD peer on every input class (${_m})"
+      "Orocos KDL not found (Debian liborocos-kdl-dev)")
   endforeach()
 endif()

@@ -435,12 +435,10 @@ TEST_CASE("CycleLog: with a stuck drain, push drops and counts instead of waitin
     for (std::uint64_t c = 0; c < kCap; ++c) REQUIRE(cycles[c] == c);
 }
 
-// Hidden ("[.]", not run by default, not registered in CTest): CycleLog::close()
-// sets stop_ and open() never clears it, so after close() + open() the new drain
-// thread drains once and exits, and records pushed afterwards are neither written
-// nor counted as dropped.  The follower opens its log once, so nothing is lost
-// today.  Un-hide when open() resets stop_ (run it: camtrack_cycle_log_tests "[reopen]").
-TEST_CASE("CycleLog: a log opened again after close() writes what is pushed", "[.][cycle_log][log][reopen]") {
+// close() then open() again: open() clears the stop flag that close() set, so
+// the new drain thread writes what is pushed afterwards (it once drained once
+// and exited, and later records were neither written nor counted as dropped).
+TEST_CASE("CycleLog: a log opened again after close() writes what is pushed", "[cycle_log][log][reopen]") {
     TempDir dir;
     auto log = std::make_unique<CycleLog>();
     std::string err;

@@ -241,6 +241,14 @@ TEST_CASE("corrupted, duplicated and dropped frames are counted exactly", "[foll
     CHECK(ps.injected_duplicate > 50);
     CHECK(rj.crc_mismatch == ps.injected_corrupt);
     CHECK(rj.counter_repeated == ps.injected_duplicate);
+    // every frame lost (dropped) or refused for its CRC (corrupted), on the leader's
+    // ids and the drives', shows as a gap in its id's alive counter at the next
+    // frame of that id: the frames missing by the counters are exactly those
+    // (deterministic: fixed seed, nominal clock)
+    std::printf("frames missing by the counters %u; injected: dropped %llu, corrupted %llu\n", rj.counter_skipped,
+                (unsigned long long)ps.injected_drop, (unsigned long long)ps.injected_corrupt);
+    CHECK(ps.injected_drop > 50);
+    CHECK(rj.counter_skipped == ps.injected_drop + ps.injected_corrupt);
     CHECK(r.peers.stats().invariant_violations == 0);
     // two lost answers of one drive in a row are a drive timeout (2 % loss makes
     // that happen here); every stop then recovered

@@ -85,7 +85,7 @@ TEST_CASE("the counting allocator sees every kind of allocation (the probe works
     std::free(pm);
 }
 
-TEST_CASE("the control step allocates nothing", "[noheap]") {
+TEST_CASE("the control step and the leader estimator allocate nothing", "[noheap]") {
     RobotModel m;
     REQUIRE(build_model(kr16_spec(), m) == ModelError::Ok);
     Controller c;

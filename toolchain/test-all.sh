@@ -47,7 +47,8 @@ aarch64_build() {
     camtrack-socketcan-selftest
 }
 host_build() {
-  cmake -S . -B "$BUILD/host" -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BOARD_BUILD_DIR="$BUILD/aarch64" >/dev/null &&
+  cmake -S . -B "$BUILD/host" -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BOARD_BUILD_DIR="$BUILD/aarch64" \
+    -DCAMTRACK_REQUIRE_ALL_TESTS=ON >/dev/null &&
   cmake --build "$BUILD/host" -j "$JOBS"
 }
 asan_build() {

@@ -71,7 +71,9 @@ for p in camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtr
   if [ -x "$BIN/$p" ] && [ -f "$BIN/$p" ]; then
     programs+=("$BIN/$p")
   else
-    echo "SKIP: $p (not in $BIN)"
+    # every program is built with the platform: a missing one is a broken build, not a skip
+    echo "FAIL: $p is not in $BIN"
+    failed=$((failed + 1))
   fi
 done
 if [ ${#programs[@]} -eq 0 ]; then
@@ -80,7 +82,7 @@ if [ ${#programs[@]} -eq 0 ]; then
   exit 1
 fi
 plot=$SRC/platform_linux/tools/camtrack-plot
-if [ -f "$plot" ]; then programs+=("$plot"); else echo "SKIP: camtrack-plot (not in $SRC/platform_linux/tools)"; fi
+if [ -f "$plot" ]; then programs+=("$plot"); else echo "FAIL: camtrack-plot is not in $SRC/platform_linux/tools"; failed=$((failed + 1)); fi
 
 # ---------------------------------------------------------------- every program
 for prog in "${programs[@]}"; do
