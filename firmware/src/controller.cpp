@@ -595,6 +595,12 @@ VecJ Controller::stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_
     return dq;
 }
 
+void Controller::invalid_input(const StepInput& in, StepOutput& out) const {
+    out.flags |= kFlagInputInvalid;
+    out.dq = configured_ ? limit(in.q, in.dq_prev, VecJ::Zero(), out.flags) : VecJ::Zero();
+    out.residue = VecJ::Zero();
+}
+
 void Controller::step(const StepInput& in, StepOutput& out) const {
     out.flags = 0;
     out.psi = Vec2::Zero();
@@ -612,10 +618,8 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     // from a previous step, and the acceleration box around it would be empty
     i2 over = {0, 0};
     for (int j = 0; j < 3; ++j) over |= ~(abs2(load2(in.dq_prev.data() + 2 * j)) <= load2(dq_true_.data() + 2 * j));
-    if (!configured_ || !(fin[0] + fin[1] == 0.0) || (over[0] | over[1]) != 0) {
-        out.flags |= kFlagInputInvalid;
-        out.dq = configured_ ? limit(in.q, in.dq_prev, VecJ::Zero(), out.flags) : VecJ::Zero();
-        out.residue = VecJ::Zero();
+    if (__builtin_expect(!configured_ || !(fin[0] + fin[1] == 0.0) || (over[0] | over[1]) != 0, 0)) {
+        invalid_input(in, out);
         return;
     }
     if (params_.task != TaskKind::Stereographic) {

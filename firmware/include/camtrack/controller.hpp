@@ -168,6 +168,8 @@ private:
     /// (non-finite q: middle of the soft range; dq_prev clamped into the box,
     /// NaN: 0).
     bool safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ& dq_prev_safe) const;
+    /// step()'s path for invalid input (kept out of line: the step's cost does not carry it)
+    __attribute__((noinline, cold)) void invalid_input(const StepInput& in, StepOutput& out) const;
 
     RobotModel model_{};
     ControllerParams params_{};
