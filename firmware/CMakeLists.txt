@@ -6,6 +6,7 @@ set(CAMTRACK_FIRMWARE_SOURCES
   src/controller.cpp
   src/estimator.cpp
   src/follower.cpp
+  src/canopen.cpp
 )
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/protocol.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/protocol.cmake)

@@ -26,6 +26,7 @@ set(CAMTRACK_UNIT_TESTS
   test_controller.cpp
   test_estimator.cpp
   test_protocol.cpp
+  test_canopen.cpp
 )
 add_executable(camtrack_unit_tests ${CAMTRACK_UNIT_TESTS})
 target_link_libraries(camtrack_unit_tests PRIVATE camtrack_firmware camtrack_catch_main)
