@@ -62,6 +62,20 @@ else()
   camtrack_unavailable_test("python: candump decoder against the DBC" "no /usr/bin/python3 (Debian python3, python3-can)")
 endif()
 
+# The CANopen frames the firmware encodes, dissected by Wireshark's CANopen
+# dissector (Debian tshark): a decoder nobody here wrote.
+add_executable(camtrack_canopen_frames canopen/canopen_frames.cpp)
+target_link_libraries(camtrack_canopen_frames PRIVATE camtrack_firmware)
+find_program(CAMTRACK_TSHARK tshark)
+if(CAMTRACK_SYSTEM_PYTHON AND CAMTRACK_TSHARK)
+  add_test(NAME "canopen: Wireshark's CANopen dissector reads every frame the firmware encodes as meant"
+    COMMAND ${CAMTRACK_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/canopen/check_tshark.py
+      $<TARGET_FILE:camtrack_canopen_frames> ${CMAKE_CURRENT_BINARY_DIR}/canopen-tshark)
+else()
+  camtrack_unavailable_test("canopen: Wireshark's CANopen dissector reads every frame the firmware encodes as meant"
+    "no tshark (Debian tshark) or no /usr/bin/python3")
+endif()
+
 # Host unit tests of the Linux backend (pure parts of SocketCAN, RT runtime).
 if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_LINUX_HOST_TESTS)
   add_executable(camtrack_linux_tests ${CAMTRACK_LINUX_HOST_TESTS})

@@ -8,6 +8,7 @@ PACKAGES=(
   can-utils g++-aarch64-linux-gnu qemu-system-arm cpio
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
   clang-14 libfuzzer-14-dev libclang-rt-14-dev cppcheck shellcheck valgrind gnuplot
+  tshark
 )
 missing=()
 for p in "${PACKAGES[@]}"; do
