@@ -31,7 +31,15 @@ DUMP=$!
 "$BIN/camtrack-bus-sim" $CFG --can "$IF" --scenario "$SCEN" --out "$RUN" --duration "$(awk "BEGIN{print $SECS+1.5}")" \
   --priority 85 --cpu $SIM_CPU $BUS_ARGS > "$RUN/bus-sim.log" 2>&1 &
 SIM=$!
-sleep 0.3
+# the follower starts once the simulator listens (it says so when its socket is
+# open and its storage reserved; a fixed pause was once too short for a long
+# run's reservation, and the first SYNC went unanswered)
+i=0
+until grep -q "waiting for the follower" "$RUN/bus-sim.log" 2>/dev/null; do
+  i=$((i + 1))
+  if [ $i -gt 300 ] || ! kill -0 $SIM 2>/dev/null; then echo "guest: camtrack-bus-sim not ready" >&2; break; fi
+  sleep 0.1
+done
 if [ -n "${CAMTRACK_INJECT:-}" ]; then
   # in-run fault injection (a shell command line), CAMTRACK_INJECT_AFTER seconds in;
   # the injection times (CLOCK_MONOTONIC as /proc/uptime shows it) go to inject.log
