@@ -323,8 +323,22 @@ def cmd_endurance(a):
         worst = max(all_l)
         check("endurance: SYNC-to-feedback latency within the deadline budget all run", worst < budget,
               "max %.0f us, median %.0f us (budget %.0f us)" % (worst * 1e6, _quantile(all_l, 0.5) * 1e6, budget * 1e6))
-        first, last = minutes[min(minutes)], minutes[max(minutes)]
-        check("endurance: the latency does not grow (last minute's p99.9 <= first minute's x 2 + 50 us)",
+        summary = {
+            "seconds": a.seconds, "cycles": f["cycles"], "syncs_answered": len(lat), "syncs_unanswered": unanswered,
+            "fault_count": f["fault_count"], "drive_timeout_cycles": f["drive_timeout_cycles"],
+            "drive_watchdog_stops": r["drive_watchdog_stops"], "deadline_overruns": f["deadline_overruns"],
+            "max_error_deg": r["max_error_deg"], "invariant_violations": r["invariant_violations"],
+            "sync_to_feedback_us": {"median": round(_quantile(all_l, 0.5) * 1e6, 1), "max": round(worst * 1e6, 1)},
+            "per_minute_us": [{"minute": m, "syncs": len(minutes[m]), "median": round(_quantile(minutes[m], 0.5) * 1e6, 1),
+                               "p999": round(_quantile(minutes[m], 0.999) * 1e6, 1),
+                               "max": round(max(minutes[m]) * 1e6, 1)} for m in sorted(minutes)],
+        }
+        with open(os.path.join(a.dir, "endurance-summary.json"), "w") as out:
+            json.dump(summary, out, indent=1)
+        # the first and the last whole minute (a run's last minute may hold a few SYNCs only)
+        full = [m for m in sorted(minutes) if len(minutes[m]) >= 0.9 * 60.0 / T] or sorted(minutes)
+        first, last = minutes[full[0]], minutes[full[-1]]
+        check("endurance: the latency does not grow (last whole minute's p99.9 <= first minute's x 2 + 50 us)",
               _quantile(last, 0.999) <= 2 * _quantile(first, 0.999) + 50e-6,
               "first %.0f us, last %.0f us" % (_quantile(first, 0.999) * 1e6, _quantile(last, 0.999) * 1e6))
     decoder_clean(a.dir, "endurance")
