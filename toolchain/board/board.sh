@@ -4,7 +4,7 @@
 # The host kernel has no CAN support and no KVM, so SocketCAN tests run inside a small emulated
 # arm64 board: Debian 12's PREEMPT_RT arm64 kernel, a busybox initramfs with the CAN and 9p
 # modules, can-utils, cyclictest and the arm64 libc, and a shared host directory over 9p.
-# See toolchain/board/README.md and /work/shared/notes/emulated-board.md.
+# See toolchain/board/README.md.
 set -euo pipefail
 
 readonly PROG=${0##*/}
