@@ -76,6 +76,15 @@ else()
     "no tshark (Debian tshark) or no /usr/bin/python3")
 endif()
 
+# Every figure of README.md's results tables against docs/results/.
+if(CAMTRACK_SYSTEM_PYTHON)
+  add_test(NAME "static: every figure in README.md's results tables equals its JSON in docs/results"
+    COMMAND ${CAMTRACK_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/static/readme_figures.py ${PROJECT_SOURCE_DIR})
+else()
+  camtrack_unavailable_test("static: every figure in README.md's results tables equals its JSON in docs/results"
+    "no /usr/bin/python3")
+endif()
+
 # Host unit tests of the Linux backend (pure parts of SocketCAN, RT runtime).
 if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_LINUX_HOST_TESTS)
   add_executable(camtrack_linux_tests ${CAMTRACK_LINUX_HOST_TESTS})

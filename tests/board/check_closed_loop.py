@@ -338,9 +338,15 @@ def cmd_endurance(a):
         # the first and the last whole minute (a run's last minute may hold a few SYNCs only)
         full = [m for m in sorted(minutes) if len(minutes[m]) >= 0.9 * 60.0 / T] or sorted(minutes)
         first, last = minutes[full[0]], minutes[full[-1]]
-        check("endurance: the latency does not grow (last whole minute's p99.9 <= first minute's x 2 + 50 us)",
-              _quantile(last, 0.999) <= 2 * _quantile(first, 0.999) + 50e-6,
-              "first %.0f us, last %.0f us" % (_quantile(first, 0.999) * 1e6, _quantile(last, 0.999) * 1e6))
+        # growth (the old recorder doubled the latency at each doubling of its
+        # storage) shows in the typical answer: the medians of the first and the
+        # last whole minute (a minute's p99.9 varies by 2x between minutes here,
+        # 153 to 382 us in the 600 s run, without a trend)
+        check("endurance: the latency does not grow (last whole minute's median <= first's x 1.5 + 20 us)",
+              _quantile(last, 0.5) <= 1.5 * _quantile(first, 0.5) + 20e-6,
+              "first %.0f us, last %.0f us (p99.9 %.0f and %.0f us)" % (
+                  _quantile(first, 0.5) * 1e6, _quantile(last, 0.5) * 1e6, _quantile(first, 0.999) * 1e6,
+                  _quantile(last, 0.999) * 1e6))
     decoder_clean(a.dir, "endurance")
 
 

@@ -47,6 +47,28 @@ def follower_rows(d):
         return [(float(r["t"]), int(r["state"]), int(r["fault"])) for r in csv.DictReader(f) if not r["cycle"].startswith("#")]
 
 
+def first_unanswered(d, fb_id, start=0, sync_id=0x080):
+    """Index (0 = the first SYNC) of the first SYNC from index `start` on in
+    candump.log that no frame of fb_id with its alive counter answered, or None."""
+    n, pending = -1, None
+    with open(os.path.join(d, "candump.log")) as f:
+        for line in f:
+            parts = line.split()
+            if len(parts) < 3 or "#" not in parts[2]:
+                continue
+            ident, data = parts[2].split("#", 1)
+            can_id = int(ident, 16)
+            if can_id == sync_id and len(data) >= 4:
+                if pending is not None and not pending[1] and n >= start:
+                    return n
+                n += 1
+                pending = [int(data[2:4], 16) & 0x0F, False]
+            elif can_id == fb_id and pending is not None and len(data) >= 4 and \
+                    (int(data[2:4], 16) & 0x0F) == pending[0]:
+                pending[1] = True
+    return None
+
+
 def first(rows, pred, start=0):
     for i in range(start, len(rows)):
         if pred(rows[i]):
@@ -197,10 +219,13 @@ def main():
         d = R.run("silent-drive", 8, ["--silent-drive", "3:2:2.5"], inject=marked("ack", ACK), inject_after=5)
         r, f = R.common("silent-drive", d)
         rows = bus_rows(d)
-        gone = first(rows, lambda x: x[0] >= 2.0)
+        # the first SYNC drive 3 left unanswered, from the bus (candump), as an index
+        # into the simulator's rows (one per SYNC, in the same order; the rows'
+        # rounded times cannot tell whether the SYNC at 2.000 s was answered)
+        gone = first_unanswered(d, 0x183, first(rows, lambda x: x[0] >= 1.9) or 0)
         stop = first(rows, lambda x: x[1] in (STOPPING, FAULT), gone or 0)
-        ok = gone is not None and stop is not None and stop - gone <= timeout + 1
-        check("silent-drive: controlled stop within %d cycles" % timeout, ok,
+        ok = gone is not None and stop is not None and stop - gone <= timeout
+        check("silent-drive: controlled stop on the bus within %d SYNCs of the first unanswered one" % timeout, ok,
               "after %s cycles" % (stop - gone if gone is not None and stop is not None else "?"))
         flt = first(rows, lambda x: x[1] == FAULT, stop or 0)
         check("silent-drive: then fault", flt is not None)

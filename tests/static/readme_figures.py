@@ -1,0 +1,94 @@
+#!/usr/bin/python3
+"""Every figure of README.md's results tables against the JSON it comes from
+(docs/results/), so that a number in the README cannot go stale.
+
+  readme_figures.py SOURCE_DIR
+
+Checked: the simulation table (docs/results/{ff,paper,compared,stereographic}),
+the board fault table and its number of checks (docs/results/board/faults.json)
+and the endurance row (docs/results/board/endurance.json).  Each figure is
+formatted from the JSON as the README prints it and must appear in its row.
+Prints 'N passed, M failed'.
+"""
+import json
+import os
+import sys
+
+results = []
+
+
+def check(name, ok, detail=""):
+    results.append(bool(ok))
+    print("%s %s%s" % ("PASS" if ok else "FAIL", name, (": " + detail) if detail else ""))
+
+
+def main():
+    root = sys.argv[1] if len(sys.argv) > 1 else "."
+    res = os.path.join(root, "docs", "results")
+    readme = open(os.path.join(root, "README.md")).read().splitlines()
+
+    def load(rel):
+        with open(os.path.join(res, rel)) as f:
+            return json.load(f)
+
+    def row(start):
+        """The README table row whose first cell starts with `start`."""
+        hits = [line for line in readme if line.startswith("| " + start)]
+        return hits[0] if len(hits) == 1 else None
+
+    def figure(label, row_start, text):
+        r = row(row_start)
+        check("README '%s': %s" % (row_start, label), r is not None and text in r,
+              "expected %r in %r" % (text, r))
+
+    ff_a, ff_t, pa_t = load("ff/approach.json"), load("ff/tracking.json"), load("paper/tracking.json")
+    figure("settle time", "approach (paper Fig. 4)", "| %.2f s |" % ff_a["settle_time_s"])
+    figure("final error", "approach (paper Fig. 4)", "final %.3f deg" % ff_a["final_error_deg"])
+    figure("max error", "tracking (Fig. 5), paper's law", "| %.3f deg |" % pa_t["max_error_deg"])
+    figure("max error", "tracking, with leader-velocity feedforward", "| %.3f deg |" % ff_t["max_error_deg"])
+    figure("ratio", "tracking, with leader-velocity feedforward",
+           "%.1f times smaller" % (pa_t["max_error_deg"] / ff_t["max_error_deg"]))
+    for name, start, fmt in (("orthographic-behind", "start 170 deg off", "settles at %.1f deg"),
+                             ("perspective-plane", "target steps behind the camera", "ends at %.1f deg"),
+                             ("euler-up", "camera looking straight up", "| %.1f deg |"),
+                             ("inertial-down", "camera looking straight down", "| %.1f deg |")):
+        c = load("compared/%s.json" % name)
+        figure("final error", start, fmt % c["final_error_deg"])
+        check("results: %s never settles" % name, c["settle_time_s"] is None)
+    st = [load("stereographic/%s.json" % n) for n in ("orthographic-behind", "perspective-plane", "euler-up",
+                                                      "inertial-down")]
+    mx = [s["max_error_deg"] for s in st]
+    se = [s["settle_time_s"] for s in st]
+    figure("max error range", "the last four, default task", "%.2f to %.0f deg" % (min(mx), max(mx)))
+    figure("settle range", "the last four, default task", "%.0f to %.2f s" % (min(se), max(se)))
+
+    faults = load("board/faults.json")
+    passed = faults["checks"].split()[0]
+    figure("number of checks", "fault injection (`faults`)", "%s checks" % passed)
+    check("docs/results/board/faults.json: every check passed", faults["checks"].endswith(", 0 failed"),
+          faults["checks"])
+    table = [line for line in readme if line.startswith("| ")]
+    start = next((i for i, line in enumerate(table) if line.startswith("| fault injected |")), None)
+    # (the separator row |---| is not in `table`)
+    rows = table[start + 1:start + 1 + len(faults["rows"])] if start is not None else []
+    for r, j in zip(rows, faults["rows"]):
+        cells = [c.strip() for c in r.strip("|").split("|")]
+        check("README fault table '%s': injected and counted" % j["fault"],
+              cells[1:3] == ["{:,}".format(j["injected"]), "{:,}".format(j["detected"])],
+              "README %s, JSON %d / %d" % (cells[1:3], j["injected"], j["detected"]))
+    check("README fault table has a row for every JSON row", len(rows) == len(faults["rows"]))
+
+    end = load("board/endurance.json")
+    e = end["summary"]
+    r = row("endurance")
+    for text in ("%d s" % e["seconds"], "{:,} cycles".format(e["cycles"]),
+                 "%d drive-timeout cycles" % e["drive_timeout_cycles"],
+                 "median %.0f us" % e["sync_to_feedback_us"]["median"], "max %.0f us" % e["sync_to_feedback_us"]["max"]):
+        check("README 'endurance': %s" % text, r is not None and text in r, "row %r" % r)
+    failed = results.count(False)
+    print("%d passed, %d failed" % (len(results) - failed, failed))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
