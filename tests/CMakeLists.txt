@@ -6,6 +6,17 @@ include(Catch)
 # CTest's "Not Run (Skipped)" with the reason in its output).  CI configures
 # with -DCAMTRACK_REQUIRE_ALL_TESTS=ON, where a missing dependency is an error.
 option(CAMTRACK_REQUIRE_ALL_TESTS "Fail at configure time if an optional test dependency is missing" OFF)
+# A Catch2 binary's test cases become CTest tests (catch_discover_tests), and
+# one more test checks that the binary starts and lists them: a binary that
+# crashes while listing (it did under AddressSanitizer) yields no tests at all,
+# and CMake's discovery says nothing about it.
+function(camtrack_catch_tests target prefix)
+  catch_discover_tests(${target} TEST_PREFIX "${prefix}" EXTRA_ARGS --warn NoTests)
+  add_test(NAME "${prefix}the test binary starts and lists its test cases"
+    COMMAND sh -c "out=$(\"$1\" --list-test-names-only); rc=$?; n=$(printf '%s\\n' \"$out\" | grep -c .); echo \"$n test cases, exit $rc\"; [ $rc -lt 126 ] && [ $n -ge 1 ]"
+      sh $<TARGET_FILE:${target}>)
+endfunction()
+
 function(camtrack_unavailable_test name reason)
   if(CAMTRACK_REQUIRE_ALL_TESTS)
     message(FATAL_ERROR "test '${name}' cannot run: ${reason} (CAMTRACK_REQUIRE_ALL_TESTS=ON)")
@@ -30,7 +41,7 @@ set(CAMTRACK_UNIT_TESTS
 )
 add_executable(camtrack_unit_tests ${CAMTRACK_UNIT_TESTS})
 target_link_libraries(camtrack_unit_tests PRIVATE camtrack_firmware camtrack_catch_main)
-catch_discover_tests(camtrack_unit_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests)
+camtrack_catch_tests(camtrack_unit_tests "unit: ")
 
 # The no-heap test compiles the firmware sources itself, with Eigen's runtime
 # malloc guard enabled in every translation unit, and counts every allocation.
@@ -44,13 +55,13 @@ add_executable(camtrack_noheap_test test_noheap.cpp alloc_counter.cpp ${_fw_sour
 target_include_directories(camtrack_noheap_test PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
 target_link_libraries(camtrack_noheap_test PRIVATE camtrack_hal Eigen3::Eigen camtrack_catch_main)
 target_compile_definitions(camtrack_noheap_test PRIVATE EIGEN_RUNTIME_NO_MALLOC EIGEN_NO_IO)
-catch_discover_tests(camtrack_noheap_test TEST_PREFIX "noheap: " EXTRA_ARGS --warn NoTests)
+camtrack_catch_tests(camtrack_noheap_test "noheap: ")
 
 if(CAMTRACK_BUILD_PLATFORM)
   add_executable(camtrack_scenario_tests test_scenarios.cpp test_follower.cpp test_invariants.cpp test_plant.cpp
     test_hostile_bus.cpp alloc_counter.cpp)
   target_link_libraries(camtrack_scenario_tests PRIVATE camtrack_sim camtrack_catch_main)
-  catch_discover_tests(camtrack_scenario_tests TEST_PREFIX "scenario: " EXTRA_ARGS --warn NoTests)
+  camtrack_catch_tests(camtrack_scenario_tests "scenario: ")
 endif()
 
 # The independent candump/DBC decoder (Debian's python3-can; the system python, not a pyenv one).
@@ -89,7 +100,7 @@ endif()
 if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_LINUX_HOST_TESTS)
   add_executable(camtrack_linux_tests ${CAMTRACK_LINUX_HOST_TESTS})
   target_link_libraries(camtrack_linux_tests PRIVATE camtrack_linux camtrack_catch_main)
-  catch_discover_tests(camtrack_linux_tests TEST_PREFIX "linux: " EXTRA_ARGS --warn NoTests)
+  camtrack_catch_tests(camtrack_linux_tests "linux: ")
 endif()
 
 # YAML configuration and URDF loader (platform_linux/config/config.cmake)
@@ -97,7 +108,7 @@ if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_CONFIG_TESTS)
   add_executable(camtrack_config_tests ${CAMTRACK_CONFIG_TESTS})
   target_link_libraries(camtrack_config_tests PRIVATE camtrack_catch_main)
   camtrack_config_tests(camtrack_config_tests)
-  catch_discover_tests(camtrack_config_tests TEST_PREFIX "config: " EXTRA_ARGS --warn NoTests)
+  camtrack_catch_tests(camtrack_config_tests "config: ")
   if(NOT CAMTRACK_CONFIG_URDF)
     camtrack_unavailable_test("config: URDF robots (tests/test_urdf.cpp and the URDF cases of test_config.cpp)"
       "built without URDF support (CAMTRACK_CONFIG_URDF=OFF; Debian liburdfdom-dev)")
@@ -128,7 +139,7 @@ endif()
 if(CAMTRACK_BUILD_PLATFORM AND TARGET camtrack_runtime)
   add_executable(camtrack_cycle_log_tests test_cycle_log.cpp)
   target_link_libraries(camtrack_cycle_log_tests PRIVATE camtrack_runtime camtrack_catch_main)
-  catch_discover_tests(camtrack_cycle_log_tests TEST_PREFIX "cycle log: " EXTRA_ARGS --warn NoTests)
+  camtrack_catch_tests(camtrack_cycle_log_tests "cycle log: ")
 endif()
 
 # The programs on the command line: --help, --version, unknown options, bad input

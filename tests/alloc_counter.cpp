@@ -1,4 +1,5 @@
-// See alloc_counter.hpp.  glibc's __libc_* entry points do the real work.
+// See alloc_counter.hpp.  glibc's __libc_* entry points do the real work (under
+// AddressSanitizer: ASan's allocation hook counts, below).
 #include "alloc_counter.hpp"
 
 #include <atomic>
@@ -13,6 +14,29 @@ inline void count() { g_allocs.fetch_add(1, std::memory_order_relaxed); }
 }  // namespace
 
 long camtrack::test::alloc_count() { return g_allocs.load(std::memory_order_relaxed); }
+
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define CAMTRACK_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+#define CAMTRACK_ASAN 1
+#endif
+
+#ifdef CAMTRACK_ASAN
+// Under AddressSanitizer the allocator is ASan's: replacing malloc and friends
+// would bypass it (and crash: ASan's free would get glibc's blocks).  ASan calls
+// a hook on every allocation it makes, whatever the function (malloc, calloc,
+// realloc, aligned_alloc, posix_memalign, every operator new): count there.
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
+                                                         void (*free_hook)(const volatile void*));
+namespace {
+void on_malloc(const volatile void*, std::size_t) { count(); }
+void on_free(const volatile void*) {}
+const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(on_malloc, on_free);
+}  // namespace
+#else
 
 extern "C" {
 void* __libc_malloc(std::size_t);
@@ -85,3 +109,4 @@ void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::fre
 void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
 void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
+#endif  // CAMTRACK_ASAN
