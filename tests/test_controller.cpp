@@ -672,17 +672,14 @@ TEST_CASE("step: the residue is carried, and any residue input is safe", "[contr
         // limited + residue_in = dq + residue_out, with |limited| tiny here
         CHECK(std::abs(out.dq[i] + out.residue[i] - 0.75 * qu) < 0.01 * qu);
     }
-    // a non-finite residue is clamped like any other: finite output inside every bound
+    // a non-finite residue is invalid input: the step decelerates (here from rest:
+    // it stays at rest), the residue is dropped
     in.residue[3] = std::nan("");
     in.residue[4] = std::numeric_limits<double>::infinity();
     c.step(in, out);
-    CHECK((out.flags & kFlagInputInvalid) == 0);
-    CHECK(out.dq.allFinite());
-    CHECK(out.residue.allFinite());
-    for (int i = 0; i < kJoints; ++i) {
-        CHECK(std::abs(out.dq[i]) <= c.max_increment_change()[i]);
-        CHECK(std::abs(out.residue[i]) < qu);
-    }
+    CHECK((out.flags & kFlagInputInvalid) != 0);
+    CHECK(out.dq == VecJ::Zero());
+    CHECK(out.residue == VecJ::Zero());
     // the stop paths return no residue
     in.target.p = Vec3(std::nan(""), 0, 0);
     c.step(in, out);
@@ -781,4 +778,64 @@ TEST_CASE("limit: a non-finite desired increment decelerates, it does not accele
     std::uint16_t flags = 0;
     c.limit(q, dp, dp, flags);
     CHECK((flags & kFlagInputInvalid) == 0);
+}
+
+TEST_CASE("limit and step: a desired increment so large that its speed ratio overflows decelerates", "[controller][limits][input]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const VecJ ddqm = c.max_increment_change();
+    VecJ q;
+    q << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    const VecJ dp = 2.0 * ddqm;
+    for (const double huge : {1e307, -1e307, 1.7e308}) {
+        CAPTURE(huge);
+        std::uint16_t flags = 0;
+        const VecJ dq = c.limit(q, dp, VecJ::Constant(huge), flags);
+        CHECK((flags & kFlagInputInvalid) != 0);
+        REQUIRE(dq.allFinite());
+        for (int i = 0; i < kJoints; ++i) {
+            CHECK(dq[i] < dp[i]);  // slower, never faster
+            CHECK(dq[i] >= 0.0);
+        }
+    }
+    // a non-finite residue given to limit(): invalid, decelerates, residue out 0
+    std::uint16_t flags = 0;
+    VecJ res = VecJ::Constant(std::nan(""));
+    const VecJ dq = c.limit(q, dp, dp, flags, nullptr, &res);
+    CHECK((flags & kFlagInputInvalid) != 0);
+    CHECK(res == VecJ::Zero());
+    for (int i = 0; i < kJoints; ++i) CHECK(dq[i] < dp[i]);
+}
+
+TEST_CASE("step: a joint angle beyond the fast sine's range is invalid input", "[controller][input]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    StepInput in;
+    in.q << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    Kinematics k;
+    forward_kinematics(m, in.q, k);
+    in.target.p = k.x + 2.0 * k.R.col(0);
+    StepOutput out;
+    c.step(in, out);
+    CHECK((out.flags & kFlagInputInvalid) == 0);
+    for (const double big : {Controller::kMaxAngle, -2e5, 1e300}) {
+        in.q[3] = big;
+        c.step(in, out);
+        CHECK((out.flags & kFlagInputInvalid) != 0);
+        CHECK(out.dq == VecJ::Zero());  // from rest: stays at rest
+    }
+}
+
+TEST_CASE("a quantum below 1e-9 rad (but not 0) is refused", "[controller][input]") {
+    const RobotModel m = kr16();
+    Controller c;
+    ControllerParams p;
+    p.increment_quantum = 5e-10;
+    CHECK(c.configure(m, p) == ParamError::BadQuantum);
+    p.increment_quantum = 1e-9;
+    CHECK(c.configure(m, p) == ParamError::Ok);
+    p.increment_quantum = 0.0;
+    CHECK(c.configure(m, p) == ParamError::Ok);
 }

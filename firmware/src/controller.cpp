@@ -306,7 +306,14 @@ inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* d
     // (max2(ratio, m) keeps m where a ratio is NaN)
     d2 ms = splat(1.0);
     for (int j = 0; j < 3; ++j) ms = max2(abs2(des[j]) * load2(L.inv_dq_max + 2 * j), ms);
-    const double m_s = maxd(ms[0], ms[1]);
+    double m_s = maxd(ms[0], ms[1]);
+    if (__builtin_expect(!(m_s < 1e300), 0)) {
+        // a desired increment whose ratio to the speed bound overflows (the fast
+        // path's law near an undamped singularity): not a motion, decelerate
+        flags |= kFlagInputInvalid;
+        for (int j = 0; j < 3; ++j) des[j] = splat(0.0);
+        m_s = 1.0;
+    }
     double s = 1.0, sa;
     d2 diff[3];
     bool accel;
@@ -399,7 +406,7 @@ const char* to_string(ParamError e) {
         case ParamError::BadDamping: return "damping parameters must be >= 0";
         case ParamError::BadNullspace: return "nullspace gain must be >= 0 and limit band > 0";
         case ParamError::BadMargin: return "limit margin must be >= 0 and leave room between the soft limits";
-        case ParamError::BadQuantum: return "increment quantum must be >= 0 and below a quarter of a_max T^2";
+        case ParamError::BadQuantum: return "increment quantum must be 0 or >= 1e-9 rad, and below a quarter of a_max T^2";
         case ParamError::BadGeometry: return "min distance must be > 0 and escape rho in (0, 0.5]";
         case ParamError::BadTaskDecel: return "task deceleration must be >= 0";
     }
@@ -429,7 +436,10 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
         if (!(p.limit_margin >= 0.0) || !(hi - lo > 1e-3)) return ParamError::BadMargin;
         const double dqm = model.limits.v_max[i] * T;
         const double ddq = model.limits.a_max[i] * T * T;
-        if (!(p.increment_quantum >= 0.0) || !(p.increment_quantum * 4.0 < ddq)) return ParamError::BadQuantum;
+        // (a quantum below 1e-9 rad: the rounding margin of the quantiser, 1e-9 of
+        // a quantum, no longer covers the rounding of the bounds, ~1e-18 rad)
+        if (!(p.increment_quantum == 0.0 || p.increment_quantum >= 1e-9) || !(p.increment_quantum * 4.0 < ddq))
+            return ParamError::BadQuantum;
         q_lo_[i] = lo;
         q_hi_[i] = hi;
         // the limiter works with bounds one quantum tighter, so that quantising
@@ -527,10 +537,11 @@ detail::LimitBounds Controller::limit_bounds() const {
 bool Controller::safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ& dq_prev_safe) const {
     bool ok = true;
     for (int i = 0; i < kJoints; ++i) {
-        // q: finite (any finite q keeps the limiter's arithmetic finite: the
-        // braking bounds are clamped at zero beyond a limit); else the middle of
-        // the soft range, where no braking bound binds
-        const bool q_ok = q[i] - q[i] == 0.0;
+        // q: finite and |q| < kMaxAngle (where the fast sine and cosine hold;
+        // the limiter's arithmetic stays finite for any finite q, the braking
+        // bounds being clamped at zero beyond a limit); else the middle of the
+        // soft range, where no braking bound binds
+        const bool q_ok = std::abs(q[i]) < kMaxAngle;  // (NaN fails)
         q_safe[i] = q_ok ? q[i] : 0.5 * (q_lo_[i] + q_hi_[i]);
         // dq_prev: inside the true speed box |dq_prev| <= v_max T, which every
         // increment the limiter sends satisfies (NaN fails the comparison); else
@@ -555,7 +566,11 @@ VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, s
     // increment is flagged, and the limiter decelerates from the state made safe.
     VecJ dq, r_out, qs, dps;
     const bool state_ok = safe_state(q, dq_prev, qs, dps);
-    const bool des_ok = dq_des.allFinite();
+    // the desired increment finite, and not so large that its ratio to the speed
+    // bound overflows (1e307 would make the speed factor infinite and the
+    // limited increment NaN, clamped to the top of the box); the residue finite
+    const bool des_ok = dq_des.allFinite() && (dq_des.cwiseAbs().cwiseProduct(inv_dq_max_).array() < 1e300).all() &&
+                        (residue == nullptr || residue->allFinite());
     if (!configured_ || !state_ok || !des_ok) {
         flags |= kFlagInputInvalid;
         VecJ lim;
@@ -607,17 +622,23 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     out.qdot = VecJ::Zero();
     out.speed_scale = 1.0;
     // every input finite: x * 0 is NaN exactly for x = +-inf and NaN, so one
-    // sum tests all 18 values without a branch per value (the residue needs no
-    // test: limit_pairs() clamps v + residue into the bounds, a NaN to a bound)
+    // sum tests all 24 values without a branch per value (a NaN residue would be
+    // clamped to a bound, a jump of a_max T^2: invalid too)
     // (summed first: a sum overflowing to inf, |values| ~ 1e308, counts as invalid too)
     d2 fin = load2(in.target.p.data()) + load2(in.target.v.data()) + d2{in.target.p.z(), in.target.v.z()};
-    for (int j = 0; j < 3; ++j) fin += load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j);
+    for (int j = 0; j < 3; ++j)
+        fin += (load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j)) + load2(in.residue.data() + 2 * j);
     fin *= 0.0;
     // and dq_prev inside the true speed box |dq_prev| <= v_max T (every increment
     // the limiter sends is; NaN fails the comparison): a larger one did not come
-    // from a previous step, and the acceleration box around it would be empty
+    // from a previous step, and the acceleration box around it would be empty;
+    // and |q| < kMaxAngle, where the fast sine and cosine are valid
     i2 over = {0, 0};
-    for (int j = 0; j < 3; ++j) over |= ~(abs2(load2(in.dq_prev.data() + 2 * j)) <= load2(dq_true_.data() + 2 * j));
+    const d2 qmax = splat(kMaxAngle);
+    for (int j = 0; j < 3; ++j) {
+        over |= ~(abs2(load2(in.dq_prev.data() + 2 * j)) <= load2(dq_true_.data() + 2 * j));
+        over |= ~(abs2(load2(in.q.data() + 2 * j)) < qmax);
+    }
     if (__builtin_expect(!configured_ || !(fin[0] + fin[1] == 0.0) || (over[0] | over[1]) != 0, 0)) {
         invalid_input(in, out);
         return;

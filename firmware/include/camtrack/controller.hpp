@@ -52,7 +52,7 @@ enum class ParamError : std::uint8_t {
     BadDamping,          ///< damping_sigma or damping_max < 0
     BadNullspace,        ///< nullspace_gain < 0 or limit_band <= 0
     BadMargin,           ///< margin < 0 or leaves no room between the soft limits
-    BadQuantum,          ///< quantum < 0, or not small against v_max T and a_max T^2
+    BadQuantum,          ///< quantum neither 0 nor >= 1e-9, or not small against a_max T^2
     BadGeometry,         ///< min_distance <= 0, escape_rho not in (0, 0.5]
     BadTaskDecel,        ///< task_decel < 0
 };
@@ -79,8 +79,8 @@ enum StepFlags : std::uint16_t {
 ///        q + dq within the soft limits; tightened by a quantum on the side
 ///        toward zero where the acceleration box excludes zero),
 ///   residue_out = xc - dq,   |residue_out,i| < quantum,
-/// a whole multiple of the quantum inside every bound whatever residue_in is
-/// (NaN and infinities included).  Fed back (StepInput::residue = the previous
+/// a whole multiple of the quantum inside every bound whatever finite residue_in
+/// is (step() and limit() refuse a non-finite one as invalid input).  Fed back (StepInput::residue = the previous
 /// StepOutput::residue, zero at the start), the residue has the sign of the
 /// motion that left it and the clamp does not act (xc = l + residue_in) except
 /// where a braking bound binds, so the sum of the sent increments stays within
@@ -112,6 +112,10 @@ struct LimitBounds;  ///< the limiter's view of a Controller's bounds (controlle
 
 class Controller {
 public:
+    /// |q_i| at and beyond which step() and limit() take q as invalid (the fast
+    /// sine and cosine hold below it; every arm's joints are far inside).
+    static constexpr double kMaxAngle = 1e4;
+
     /// Check and take a model and parameters; returns the first error found.
     /// Call before the real-time loop; the controller is unusable until Ok.
     ParamError configure(const RobotModel& model, const ControllerParams& params);
@@ -124,12 +128,13 @@ public:
     /// limits at rest.
     ///
     /// Inputs are validated (as Ruckig validates its input parameters): a
-    /// non-finite q, dq_prev or target, or a dq_prev outside the speed box
-    /// |dq_prev_i| <= v_max,i T (no previous step sends one; 1e20 included), or
-    /// an unconfigured controller, sets kFlagInputInvalid, and the step only
-    /// decelerates, from the state made valid (safe_state below): the output is
-    /// finite, |dq_i| <= v_max,i T, |dq_i - clamp(dq_prev,i)| <= a_max,i T^2,
-    /// residue 0.  A non-finite residue needs no flag: it is clamped (above).
+    /// non-finite q, dq_prev, target or residue, |q_i| >= kMaxAngle, a dq_prev
+    /// outside the speed box |dq_prev_i| <= v_max,i T (no previous step sends
+    /// one; 1e20 included), or an unconfigured controller, sets
+    /// kFlagInputInvalid, and the step only decelerates, from the state made
+    /// valid (safe_state below): the output is finite, |dq_i| <= v_max,i T,
+    /// |dq_i - clamp(dq_prev,i)| <= a_max,i T^2, residue 0.  So does a law
+    /// whose desired increment overflows its ratio to the speed bound.
     void step(const StepInput& in, StepOutput& out) const;
 
     /// Decelerate uniformly to rest within the limits (controlled stop); same
@@ -140,8 +145,9 @@ public:
     /// quantise it.  residue (optional, in/out): the quantiser's residue as in
     /// StepInput/StepOutput (nullptr: zero in, discarded).  limited (optional,
     /// out): the limited increment before quantisation.  Validates its inputs
-    /// like step(): an invalid q or dq_prev, or a non-finite dq_des (a NaN
-    /// desired increment decelerates, it never accelerates), sets
+    /// like step(): an invalid q or dq_prev, a non-finite residue, or a
+    /// non-finite or overflowing dq_des (|dq_des_i| / (v_max,i T) >= 1e300; such
+    /// a desired increment decelerates, it never accelerates), sets
     /// kFlagInputInvalid and decelerates toward rest from the state made valid,
     /// residue out 0.
     VecJ limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
