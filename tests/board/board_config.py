@@ -54,14 +54,18 @@ def independent_invariants(run_dir, config=None):
     import subprocess
     import sys
     cfg = load(config)
-    urdf = cfg.get(("robot", "urdf"), "~")
+    def unquote(v):
+        return v[1:-1] if isinstance(v, str) and len(v) >= 2 and v[0] == v[-1] and v[0] in "'\"" else v
+    urdf = unquote(cfg.get(("robot", "urdf"), "~"))
     if urdf in ("~", "null", ""):
         urdf = BUILTIN_URDF
     elif not os.path.isabs(urdf):
         urdf = os.path.join(os.path.dirname(os.path.abspath(config)), urdf)
     if cfg.get(("robot", "acceleration"), "~") not in ("~", "null"):
         raise ValueError("robot.acceleration is set: the independent check knows only the default (2 x velocity)")
-    cmd = [sys.executable, DECODER, "--invariants", "--urdf", urdf, "--cycle-s", str(cfg[("control", "cycle_s")]),
+    cmd = [sys.executable, DECODER, "--invariants", "--urdf", urdf,
+           "--base-link", unquote(cfg.get(("robot", "base_link"), "base_link")),
+           "--tip-link", unquote(cfg.get(("robot", "tip_link"), "tool0")), "--cycle-s", str(cfg[("control", "cycle_s")]),
            "--limit-margin", str(cfg[("control", "limit_margin")]), os.path.join(run_dir, "candump.log")]
     out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode not in (0, 1):

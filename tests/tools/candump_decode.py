@@ -23,12 +23,14 @@ codec): for every SYNC whose CMD_A and CMD_B (same alive counter, sent before
 it) both enable the drives, every joint's increment d satisfies
   |d| <= v_max T,   |d - d_prev| <= a_max T^2   (d_prev: the previous cycle's
                     increment; 0 after a disabled cycle or a SYNC gap above
-                    1.5 T, when the drives stopped on their watchdog),
+                    1.5 T + 0.5 ms, when the drives stopped on their watchdog;
+                    not checked after a gap within 0.5 ms of 1.5 T, where the
+                    log's timestamps cannot tell),
   q + d within [q_min + margin, q_max - margin] where d != 0, with q the
                     commanded position: the drives' reported positions while the
                     SYNC says start-up or fault, then the sum of the increments.
-Limits from the URDF's revolute joints in order (acceleration = accel-factor x
-velocity, the documented default).
+Limits from the URDF's revolute joints on the chain --base-link to --tip-link,
+base first (acceleration = accel-factor x velocity, the documented default).
 
 Prints a JSON summary to stdout; with --csv FILE also writes the decoded signals
 of every accepted frame, one row per signal.  Needs python-can (Debian
@@ -200,13 +202,18 @@ class Stats:
 class Invariants:
     """The motion invariants from decoded signals (see the module docstring)."""
 
-    def __init__(self, q_min, q_max, v_max, a_max, cycle_s, margin, pos_tol=1e-6):
+    def __init__(self, q_min, q_max, v_max, a_max, cycle_s, margin, pos_tol=1e-9, gap_tol_s=0.5e-3):
         self.lo = [x + margin for x in q_min]
         self.hi = [x - margin for x in q_max]
         self.dq_max = [v * cycle_s for v in v_max]
         self.ddq_max = [a * cycle_s * cycle_s for a in a_max]
         self.T = cycle_s
-        self.pos_tol = pos_tol  # the reported positions' resolution (1e-6 rad)
+        self.pos_tol = pos_tol  # rounding (q is rebased on the same reported positions the follower uses)
+        # the log's timestamps are not the drives' clock: a SYNC gap within this of
+        # 1.5 T may or may not have tripped their watchdog, so the next increment's
+        # change is not checked against either
+        self.gap_tol = gap_tol_s
+        self.ambiguous_gaps = 0
         self.cmd = {}           # "CMD_A"/"CMD_B" -> (counter, signals)
         self.fb = [None] * 6
         self.q = None
@@ -232,8 +239,12 @@ class Invariants:
             self._sync(t, counter, int(sig["ControllerState"]))
 
     def _sync(self, t, counter, state):
-        if self.last_sync_t is not None and t - self.last_sync_t > 1.5 * self.T:
+        gap = t - self.last_sync_t if self.last_sync_t is not None else 0.0
+        if gap > 1.5 * self.T + self.gap_tol:
             self.prev = [0.0] * 6  # the drives stopped on their SYNC watchdog
+        elif gap > 1.5 * self.T - self.gap_tol:
+            self.prev = None  # they may have stopped or not
+            self.ambiguous_gaps += 1
         self.last_sync_t = t
         if state in (0, 4) and all(x is not None for x in self.fb):
             self.q = list(self.fb)  # start-up, fault: commanded = reported
@@ -271,18 +282,33 @@ class Invariants:
             "max_speed_ratio": round(self.max_speed_ratio, 6),
             "max_accel_ratio": round(self.max_accel_ratio, 6),
             "position_checked": self.q is not None,
+            "ambiguous_gaps": self.ambiguous_gaps,
         }
 
 
-def urdf_limits(path, accel_factor):
-    """q_min, q_max, v_max, a_max of the URDF's revolute joints, in file order."""
+def urdf_limits(path, accel_factor, base_link="base_link", tip_link="tool0"):
+    """q_min, q_max, v_max, a_max of the revolute joints on the chain from
+    base_link to tip_link, base first (the order of the firmware's joints)."""
     import xml.etree.ElementTree as ET
-    q_min, q_max, v_max = [], [], []
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as e:
         raise ValueError("%s: %s" % (path, e))
+    parent_joint = {}  # child link -> joint element
     for j in root.iter("joint"):
+        child = j.find("child")
+        if child is not None:
+            parent_joint[child.get("link")] = j
+    chain, link = [], tip_link
+    while link != base_link:
+        j = parent_joint.get(link)
+        if j is None:
+            raise ValueError("%s: no chain from %s to %s (stuck at %s)" % (path, base_link, tip_link, link))
+        chain.append(j)
+        link = j.find("parent").get("link")
+    chain.reverse()
+    q_min, q_max, v_max = [], [], []
+    for j in chain:
         if j.get("type") != "revolute":
             continue
         lim = j.find("limit")
@@ -292,7 +318,7 @@ def urdf_limits(path, accel_factor):
         q_max.append(float(lim.get("upper")))
         v_max.append(float(lim.get("velocity")))
     if len(q_min) != 6:
-        raise ValueError("%s: %d revolute joints, not 6" % (path, len(q_min)))
+        raise ValueError("%s: %d revolute joints from %s to %s, not 6" % (path, len(q_min), base_link, tip_link))
     return q_min, q_max, v_max, [accel_factor * v for v in v_max]
 
 
@@ -401,6 +427,8 @@ def main(argv=None):
     parser.add_argument("--urdf", help="the follower's URDF (joint limits)")
     parser.add_argument("--cycle-s", type=float, help="control cycle T, s")
     parser.add_argument("--limit-margin", type=float, help="soft limit = hard limit -/+ this, rad")
+    parser.add_argument("--base-link", default="base_link", help="the chain's first link (default base_link)")
+    parser.add_argument("--tip-link", default="tool0", help="the chain's last link (default tool0)")
     parser.add_argument("--accel-factor", type=float, default=2.0,
                         help="a_max = this x v_max (default 2, camtrack's default)")
     args = parser.parse_args(argv)
@@ -421,7 +449,8 @@ def main(argv=None):
             writer.writerow(["timestamp", "message", "id", "counter", "signal", "raw", "value", "unit"])
         inv = None
         if args.invariants:
-            inv = Invariants(*urdf_limits(args.urdf, args.accel_factor), args.cycle_s, args.limit_margin)
+            inv = Invariants(*urdf_limits(args.urdf, args.accel_factor, args.base_link, args.tip_link), args.cycle_s,
+                             args.limit_margin)
         summary = decode_log(args.log, messages, writer, inv)
     except (OSError, ValueError) as e:
         print("candump_decode: %s" % e, file=sys.stderr)

@@ -343,7 +343,7 @@ class InvariantsTest(unittest.TestCase):
             self.assertIn(proc.returncode, (0, 1), proc.stderr)
             return proc, json.loads(proc.stdout)["invariants"]
 
-    def loop(self, joint1_raw, gap_after=None, start_raw=0):
+    def loop(self, joint1_raw, gap_after=None, start_raw=0, gap_s=0.012):
         """Two start-up cycles (drives at start_raw x 1e-6 rad), then one tracking
         cycle per joint-1 increment (raw quanta); CMD before SYNC, feedback after,
         as the follower and the drives send them; a SYNC gap of 3 cycles after
@@ -362,7 +362,7 @@ class InvariantsTest(unittest.TestCase):
                 frames.append((t + 2e-5, *sync(k, state=1)))
             for d in range(1, 7):
                 frames.append((t + 1e-4 + 1e-5 * d, *feedback(d, c, start_raw if d == 1 else 0)))
-            t += 0.004 if k != gap_after else 0.012
+            t += 0.004 if k != gap_after else gap_s
         return frames
 
     def test_within_bounds(self):
@@ -395,6 +395,35 @@ class InvariantsTest(unittest.TestCase):
         self.assertIn("|dq - dq_prev| 0.00032", inv["first_violations"][0])
         _, inv = self.run_inv(self.loop([40, 80, 120, 160]))
         self.assertEqual(inv["violations"], 0, inv)
+
+    def test_a_gap_the_log_cannot_classify_is_not_checked(self):
+        # 6.2 ms (1.5 T + 0.2 ms): the drives may or may not have stopped: neither 160 after 120
+        # nor 160 after rest is a violation then
+        frames = self.loop([40, 80, 120, 160], gap_after=4, gap_s=0.0062)
+        _, inv = self.run_inv(frames)
+        self.assertEqual(inv["violations"], 0, inv)
+        self.assertEqual(inv["ambiguous_gaps"], 1, inv)
+
+    def test_urdf_chain_order(self):
+        # the joints listed in reverse order in the file: the limits follow the chain
+        import xml.etree.ElementTree as ET
+        tree = ET.parse(URDF)
+        root = tree.getroot()
+        joints = [j for j in root if j.tag == "joint"]
+        for j in joints:
+            root.remove(j)
+        for j in reversed(joints):
+            root.append(j)
+        with tempfile.TemporaryDirectory() as tmp:
+            rev = os.path.join(tmp, "reversed.urdf")
+            tree.write(rev)
+            a = candump_decode.urdf_limits(URDF, 2.0)
+            b = candump_decode.urdf_limits(rev, 2.0)
+        self.assertEqual(a, b)
+        self.assertAlmostEqual(a[2][0], 2.72271363311)  # A1 first
+        self.assertAlmostEqual(a[2][5], 10.7337748998)  # A6 last
+        with self.assertRaises(ValueError):
+            candump_decode.urdf_limits(URDF, 2.0, tip_link="no_such_link")
 
     def test_soft_limit(self):
         # joint 1 starts 30 quanta (60 urad) inside its soft limit 3.22885911619 - 0.02
