@@ -66,8 +66,9 @@ bool encode_nmt(NmtCommand c, std::uint8_t node, hal::CanFrame& f);
 /// Heartbeat / boot-up of `node` (1..127): id 0x700 + node, DLC 1 (the state).
 bool encode_heartbeat(std::uint8_t node, NmtState s, hal::CanFrame& f);
 /// An NMT error-control frame: node and state; false if it is not one (id not
-/// 0x701..0x77F, DLC not 1, remote frame, or a state value CiA 301 does not
-/// define; a toggle bit is not used by the heartbeat protocol and is refused).
+/// 0x701..0x77F, DLC not 1, or a state value CiA 301 does not define; a toggle
+/// bit is not used by the heartbeat protocol and is refused).  (hal::CanFrame
+/// carries no remote frames: the backend drops them.)
 bool decode_heartbeat(const hal::CanFrame& f, std::uint8_t& node, NmtState& s);
 /// A SYNC: id 0x080, DLC 0 (no counter: object 0x1019 = 0).
 void encode_sync(hal::CanFrame& f);
