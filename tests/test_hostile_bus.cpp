@@ -257,6 +257,55 @@ TEST_CASE("a late wake-up longer than the drives' SYNC watchdog is a stall too",
     CHECK(r.follower.timing().stalls == 1);
 }
 
+TEST_CASE("a wake-up just inside the SYNC watchdog whose receiving and supervising carry the SYNC past it is a "
+          "stall",
+          "[hostile][stall]") {
+    // the cycle at k starts 5.9 ms after the last SYNC left (below 1.5 T = 6 ms),
+    // and each clock read advances 0.2 ms (receiving and supervising take time):
+    // by the time the step runs, and the SYNC leaves, more than 6 ms have passed,
+    // so the drives have stopped on their watchdog.  (The rig's simulated drives
+    // run on nominal time and do not see this gap; the follower's side is checked.)
+    FollowerConfig c;
+    RobotModel m;
+    build_model(kr16_spec(), m);
+    const VecJ amax_t2 = m.limits.a_max * c.control.cycle_s * c.control.cycle_s;
+    long fastest = 0;
+    {
+        Rig probe("tracking", c);
+        CommandTap tap;
+        tap.attach(probe);
+        probe.run(2500);
+        double best = 0.0;
+        for (long i = 300; i < 2500; ++i) {
+            const double v = tap.dq[static_cast<std::size_t>(i)].cwiseQuotient(amax_t2).cwiseAbs().maxCoeff();
+            if (v > best) best = v, fastest = i;
+        }
+    }
+    Rig r("tracking", c);
+    CommandTap tap;
+    tap.attach(r);
+    r.run(fastest + 1);
+    const long k = r.k;
+    r.before_cycle = [&](long i, std::uint64_t tns) {
+        if (i == k) {
+            r.clock.set(tns + 1700000);  // the previous cycle ended at tns - 4 ms; its first read: + 0.2 ms
+            r.clock.step_ = 200000;
+        } else {
+            r.clock.step_ = 0;
+        }
+    };
+    r.run(2);
+    r.before_cycle = nullptr;
+    const VecJ dq_before = tap.dq[static_cast<std::size_t>(fastest)];
+    const VecJ dq_after = tap.dq[static_cast<std::size_t>(k)];
+    std::printf("late wake-up: increment before %.2f x a_max T^2, after %.2f x\n",
+                dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff(),
+                dq_after.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff());
+    CHECK(r.follower.timing().stalls == 1);
+    CHECK(dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff() > 2.0);  // it was moving
+    CHECK(dq_after.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff() <= 1.0 + 1e-9);  // and resumes from rest
+}
+
 // ---------------------------------------------------------------- 5. replays
 
 TEST_CASE("a DRIVE_FB replayed two cycles late is never used", "[hostile][replay]") {

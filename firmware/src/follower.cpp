@@ -631,6 +631,20 @@ void Follower::cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock) {
     last_cycle_ns_ = t_ns;
     receive_all(bus);
     supervise(t_ns, bus);
+    // once more right before the step: the drives see the gap from SYNC to SYNC,
+    // and this cycle's SYNC leaves after the step, so a gap measured at the
+    // cycle's start misses the time spent receiving and supervising (80 to
+    // 100 us on the board); measured here, only the step's own time is left
+    if (!stalled_ && cycle_index_ > 0) {
+        const std::uint64_t now = clock.now_ns();
+        const double gap = static_cast<double>(now > last_sync_sent_ns_ ? now - last_sync_sent_ns_ : 0);
+        if (gap > config_.watchdog.drive_sync_timeout_cycles * config_.control.cycle_s * 1e9) {
+            stalled_ = true;
+            ++timing_.stalls;
+            dq_prev_ = VecJ::Zero();  // (supervise() above already used the increment before)
+            residue_ = VecJ::Zero();
+        }
+    }
     choose_increment(t_ns, clock);
     supervise_view();
     send_all(bus);
