@@ -67,6 +67,21 @@ struct CommandTap {
     }
 };
 
+/// The cycle of the first 10 s of tracking in which the arm moves fastest
+/// relative to a_max T^2 (where a stall hurts most).
+long fastest_cycle(const FollowerConfig& c, const VecJ& amax_t2) {
+    Rig probe("tracking", c);
+    CommandTap tap;
+    tap.attach(probe);
+    probe.run(2500);
+    long fastest = 0;
+    double best = 0.0;
+    for (long k = 300; k < 2500; ++k) {
+        const double v = tap.dq[static_cast<std::size_t>(k)].cwiseQuotient(amax_t2).cwiseAbs().maxCoeff();
+        if (v > best) best = v, fastest = k;
+    }
+    return fastest;
+}
 }  // namespace
 
 // ---------------------------------------------------------------- 1. the leader
@@ -208,19 +223,7 @@ TEST_CASE("a stalled loop resumes from rest: the first increment after 25 skippe
     RobotModel m;
     build_model(kr16_spec(), m);
     const VecJ amax_t2 = m.limits.a_max * c.control.cycle_s * c.control.cycle_s;
-    // where is the arm fastest (relative to a_max T^2) in the first 10 s of tracking?
-    long fastest = 0;
-    {
-        Rig probe("tracking", c);
-        CommandTap tap;
-        tap.attach(probe);
-        probe.run(2500);
-        double best = 0.0;
-        for (long k = 300; k < 2500; ++k) {
-            const double v = tap.dq[static_cast<std::size_t>(k)].cwiseQuotient(amax_t2).cwiseAbs().maxCoeff();
-            if (v > best) best = v, fastest = k;
-        }
-    }
+    const long fastest = fastest_cycle(c, amax_t2);
     Rig r("tracking", c);
     CommandTap tap;
     tap.attach(r);
@@ -269,18 +272,7 @@ TEST_CASE("a wake-up just inside the SYNC watchdog whose receiving and supervisi
     RobotModel m;
     build_model(kr16_spec(), m);
     const VecJ amax_t2 = m.limits.a_max * c.control.cycle_s * c.control.cycle_s;
-    long fastest = 0;
-    {
-        Rig probe("tracking", c);
-        CommandTap tap;
-        tap.attach(probe);
-        probe.run(2500);
-        double best = 0.0;
-        for (long i = 300; i < 2500; ++i) {
-            const double v = tap.dq[static_cast<std::size_t>(i)].cwiseQuotient(amax_t2).cwiseAbs().maxCoeff();
-            if (v > best) best = v, fastest = i;
-        }
-    }
+    const long fastest = fastest_cycle(c, amax_t2);
     Rig r("tracking", c);
     CommandTap tap;
     tap.attach(r);
