@@ -7,6 +7,7 @@ set(CAMTRACK_FIRMWARE_SOURCES
   src/estimator.cpp
   src/follower.cpp
   src/canopen.cpp
+  src/canopen_master.cpp
 )
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/protocol.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/protocol.cmake)

@@ -24,6 +24,10 @@ const char* to_string(FaultCode f) {
         case FaultCode::StopRequested: return "stop requested";
         case FaultCode::DriveDisabled: return "drive reported disabled";
         case FaultCode::OperatorStop: return "operator stop";
+        case FaultCode::DriveStartup: return "drive bring-up failed";
+        case FaultCode::DriveLost: return "drive lost (heartbeat)";
+        case FaultCode::DriveEmergency: return "drive emergency message";
+        case FaultCode::DriveRebooted: return "drive rebooted";
     }
     return "unknown";
 }
@@ -48,8 +52,55 @@ const char* to_string(ConfigError e) {
         case ConfigError::StatusPeriod: return "status period must be within [1, 10000] cycles";
         case ConfigError::IncrementRange: return "v_max * cycle exceeds the 0.13 rad a command frame carries";
         case ConfigError::Quantum: return "increment quantum must equal the protocol's 2e-6 rad";
+        case ConfigError::Canopen: return "CANopen configuration refused";
+        case ConfigError::IdCollision: return "a camtrack frame's identifier collides with a CANopen node's";
     }
     return "unknown";
+}
+
+const char* to_string(BusProfile p) {
+    switch (p) {
+        case BusProfile::CamtrackV1: return "camtrack-v1";
+        case BusProfile::Cia402: return "cia402";
+    }
+    return "unknown";
+}
+
+proto::Ids cia402_default_ids() {
+    // 0x1E0..0x1E4: TPDO1 of nodes 96..100 in the predefined connection set,
+    // so free on a bus whose nodes are 1..95 and 127 (the master's default)
+    proto::Ids ids;
+    ids.operator_cmd = 0x1E0;
+    ids.leader_a = 0x1E1;
+    ids.leader_b = 0x1E2;
+    ids.ctrl_status = 0x1E3;
+    ids.ctrl_diag = 0x1E4;
+    return ids;
+}
+
+bool find_collision(const proto::Ids& ids, const canopen::MasterConfig& c, IdCollision& out) {
+    struct Own {
+        const char* name;
+        std::uint32_t id;
+    };
+    const Own own[] = {{"LEADER_A", ids.leader_a},
+                       {"LEADER_B", ids.leader_b},
+                       {"CTRL_STATUS", ids.ctrl_status},
+                       {"CTRL_DIAG", ids.ctrl_diag},
+                       {"OPERATOR_CMD", ids.operator_cmd}};
+    for (const Own& o : own) {
+        for (int i = 0; i <= kJoints; ++i) {
+            const std::uint8_t node = i < kJoints ? c.drives[i].node : c.master_node;
+            const canopen::PredefinedUse u = canopen::predefined_use(static_cast<std::uint16_t>(o.id), node);
+            if (u == canopen::PredefinedUse::None) continue;
+            out.frame = o.name;
+            out.id = o.id;
+            out.node = node;
+            out.use = u;
+            return true;
+        }
+    }
+    return false;
 }
 
 ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c) {
@@ -77,7 +128,26 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
         if (controller_.max_increment()[i] > qmax) return ConfigError::IncrementRange;
     if (std::abs(c.control.increment_quantum * proto::kIncrementScale.counts_per_unit - 1.0) > 1e-9)
         return ConfigError::Quantum;
+    if (c.profile == BusProfile::Cia402) {
+        double range = 0.0;  // every position the limits allow must map into the drives' counts
+        for (int i = 0; i < kJoints; ++i)
+            range = std::max(range, std::max(std::abs(model.limits.q_min[i]), std::abs(model.limits.q_max[i])));
+        canopen_error_ = canopen::check(c.canopen, range);
+        if (canopen_error_ != canopen::MasterConfigError::Ok) return ConfigError::Canopen;
+        if (std::abs(static_cast<double>(c.canopen.cycle_us) * 1e-6 - c.control.cycle_s) > 1e-9) {
+            canopen_error_ = canopen::MasterConfigError::CyclePeriod;
+            return ConfigError::Canopen;
+        }
+        collision_ = IdCollision{};
+        if (find_collision(c.ids, c.canopen, collision_)) return ConfigError::IdCollision;
+    } else if (c.profile != BusProfile::CamtrackV1) {
+        return ConfigError::Ids;
+    }
     config_ = c;
+    if (c.profile == BusProfile::Cia402) {
+        master_.configure(c.canopen);
+        master_.start();
+    }
     EstimatorBounds eb;
     eb.max_speed_mps = w.leader_max_speed_mps;
     eb.max_extrapolation_s = w.leader_max_extrapolation_s;
@@ -128,6 +198,7 @@ void Follower::receive_all(hal::CanBus& bus) {
     for (int n = 0; n < kMaxFramesPerCycle; ++n) {
         const hal::IoResult r = bus.receive(f);
         if (r != hal::IoResult::Ok) break;
+        if (cia402() && master_.on_frame(f, f.timestamp_ns)) continue;
         proto::Message m;
         switch (proto::decode(config_.ids, f, m)) {
             case proto::DecodeResult::Ok: break;
@@ -135,6 +206,11 @@ void Follower::receive_all(hal::CanBus& bus) {
             case proto::DecodeResult::WrongLength: ++rejects_.wrong_length; continue;
             case proto::DecodeResult::CrcMismatch: ++rejects_.crc_mismatch; continue;
             case proto::DecodeResult::OutOfRange: ++rejects_.out_of_range; continue;
+        }
+        if (cia402() && (m.kind == proto::Kind::Sync || m.kind == proto::Kind::CommandA ||
+                         m.kind == proto::Kind::CommandB || m.kind == proto::Kind::DriveFeedback)) {
+            ++rejects_.unknown_id;  // protocol v1's drive frames are not part of this profile
+            continue;
         }
         if (m.kind == proto::Kind::Sync || m.kind == proto::Kind::CommandA || m.kind == proto::Kind::CommandB ||
             m.kind == proto::Kind::CtrlStatus || m.kind == proto::Kind::CtrlDiag) {
@@ -178,29 +254,8 @@ bool Follower::leader_estimate(std::uint64_t t_ns, Vec3& p, Vec3& v) const {
 bool Follower::handle(const proto::Message& m, const hal::CanFrame& f) {
     const std::uint64_t rx = f.timestamp_ns ? f.timestamp_ns : record_.t_ns;
     switch (m.kind) {
-        case proto::Kind::DriveFeedback: {
-            const int i = m.feedback.drive;
-            if (fb_seen_[i]) {
-                // no drive moves faster than its v_max: a position further from the last
-                // accepted one than that allows (one cycle of timing slack) is not its own
-                const double dt = static_cast<double>(static_cast<std::int64_t>(rx - fb_rx_ns_[i])) * 1e-9;
-                const double T = config_.control.cycle_s;
-                const double vmax = (controller_.max_increment()[i] + config_.control.increment_quantum) / T;
-                const double allowed =
-                    vmax * ((dt > 0.0 ? dt : 0.0) + T) + config_.watchdog.feedback_jump_margin_rad;
-                if (!(std::abs(m.feedback.position - q_fb_[i]) <= allowed)) {
-                    ++rejects_.feedback_implausible;
-                    return false;
-                }
-            }
-            q_fb_[i] = m.feedback.position;
-            drive_status_[i] = m.feedback.status;
-            drive_fault_code_[i] = m.feedback.fault_code;
-            fb_fresh_[i] = true;
-            fb_seen_[i] = true;
-            fb_rx_ns_[i] = rx;
-            return true;
-        }
+        case proto::Kind::DriveFeedback:
+            return take_feedback(m.feedback.drive, m.feedback.position, m.feedback.status, m.feedback.fault_code, rx);
         case proto::Kind::LeaderA:
             if (leader_a_pending_) ++rejects_.leader_b_missing;  // the previous A never got its B
             leader_a_ = m.leader_a;
@@ -253,11 +308,64 @@ bool Follower::handle(const proto::Message& m, const hal::CanFrame& f) {
     }
 }
 
+bool Follower::take_feedback(int i, double q, proto::DriveStatus s, std::uint8_t code, std::uint64_t rx) {
+    if (fb_seen_[i]) {
+        // no drive moves faster than its v_max: a position further from the last
+        // accepted one than that allows (one cycle of timing slack) is not its own
+        const double dt = static_cast<double>(static_cast<std::int64_t>(rx - fb_rx_ns_[i])) * 1e-9;
+        const double T = config_.control.cycle_s;
+        const double vmax = (controller_.max_increment()[i] + config_.control.increment_quantum) / T;
+        const double allowed = vmax * ((dt > 0.0 ? dt : 0.0) + T) + config_.watchdog.feedback_jump_margin_rad;
+        if (!(std::abs(q - q_fb_[i]) <= allowed)) {
+            ++rejects_.feedback_implausible;
+            return false;
+        }
+    }
+    q_fb_[i] = q;
+    drive_status_[i] = s;
+    drive_fault_code_[i] = code;
+    fb_fresh_[i] = true;
+    fb_seen_[i] = true;
+    fb_rx_ns_[i] = rx;
+    return true;
+}
+
+void Follower::take_master_feedback() {
+    for (int i = 0; i < kJoints; ++i) {
+        if (!master_.take_fresh(i)) continue;
+        const canopen::DriveView& v = master_.drive(i);
+        const canopen::PowerState ps = canopen::power_state(v.statusword);
+        const proto::DriveStatus s = ps == canopen::PowerState::OperationEnabled ? proto::DriveStatus::Enabled
+                                     : ps == canopen::PowerState::Fault || ps == canopen::PowerState::FaultReactionActive
+                                         ? proto::DriveStatus::Fault
+                                         : proto::DriveStatus::Disabled;
+        const double q = canopen::to_rad(config_.canopen.drives[i].scaling, v.actual);
+        if (take_feedback(i, q, s, 0, v.rx_ns))
+            following_bit_[i] = ps == canopen::PowerState::OperationEnabled && (v.statusword & canopen::sw::kFollowingError);
+    }
+}
+
+FaultCode Follower::master_fault() const {
+    if (!cia402()) return FaultCode::None;
+    switch (master_.fault().kind) {
+        case canopen::MasterFault::None: return FaultCode::None;
+        case canopen::MasterFault::HeartbeatLost:
+        case canopen::MasterFault::NmtState: return FaultCode::DriveLost;
+        case canopen::MasterFault::Rebooted: return FaultCode::DriveRebooted;
+        case canopen::MasterFault::Emcy: return FaultCode::DriveEmergency;
+        default: return FaultCode::DriveStartup;  // bring-up, SDO, enable timeout
+    }
+}
+
 void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     const WatchdogParams& w = config_.watchdog;
+    if (cia402()) take_master_feedback();
+    // cia402: before the drives run (bring-up), no feedback is expected
+    const bool drives_expected = !cia402() || master_.running();
     // drives
     bool timeout = false, drive_fault = false, drive_disabled = false, any_missing = false;
     for (int i = 0; i < kJoints; ++i) {
+        if (!drives_expected) fb_fresh_[i] = true;  // (not counted as missing; fb_seen_ stays false)
         if (fb_fresh_[i]) fb_missing_[i] = 0;
         else if (fb_missing_[i] < 1000000) ++fb_missing_[i];
         fb_fresh_[i] = false;
@@ -278,6 +386,7 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
             const double dq_lag = std::max(std::abs(dq_prev_[i]), std::abs(dq_before_stall_[i]));
             const double bound = w.following_error_rad + dq_lag / config_.control.cycle_s * w.following_error_lag_s;
             if (std::abs(q_fb_[i] - q_cmd_[i]) > bound) following = true;
+            if (following_bit_[i]) following = true;  // cia402: the drive's own following error window
         }
     }
     // leader
@@ -317,7 +426,20 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
         healthy_cycles_ = 0;
         return;
     }
+    // cia402: a latched CANopen fault is cleared by the acknowledge; one that
+    // left the drives unconfigured (reboot, lost, bring-up) restarts bring-up
+    if (cia402() && ack && state_ == ControllerState::Fault && master_fault() != FaultCode::None) {
+        if (master_.acknowledge()) {
+            ++acknowledges_;
+            estimator_.reset();
+            for (int i = 0; i < kJoints; ++i) fb_seen_[i] = false;
+            enter(ControllerState::Startup);
+            return;
+        }
+    }
+    const FaultCode mcode = master_fault();
     const FaultCode drive_code = timeout ? FaultCode::DriveTimeout
+                                 : mcode != FaultCode::None ? mcode
                                  : drive_fault ? FaultCode::DriveFault
                                  : drive_disabled && state_ != ControllerState::Startup &&
                                            state_ != ControllerState::Fault
@@ -332,11 +454,12 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
                 enter(ControllerState::Fault, FaultCode::OperatorStop);
                 return;
             }
-            if (drive_code == FaultCode::DriveFault || drive_code == FaultCode::DeadlineOverrun) {
+            if (drive_code == FaultCode::DriveFault || drive_code == FaultCode::DeadlineOverrun ||
+                mcode != FaultCode::None) {
                 enter(ControllerState::Fault, drive_code);
                 return;
             }
-            bool ready = !leader_stale && estimator_.count() > 0;
+            bool ready = !leader_stale && estimator_.count() > 0 && drives_expected;
             for (int i = 0; i < kJoints; ++i)
                 ready = ready && fb_seen_[i] && fb_missing_[i] == 0 && drive_status_[i] == proto::DriveStatus::Enabled;
             if (!ready) return;
@@ -533,7 +656,27 @@ void Follower::send(hal::CanBus& bus, const hal::CanFrame& f) {
     if (bus.send(f) != hal::IoResult::Ok) ++rejects_.tx_failed;
 }
 
+void Follower::send_cia402(hal::CanBus& bus) {
+    canopen::Demand d = canopen::Demand::Enable;
+    if (state_ == ControllerState::Fault) d = fault_reset_ ? canopen::Demand::FaultReset : canopen::Demand::QuickStop;
+    else if (state_ == ControllerState::Startup && stop_requested_) d = canopen::Demand::QuickStop;
+    std::int32_t targets[kJoints];
+    for (int i = 0; i < kJoints; ++i) {
+        const canopen::DriveScaling& sc = config_.canopen.drives[i].scaling;
+        if (!canopen::to_counts(sc, q_cmd_[i], targets[i])) {
+            targets[i] = 0;  // unreachable: configure() checked that the limits map into counts
+            d = canopen::Demand::QuickStop;
+        }
+    }
+    master_.cycle(record_.t_ns, d, targets, bus);
+}
+
 void Follower::send_all(hal::CanBus& bus) {
+    if (cia402()) {
+        send_cia402(bus);
+        send_status(bus);
+        return;
+    }
     const std::uint8_t ctr = static_cast<std::uint8_t>(cycle_index_ % proto::kCounterModulo);
     hal::CanFrame f;
     proto::Command ca, cb;
@@ -551,6 +694,11 @@ void Follower::send_all(hal::CanBus& bus) {
     s.cycle = static_cast<std::uint16_t>(cycle_index_ & 0xFFFFu);
     s.fault_reset = fault_reset_;
     if (proto::encode_sync(config_.ids, s, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
+    send_status(bus);
+}
+
+void Follower::send_status(hal::CanBus& bus) {
+    hal::CanFrame f;
     // CTRL_STATUS and CTRL_DIAG count their own frames (+1 per frame of the id)
     const std::uint64_t n = static_cast<std::uint64_t>(config_.status_period_cycles);
     const std::uint64_t phase = cycle_index_ % n;

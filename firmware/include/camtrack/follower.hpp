@@ -15,6 +15,7 @@
 // docs/safety.md has the fault reaction table.
 #pragma once
 
+#include "camtrack/canopen_master.hpp"
 #include "camtrack/controller.hpp"
 #include "camtrack/estimator.hpp"
 #include "camtrack/hal/can.hpp"
@@ -38,7 +39,13 @@ enum class FaultCode : std::uint8_t {
     StopRequested = 8,       ///< an operator stop (SIGINT/SIGTERM): not a fault, reported as the reason
     DriveDisabled = 9,       ///< a drive reported Disabled (e.g. its safe torque off) while it had to follow
     OperatorStop = 10,       ///< an OPERATOR_CMD stop: controlled stop, latched like a fault
+    // cia402 profile only (Follower::master().fault() has the details)
+    DriveStartup = 11,       ///< bring-up failed: boot-up, SDO configuration, or operation enabled not reached
+    DriveLost = 12,          ///< a drive's heartbeat stopped, or it left NMT operational
+    DriveEmergency = 13,     ///< a drive sent an EMCY (error code and register in the log)
+    DriveRebooted = 14,      ///< a drive sent a boot-up message while running (its configuration is gone)
 };
+constexpr int kFaultCodes = 15;
 const char* to_string(FaultCode f);
 const char* to_string(ControllerState s);
 
@@ -94,7 +101,18 @@ struct WatchdogParams {
     int ack_timeout_cycles = 50;
 };
 
+/// Which protocol the drive bus speaks (docs/protocol.md, docs/cia402.md).
+enum class BusProfile : std::uint8_t {
+    CamtrackV1 = 0,  ///< camtrack's own protocol v1: CMD_A/CMD_B increments, DRIVE_FB, SYNC with state
+    Cia402 = 1,      ///< CANopen CiA 402 drives in cyclic synchronous position (canopen::Master)
+};
+const char* to_string(BusProfile p);
+
 struct FollowerConfig {
+    BusProfile profile = BusProfile::CamtrackV1;
+    /// cia402: the drives' node ids and scaling, heartbeat and bring-up bounds.
+    /// cycle_us must equal control.cycle_s.
+    canopen::MasterConfig canopen;
     ControllerParams control;
     EstimatorParams estimator;
     WatchdogParams watchdog;
@@ -110,8 +128,25 @@ enum class ConfigError : std::uint8_t {
     StatusPeriod,      ///< status_period_cycles not in [1, 10000]
     IncrementRange,    ///< v_max * T exceeds what a CMD frame can carry (0.13 rad)
     Quantum,           ///< control.increment_quantum differs from the protocol's 2e-6 rad
+    Canopen,           ///< cia402: canopen::check() refused (see Follower::canopen_error()) or cycle_us != cycle
+    IdCollision,       ///< cia402: a camtrack frame's id is in a node's predefined connection set (Follower::collision())
 };
 const char* to_string(ConfigError e);
+
+/// cia402: a camtrack frame whose identifier a CANopen node of the bus uses.
+struct IdCollision {
+    const char* frame = nullptr;  ///< "LEADER_A", ...
+    std::uint32_t id = 0;
+    std::uint8_t node = 0;
+    canopen::PredefinedUse use = canopen::PredefinedUse::None;
+};
+/// The first collision of camtrack's own frames (leader, status, diagnostics,
+/// operator command) with the predefined connection set of the master's and
+/// the drives' node ids; false if there is none.
+bool find_collision(const proto::Ids& ids, const canopen::MasterConfig& c, IdCollision& out);
+/// The camtrack frames' default ids with the cia402 profile: outside the
+/// predefined connection set of nodes 1..95 and of the master's 127.
+proto::Ids cia402_default_ids();
 
 /// Why received frames were not used.  Each counter never decreases.
 struct RejectCounters {
@@ -199,6 +234,11 @@ public:
     /// Check and take the configuration; before the real-time loop.
     ConfigError configure(const RobotModel& model, const FollowerConfig& config);
     ParamError controller_error() const { return controller_error_; }
+    canopen::MasterConfigError canopen_error() const { return canopen_error_; }
+    const IdCollision& collision() const { return collision_; }
+    /// cia402: the CANopen master (bring-up phase, faults with their details, counters).
+    const canopen::Master& master() const { return master_; }
+    bool cia402() const { return config_.profile == BusProfile::Cia402; }
 
     /// One control cycle whose nominal start is `t_ns` (Clock time base).
     /// Reads `clock` only to measure its own execution time.  Allocation-free.
@@ -230,6 +270,12 @@ private:
     /// Use a frame that passed decode() and the alive window; false if its content
     /// was refused (then its counter is not stored, so it cannot move the window).
     bool handle(const proto::Message& m, const hal::CanFrame& f);
+    /// A drive's reported position and status; false (not used) if no drive could have moved so far.
+    bool take_feedback(int i, double q, proto::DriveStatus s, std::uint8_t code, std::uint64_t rx);
+    void take_master_feedback();  ///< cia402: the TPDOs the master received
+    FaultCode master_fault() const;  ///< cia402: the master's latched fault as a FaultCode
+    void send_cia402(hal::CanBus& bus);
+    void send_status(hal::CanBus& bus);
     /// The leader estimate for the step at t_ns, if there is one inside the workspace.
     bool leader_estimate(std::uint64_t t_ns, Vec3& p, Vec3& v) const;
     bool in_workspace(const Vec3& p) const;
@@ -245,6 +291,10 @@ private:
     FollowerConfig config_{};
     Controller controller_{};
     ParamError controller_error_ = ParamError::Ok;
+    canopen::MasterConfigError canopen_error_ = canopen::MasterConfigError::Ok;
+    IdCollision collision_{};
+    canopen::Master master_{};
+    bool following_bit_[kJoints] = {};  ///< cia402: statusword bit 13 (following error) in the last TPDO
     LeaderEstimator estimator_{};
     proto::AliveCounterCheck alive_{};
     bool configured_ = false;

@@ -1,0 +1,221 @@
+// The camtrack CANopen master for the cia402 bus profile (docs/cia402.md):
+// brings six CiA 402 drives up in cyclic synchronous position mode and then
+// exchanges their PDOs every cycle.  Portable, allocation-free, no OS headers;
+// every service is a small state machine advanced by cycle():
+//
+//   bring-up  NMT reset communication -> every drive's boot-up message ->
+//             SDO configuration of every drive (in parallel, one expedited
+//             transfer outstanding per drive), each object read back ->
+//             NMT start -> Running.  Bounded: boot_timeout_ms, per transfer
+//             sdo_timeout_ms x (1 + sdo_retries).
+//   running   RPDO1 (controlword, target position) to every drive, then SYNC
+//             (the drives latch on SYNC and answer TPDO1: statusword, position
+//             actual); the master's heartbeat every master_heartbeat_ms; a
+//             heartbeat consumer per drive; an EMCY consumer; the CiA 402 power
+//             state machine per drive, driven by demand().
+//
+// Faults are latched (fault()) until acknowledge(): the follower raises them
+// and the operator's acknowledge is the only way out (a fault reset on the
+// drive, controlword bit 7, is sent only on that acknowledge).
+#pragma once
+
+#include <cstdint>
+
+#include "camtrack/canopen.hpp"
+#include "camtrack/hal/can.hpp"
+#include "camtrack/types.hpp"
+
+namespace camtrack::canopen {
+
+struct DriveNode {
+    std::uint8_t node = 0;  ///< CANopen node id, 1..127
+    DriveScaling scaling;
+};
+
+struct MasterConfig {
+    std::uint8_t master_node = 0x7F;  ///< the master's own node id (its heartbeat 0x700 + id)
+    DriveNode drives[kJoints] = {{1, {}}, {2, {}}, {3, {}}, {4, {}}, {5, {}}, {6, {}}};
+    std::uint32_t cycle_us = 4000;  ///< written to 0x60C2 (interpolation time period)
+    std::uint16_t drive_heartbeat_ms = 20;   ///< 0x1017 written to every drive
+    std::uint16_t drive_lost_ms = 60;        ///< a drive's heartbeat missing this long: HeartbeatLost
+    std::uint16_t master_heartbeat_ms = 20;  ///< the master's heartbeat period
+    std::uint16_t master_lost_ms = 60;       ///< 0x1016:01 on every drive: master lost after this
+    std::uint32_t following_error_window = 333776;  ///< 0x6065, counts (0.02 rad at the default scaling)
+    std::uint16_t sdo_timeout_ms = 50;
+    std::uint8_t sdo_retries = 2;
+    std::uint16_t boot_timeout_ms = 2000;    ///< from reset communication to the last boot-up
+    std::uint16_t enable_timeout_ms = 500;   ///< demand Enable to operation enabled
+};
+
+enum class MasterConfigError : std::uint8_t {
+    Ok = 0,
+    NodeId,          ///< a node id outside 1..127, or two equal (the master's included)
+    Scaling,         ///< a drive's scaling refused by scaling_valid()
+    CyclePeriod,     ///< the cycle cannot be written as 0x60C2 (value 1..255 x 10^-3..-6 s)
+    Heartbeat,       ///< heartbeat times: producers 1..65535 ms, lost > producer
+    Timeouts,        ///< an SDO, boot or enable timeout of 0
+};
+const char* to_string(MasterConfigError e);
+/// Check a configuration; `max_rad` is the joint range the scaling must map into int32.
+MasterConfigError check(const MasterConfig& c, double max_rad);
+/// 0x60C2 sub 1 (value) and sub 2 (exponent) for a cycle; false if none fits.
+bool interpolation_period(std::uint32_t cycle_us, std::uint8_t& value, std::int8_t& exponent);
+
+enum class MasterPhase : std::uint8_t { Idle, WaitBoot, Configure, Running, Failed };
+const char* to_string(MasterPhase p);
+
+enum class MasterFault : std::uint8_t {
+    None = 0,
+    BootTimeout,     ///< a drive sent no boot-up after reset communication
+    NotCia402,       ///< device type 0x1000 is not a CiA 402 drive
+    SdoAbort,        ///< a drive refused an SDO transfer (abort code)
+    SdoTimeout,      ///< a drive did not answer an SDO transfer, retries included
+    SdoReadback,     ///< a value read back differs from the one written
+    EnableTimeout,   ///< a drive did not reach operation enabled in time (state named)
+    HeartbeatLost,   ///< a drive's heartbeat stopped
+    NmtState,        ///< a drive's heartbeat reports a state other than operational
+    Rebooted,        ///< a drive sent a boot-up message while running
+    Emcy,            ///< a drive sent an emergency message (error code, register)
+};
+const char* to_string(MasterFault f);
+/// True for the faults of bring-up: the drives were never all configured.
+bool is_startup_fault(MasterFault f);
+
+struct FaultInfo {
+    MasterFault kind = MasterFault::None;
+    int drive = -1;               ///< 0..5
+    std::uint8_t node = 0;
+    std::uint16_t index = 0;      ///< SDO faults: the object
+    std::uint8_t sub = 0;
+    std::uint32_t abort_code = 0;
+    std::uint32_t expected = 0, got = 0;  ///< SdoReadback, NotCia402
+    std::uint16_t emcy_code = 0;
+    std::uint8_t emcy_register = 0;
+    std::uint16_t statusword = 0;  ///< EnableTimeout: the drive's last statusword
+    std::uint8_t nmt_state = 0;    ///< NmtState: what the heartbeat said
+};
+/// One line an integrator can act on: the node, the object, the abort code by
+/// its CiA 301 name, the state a drive is stuck in.  Writes at most n bytes.
+void describe(const FaultInfo& f, char* out, unsigned n);
+
+/// What the follower asks of the drives this cycle.
+enum class Demand : std::uint8_t {
+    Disable,     ///< disable voltage (0x0000)
+    Enable,      ///< toward operation enabled (shutdown, switch on, enable operation)
+    QuickStop,   ///< quick stop (0x0002): the drive stops on its own ramp
+    FaultReset,  ///< controlword bit 7 (0x0080): sent only on the operator's acknowledge
+};
+
+/// A drive as the master sees it.
+struct DriveView {
+    bool seen = false;             ///< a TPDO arrived since the master started this bring-up
+    bool fresh = false;            ///< a TPDO arrived since the last SYNC
+    std::uint16_t statusword = 0;
+    std::int32_t actual = 0;       ///< position actual, counts
+    std::uint64_t rx_ns = 0;       ///< receive time of that TPDO
+    std::uint32_t duplicates = 0;  ///< TPDOs beyond the first per SYNC (not used)
+};
+
+struct MasterCounters {
+    std::uint32_t sdo_transfers = 0;   ///< completed (write or read)
+    std::uint32_t sdo_retries = 0;
+    std::uint32_t emcy = 0;            ///< EMCY frames with an error code (not error reset)
+    std::uint32_t emcy_reset = 0;      ///< EMCY frames with error code 0 (error reset)
+    std::uint32_t heartbeats = 0;      ///< drive heartbeats received
+    std::uint32_t bringups = 0;        ///< bring-ups started
+    std::uint32_t own_frames = 0;      ///< frames with our own identifiers seen on RX
+    std::uint32_t tx_failed = 0;
+};
+
+class Master {
+public:
+    static constexpr int kMaxSteps = 40;  ///< SDO transfers per drive at bring-up
+
+    /// Take a configuration that check() accepted; Idle until start().
+    void configure(const MasterConfig& c);
+    /// Begin bring-up: NMT reset communication goes out on the next cycle().
+    void start();
+    /// Clear a latched fault.  A fault that left a drive unconfigured or
+    /// unaccounted for (bring-up faults, heartbeat lost, reboot, NMT state) starts
+    /// bring-up again; an EMCY fault is cleared (the drive's own fault needs
+    /// Demand::FaultReset).  Returns true if bring-up restarts.
+    bool acknowledge();
+
+    /// Offer a received frame.  true if it is a CANopen frame of this master's
+    /// network (a configured node's EMCY, TPDO1, SDO reply, heartbeat, or the
+    /// master's own NMT/SYNC/RPDO/SDO/heartbeat ids, counted in own_frames).
+    bool on_frame(const hal::CanFrame& f, std::uint64_t rx_ns);
+
+    /// Advance the services at `t_ns` and send this cycle's frames: bring-up
+    /// requests, or (Running) the RPDOs with `targets` (counts) and `demand`, then
+    /// SYNC; and the master's heartbeat when due.  A drive not in operation
+    /// enabled gets its own position actual as target (no jump when it enables).
+    void cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus);
+
+    MasterPhase phase() const { return phase_; }
+    bool running() const { return phase_ == MasterPhase::Running; }
+    const FaultInfo& fault() const { return fault_; }
+    const DriveView& drive(int i) const { return view_[i]; }
+    /// Take drive i's freshness flag (true once per TPDO).
+    bool take_fresh(int i) {
+        const bool f = view_[i].fresh;
+        view_[i].fresh = false;
+        return f;
+    }
+    const MasterCounters& counters() const { return counters_; }
+    const MasterConfig& config() const { return c_; }
+    /// Time from start() to the cycle all drives were in operation enabled (0: not yet).
+    std::uint64_t bringup_ns() const { return enabled_ns_ > start_ns_ && enabled_ns_ ? enabled_ns_ - start_ns_ : 0; }
+    /// The last EMCY received (any node), for the log.
+    const Emcy& last_emcy() const { return last_emcy_; }
+
+private:
+    struct Step {
+        std::uint16_t index;
+        std::uint8_t sub;
+        std::uint8_t size;  ///< bytes
+        bool read;          ///< upload and compare with value (or, for 0x1000, check the profile)
+        std::uint32_t value;
+    };
+    struct Client {
+        int step = 0;
+        bool outstanding = false;
+        std::uint64_t sent_ns = 0;
+        int tries = 0;
+        bool done = false;
+    };
+    void build_steps(int i);
+    void fail(MasterFault k, int drive);
+    void send(hal::CanBus& bus, const hal::CanFrame& f);
+    void sdo_reply(int i, const SdoReply& r);
+    void run_bringup(std::uint64_t t_ns, hal::CanBus& bus);
+    void run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus);
+    int drive_of(std::uint8_t node) const;
+    std::uint64_t ms(std::uint32_t v) const { return static_cast<std::uint64_t>(v) * 1000000ull; }
+
+    MasterConfig c_{};
+    MasterPhase phase_ = MasterPhase::Idle;
+    FaultInfo fault_{};
+    bool reset_pending_ = false;   ///< send NMT reset communication on the next cycle
+    bool reset_on_ack_[kJoints] = {};  ///< after acknowledge(): one fault reset for a drive still in fault
+    std::uint64_t start_ns_ = 0;   ///< time of the NMT reset communication
+    bool have_start_ = false;
+    std::uint64_t enabled_ns_ = 0;
+    std::uint64_t now_ns_ = 0;     ///< t of the last cycle (for stamping on_frame without a timestamp)
+    bool booted_[kJoints] = {};
+    Step steps_[kJoints][kMaxSteps] = {};
+    int nsteps_[kJoints] = {};
+    Client client_[kJoints] = {};
+    DriveView view_[kJoints] = {};
+    bool hb_seen_[kJoints] = {};
+    std::uint64_t hb_rx_ns_[kJoints] = {};
+    std::uint64_t running_since_ns_ = 0;
+    std::uint64_t next_heartbeat_ns_ = 0;
+    bool heartbeat_started_ = false;
+    std::uint64_t enable_since_ns_ = 0;  ///< first cycle of the current Enable demand
+    bool enabling_ = false;
+    Emcy last_emcy_{};
+    MasterCounters counters_{};
+};
+
+}  // namespace camtrack::canopen

@@ -1,0 +1,548 @@
+#include "camtrack/canopen_master.hpp"
+
+namespace camtrack::canopen {
+
+namespace {
+
+constexpr std::uint32_t kDeviceTypeCia402 = 402;  ///< 0x1000 bits 0-15: the device profile number
+constexpr std::uint32_t kCobIdInvalid = 0x80000000u;  ///< 0x14xx/0x18xx sub 1 bit 31: PDO not valid
+
+/// A bounded text builder for describe() (no stdio in firmware/).
+struct Text {
+    char* out;
+    unsigned n;
+    unsigned k = 0;
+    void put(const char* t) {
+        for (; *t && k + 1 < n; ++t) out[k++] = *t;
+        out[k] = '\0';
+    }
+    void dec(std::uint32_t v) {
+        char b[11];
+        int i = 10;
+        b[i] = '\0';
+        do {
+            b[--i] = static_cast<char>('0' + v % 10u);
+            v /= 10u;
+        } while (v != 0 && i > 0);
+        put(b + i);
+    }
+    void hex(std::uint32_t v, int digits) {
+        char b[11] = "0x";
+        for (int i = 0; i < digits; ++i) {
+            const std::uint32_t d = (v >> (4 * (digits - 1 - i))) & 0xFu;
+            b[2 + i] = static_cast<char>(d < 10 ? '0' + d : 'A' + d - 10);
+        }
+        b[2 + digits] = '\0';
+        put(b);
+    }
+};
+
+}  // namespace
+
+const char* to_string(MasterConfigError e) {
+    switch (e) {
+        case MasterConfigError::Ok: return "ok";
+        case MasterConfigError::NodeId: return "CANopen node ids must be 1..127 and distinct (the master's included)";
+        case MasterConfigError::Scaling: return "drive scaling refused (counts_per_rev, gear_ratio > 0, sign +-1, range fits int32)";
+        case MasterConfigError::CyclePeriod: return "the cycle cannot be written to 0x60C2 (1..255 x 10^-3..10^-6 s)";
+        case MasterConfigError::Heartbeat: return "heartbeat times: producers 1..65535 ms and each lost time above its producer's";
+        case MasterConfigError::Timeouts: return "SDO, boot and enable timeouts must be above 0";
+    }
+    return "unknown";
+}
+
+const char* to_string(MasterPhase p) {
+    switch (p) {
+        case MasterPhase::Idle: return "idle";
+        case MasterPhase::WaitBoot: return "waiting for boot-up";
+        case MasterPhase::Configure: return "configuring";
+        case MasterPhase::Running: return "running";
+        case MasterPhase::Failed: return "failed";
+    }
+    return "unknown";
+}
+
+const char* to_string(MasterFault f) {
+    switch (f) {
+        case MasterFault::None: return "none";
+        case MasterFault::BootTimeout: return "no boot-up message";
+        case MasterFault::NotCia402: return "not a CiA 402 drive";
+        case MasterFault::SdoAbort: return "SDO transfer refused";
+        case MasterFault::SdoTimeout: return "SDO transfer not answered";
+        case MasterFault::SdoReadback: return "value read back differs";
+        case MasterFault::EnableTimeout: return "did not reach operation enabled";
+        case MasterFault::HeartbeatLost: return "heartbeat lost";
+        case MasterFault::NmtState: return "left NMT operational";
+        case MasterFault::Rebooted: return "rebooted while running";
+        case MasterFault::Emcy: return "emergency message";
+    }
+    return "unknown";
+}
+
+bool is_startup_fault(MasterFault f) {
+    return f == MasterFault::BootTimeout || f == MasterFault::NotCia402 || f == MasterFault::SdoAbort ||
+           f == MasterFault::SdoTimeout || f == MasterFault::SdoReadback;
+}
+
+bool interpolation_period(std::uint32_t cycle_us, std::uint8_t& value, std::int8_t& exponent) {
+    // period = value x 10^exponent s; the coarsest exponent that holds it exactly
+    std::uint32_t div = 1000;
+    for (int e = -3; e >= -6; --e, div /= 10) {
+        if (cycle_us % div == 0 && cycle_us / div >= 1 && cycle_us / div <= 255) {
+            value = static_cast<std::uint8_t>(cycle_us / div);
+            exponent = static_cast<std::int8_t>(e);
+            return true;
+        }
+    }
+    return false;
+}
+
+MasterConfigError check(const MasterConfig& c, double max_rad) {
+    std::uint8_t ids[kJoints + 1];
+    ids[kJoints] = c.master_node;
+    for (int i = 0; i < kJoints; ++i) ids[i] = c.drives[i].node;
+    for (int i = 0; i <= kJoints; ++i) {
+        if (ids[i] < 1 || ids[i] > kMaxNode) return MasterConfigError::NodeId;
+        for (int j = 0; j < i; ++j)
+            if (ids[i] == ids[j]) return MasterConfigError::NodeId;
+    }
+    for (int i = 0; i < kJoints; ++i)
+        if (!scaling_valid(c.drives[i].scaling, max_rad)) return MasterConfigError::Scaling;
+    std::uint8_t v;
+    std::int8_t e;
+    if (!interpolation_period(c.cycle_us, v, e)) return MasterConfigError::CyclePeriod;
+    if (c.drive_heartbeat_ms < 1 || c.master_heartbeat_ms < 1 || c.drive_lost_ms <= c.drive_heartbeat_ms ||
+        c.master_lost_ms <= c.master_heartbeat_ms)
+        return MasterConfigError::Heartbeat;
+    if (c.sdo_timeout_ms < 1 || c.boot_timeout_ms < 1 || c.enable_timeout_ms < 1) return MasterConfigError::Timeouts;
+    return MasterConfigError::Ok;
+}
+
+void describe(const FaultInfo& f, char* out, unsigned n) {
+    if (n == 0) return;
+    Text t{out, n};
+    out[0] = '\0';
+    if (f.kind == MasterFault::None) {
+        t.put("no fault");
+        return;
+    }
+    t.put("node ");
+    t.dec(f.node);
+    t.put(" (joint ");
+    t.dec(static_cast<std::uint32_t>(f.drive + 1));
+    t.put("): ");
+    t.put(to_string(f.kind));
+    switch (f.kind) {
+        case MasterFault::SdoAbort:
+        case MasterFault::SdoTimeout:
+        case MasterFault::SdoReadback:
+        case MasterFault::NotCia402:
+            t.put(", object ");
+            t.hex(f.index, 4);
+            t.put(":");
+            t.dec(f.sub);
+            if (f.kind == MasterFault::SdoReadback || f.kind == MasterFault::NotCia402) {
+                t.put(", wrote/expected ");
+                t.hex(f.expected, 8);
+                t.put(", read ");
+                t.hex(f.got, 8);
+            } else {
+                t.put(", abort code ");
+                t.hex(f.abort_code, 8);
+                t.put(" (");
+                t.put(abort_name(f.abort_code));
+                t.put(")");
+            }
+            break;
+        case MasterFault::EnableTimeout: {
+            char s[64];
+            describe_not_enabled(f.statusword, s, sizeof s);
+            t.put(", stuck in ");
+            t.put(s);
+            t.put(", statusword ");
+            t.hex(f.statusword, 4);
+            break;
+        }
+        case MasterFault::NmtState:
+            t.put(", heartbeat says ");
+            t.put(to_string(static_cast<NmtState>(f.nmt_state)));
+            break;
+        case MasterFault::Emcy:
+            t.put(", error code ");
+            t.hex(f.emcy_code, 4);
+            t.put(", error register ");
+            t.hex(f.emcy_register, 2);
+            break;
+        default: break;
+    }
+}
+
+void Master::configure(const MasterConfig& c) {
+    c_ = c;
+    phase_ = MasterPhase::Idle;
+    fault_ = FaultInfo{};
+    for (int i = 0; i < kJoints; ++i) build_steps(i);
+}
+
+void Master::build_steps(int i) {
+    const std::uint32_t node = c_.drives[i].node;
+    std::uint8_t period = 0;
+    std::int8_t exponent = 0;
+    interpolation_period(c_.cycle_us, period, exponent);
+    const std::uint32_t rpdo = kIdRpdo1 + node, tpdo = kIdTpdo1 + node;
+    const std::uint32_t consumer = (static_cast<std::uint32_t>(c_.master_node) << 16) | c_.master_lost_ms;
+    // writes, in the order CiA 301 requires for PDO mapping (invalidate the
+    // COB-ID, clear the count, map, set the count, validate), then every value
+    // read back; the device type first (a drive that is not CiA 402 is refused
+    // before anything is written to it)
+    const Step s[] = {
+        {0x1000, 0, 4, true, kDeviceTypeCia402},
+        {0x6060, 0, 1, false, 8},  // modes of operation: cyclic synchronous position
+        {0x60C2, 1, 1, false, period},
+        {0x60C2, 2, 1, false, static_cast<std::uint8_t>(exponent)},
+        {0x1017, 0, 2, false, c_.drive_heartbeat_ms},
+        {0x1016, 1, 4, false, consumer},
+        {0x1400, 1, 4, false, kCobIdInvalid | rpdo},
+        {0x1400, 2, 1, false, 1},  // synchronous: latched on every SYNC
+        {0x1600, 0, 1, false, 0},
+        {0x1600, 1, 4, false, 0x60400010},  // controlword, 16 bit
+        {0x1600, 2, 4, false, 0x607A0020},  // target position, 32 bit
+        {0x1600, 0, 1, false, 2},
+        {0x1400, 1, 4, false, rpdo},
+        {0x1800, 1, 4, false, kCobIdInvalid | tpdo},
+        {0x1800, 2, 1, false, 1},  // synchronous: sent after every SYNC
+        {0x1A00, 0, 1, false, 0},
+        {0x1A00, 1, 4, false, 0x60410010},  // statusword, 16 bit
+        {0x1A00, 2, 4, false, 0x60640020},  // position actual, 32 bit
+        {0x1A00, 0, 1, false, 2},
+        {0x1800, 1, 4, false, tpdo},
+        {0x6065, 0, 4, false, c_.following_error_window},
+        {0x6060, 0, 1, true, 8},
+        {0x60C2, 1, 1, true, period},
+        {0x60C2, 2, 1, true, static_cast<std::uint8_t>(exponent)},
+        {0x1017, 0, 2, true, c_.drive_heartbeat_ms},
+        {0x1016, 1, 4, true, consumer},
+        {0x1400, 1, 4, true, rpdo},
+        {0x1400, 2, 1, true, 1},
+        {0x1600, 0, 1, true, 2},
+        {0x1600, 1, 4, true, 0x60400010},
+        {0x1600, 2, 4, true, 0x607A0020},
+        {0x1800, 1, 4, true, tpdo},
+        {0x1800, 2, 1, true, 1},
+        {0x1A00, 0, 1, true, 2},
+        {0x1A00, 1, 4, true, 0x60410010},
+        {0x1A00, 2, 4, true, 0x60640020},
+        {0x6065, 0, 4, true, c_.following_error_window},
+    };
+    constexpr int n = static_cast<int>(sizeof s / sizeof s[0]);
+    static_assert(n <= kMaxSteps, "kMaxSteps too small");
+    for (int k = 0; k < n; ++k) steps_[i][k] = s[k];
+    nsteps_[i] = n;
+}
+
+void Master::start() {
+    phase_ = MasterPhase::WaitBoot;
+    fault_ = FaultInfo{};
+    reset_pending_ = true;
+    have_start_ = false;
+    enabled_ns_ = 0;
+    heartbeat_started_ = false;
+    enabling_ = false;
+    ++counters_.bringups;
+    for (int i = 0; i < kJoints; ++i) {
+        booted_[i] = false;
+        reset_on_ack_[i] = false;
+        client_[i] = Client{};
+        view_[i] = DriveView{};
+        hb_seen_[i] = false;
+    }
+}
+
+bool Master::acknowledge() {
+    const MasterFault k = fault_.kind;
+    if (k == MasterFault::None) return false;
+    if (k == MasterFault::Emcy) {
+        fault_ = FaultInfo{};
+        return false;
+    }
+    start();
+    // a drive that faulted meanwhile keeps its fault across the reset of its
+    // communication: it gets one fault reset (the acknowledge's) once it answers
+    for (int i = 0; i < kJoints; ++i) reset_on_ack_[i] = true;
+    return true;
+}
+
+void Master::fail(MasterFault k, int drive) {
+    if (fault_.kind != MasterFault::None) return;  // the first fault is the one reported
+    fault_.kind = k;
+    fault_.drive = drive;
+    fault_.node = drive >= 0 ? c_.drives[drive].node : 0;
+    if (is_startup_fault(k)) phase_ = MasterPhase::Failed;  // (an enable timeout keeps the PDOs and SYNC going)
+}
+
+int Master::drive_of(std::uint8_t node) const {
+    for (int i = 0; i < kJoints; ++i)
+        if (c_.drives[i].node == node) return i;
+    return -1;
+}
+
+void Master::send(hal::CanBus& bus, const hal::CanFrame& f) {
+    if (bus.send(f) != hal::IoResult::Ok) ++counters_.tx_failed;
+}
+
+bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
+    if (phase_ == MasterPhase::Idle) return false;
+    const std::uint32_t id = f.id;
+    const std::uint64_t rx = rx_ns ? rx_ns : now_ns_;
+    // our own identifiers (another master, or our frames looped back)
+    if (id == kIdNmt || id == kIdSync || id == static_cast<std::uint32_t>(kIdHeartbeat + c_.master_node)) {
+        ++counters_.own_frames;
+        return true;
+    }
+    const std::uint32_t base = id & 0x780u;
+    const std::uint8_t node = static_cast<std::uint8_t>(id & 0x7Fu);
+    const int i = drive_of(node);
+    if (i < 0) return false;
+    switch (base) {
+        case kIdRpdo1:
+        case kIdSdoRx: ++counters_.own_frames; return true;
+        case kIdEmcyBase: {
+            Emcy e;
+            if (!decode_emcy(f, e)) return true;  // a malformed EMCY of our node: not used
+            last_emcy_ = e;
+            if (e.error_code == 0) {
+                ++counters_.emcy_reset;
+                return true;
+            }
+            ++counters_.emcy;
+            if (fault_.kind == MasterFault::None) {
+                fail(MasterFault::Emcy, i);
+                fault_.emcy_code = e.error_code;
+                fault_.emcy_register = e.error_register;
+            }
+            return true;
+        }
+        case kIdTpdo1: {
+            std::uint8_t n;
+            std::uint16_t w;
+            std::int32_t a;
+            if (!decode_tpdo_csp(f, n, w, a)) return true;
+            DriveView& v = view_[i];
+            if (v.fresh) {
+                ++v.duplicates;  // only the first answer to a SYNC is used
+                return true;
+            }
+            v.seen = true;
+            v.fresh = true;
+            v.statusword = w;
+            v.actual = a;
+            v.rx_ns = rx;
+            return true;
+        }
+        case kIdSdoTx: {
+            SdoReply r;
+            if (decode_sdo_reply(f, r)) sdo_reply(i, r);
+            return true;
+        }
+        case kIdHeartbeat: {
+            std::uint8_t n;
+            NmtState s;
+            if (!decode_heartbeat(f, n, s)) return true;
+            if (s == NmtState::BootUp) {
+                if (phase_ == MasterPhase::WaitBoot) {
+                    booted_[i] = true;
+                } else if (phase_ == MasterPhase::Running || phase_ == MasterPhase::Configure) {
+                    fail(MasterFault::Rebooted, i);  // its configuration is gone
+                    if (phase_ == MasterPhase::Configure) phase_ = MasterPhase::Failed;
+                }
+                return true;
+            }
+            ++counters_.heartbeats;
+            hb_seen_[i] = true;
+            hb_rx_ns_[i] = rx;
+            if (phase_ == MasterPhase::Running && s != NmtState::Operational && rx > running_since_ns_ + ms(c_.drive_heartbeat_ms)) {
+                if (fault_.kind == MasterFault::None) {
+                    fail(MasterFault::NmtState, i);
+                    fault_.nmt_state = static_cast<std::uint8_t>(s);
+                }
+            }
+            return true;
+        }
+        default: return false;
+    }
+}
+
+void Master::sdo_reply(int i, const SdoReply& r) {
+    Client& c = client_[i];
+    if (phase_ != MasterPhase::Configure || !c.outstanding || c.done) return;  // late or unsolicited: not used
+    const Step& s = steps_[i][c.step];
+    if (r.index != s.index || r.sub != s.sub) return;  // not the answer to this request
+    c.outstanding = false;
+    auto set_object = [&] {
+        fault_.index = s.index;
+        fault_.sub = s.sub;
+    };
+    if (r.kind == SdoReplyKind::Abort) {
+        fail(MasterFault::SdoAbort, i);
+        set_object();
+        fault_.abort_code = r.abort_code;
+        return;
+    }
+    const bool ok = s.read ? r.kind == SdoReplyKind::UploadDone : r.kind == SdoReplyKind::DownloadDone;
+    if (!ok) {
+        fail(MasterFault::SdoAbort, i);
+        set_object();
+        fault_.abort_code = abort_code::kCommandSpecifier;
+        return;
+    }
+    if (s.read) {
+        const std::uint32_t mask = s.size >= 4 ? 0xFFFFFFFFu : (1u << (8 * s.size)) - 1u;
+        const bool device_type = s.index == 0x1000;
+        const std::uint32_t got = device_type ? (r.value & 0xFFFFu) : (r.value & mask);
+        if (got != s.value) {
+            fail(device_type ? MasterFault::NotCia402 : MasterFault::SdoReadback, i);
+            set_object();
+            fault_.expected = s.value;
+            fault_.got = r.value;
+            return;
+        }
+    }
+    ++counters_.sdo_transfers;
+    c.tries = 0;
+    if (++c.step >= nsteps_[i]) c.done = true;
+}
+
+void Master::run_bringup(std::uint64_t t_ns, hal::CanBus& bus) {
+    hal::CanFrame f;
+    if (reset_pending_) {
+        reset_pending_ = false;
+        start_ns_ = t_ns;
+        have_start_ = true;
+        encode_nmt(NmtCommand::ResetCommunication, 0, f);
+        send(bus, f);
+        return;
+    }
+    if (phase_ == MasterPhase::WaitBoot) {
+        bool all = true;
+        for (int i = 0; i < kJoints; ++i) all = all && booted_[i];
+        if (all) {
+            phase_ = MasterPhase::Configure;
+        } else if (t_ns - start_ns_ > ms(c_.boot_timeout_ms)) {
+            for (int i = 0; i < kJoints; ++i)
+                if (!booted_[i]) {
+                    fail(MasterFault::BootTimeout, i);
+                    break;
+                }
+            return;
+        } else {
+            return;
+        }
+    }
+    if (phase_ == MasterPhase::Configure) {
+        bool all = true;
+        for (int i = 0; i < kJoints && phase_ == MasterPhase::Configure; ++i) {
+            Client& c = client_[i];
+            if (c.done) continue;
+            all = false;
+            const Step& s = steps_[i][c.step];
+            if (c.outstanding) {
+                if (t_ns - c.sent_ns <= ms(c_.sdo_timeout_ms)) continue;
+                if (c.tries > c_.sdo_retries) {
+                    // tell the drive the transfer is abandoned, then refuse to start
+                    if (encode_sdo_abort(static_cast<std::uint16_t>(kIdSdoRx + c_.drives[i].node), s.index, s.sub,
+                                         abort_code::kTimeout, f))
+                        send(bus, f);
+                    fail(MasterFault::SdoTimeout, i);
+                    fault_.index = s.index;
+                    fault_.sub = s.sub;
+                    fault_.abort_code = abort_code::kTimeout;
+                    return;
+                }
+                ++counters_.sdo_retries;
+            }
+            const bool ok = s.read ? encode_sdo_upload(c_.drives[i].node, s.index, s.sub, f)
+                                   : encode_sdo_download(c_.drives[i].node, s.index, s.sub, s.value, s.size, f);
+            if (!ok) continue;  // unreachable: configure() built valid steps
+            send(bus, f);
+            c.outstanding = true;
+            c.sent_ns = t_ns;
+            ++c.tries;
+        }
+        if (all && phase_ == MasterPhase::Configure) {
+            encode_nmt(NmtCommand::Start, 0, f);
+            send(bus, f);
+            phase_ = MasterPhase::Running;
+            running_since_ns_ = t_ns;
+            for (int i = 0; i < kJoints; ++i) {
+                hb_seen_[i] = false;
+                hb_rx_ns_[i] = t_ns;  // the consumer's bound starts now
+            }
+        }
+    }
+}
+
+void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus) {
+    // heartbeat consumer: a drive lost, or one that never started its heartbeat
+    for (int i = 0; i < kJoints; ++i) {
+        if (t_ns > hb_rx_ns_[i] && t_ns - hb_rx_ns_[i] > ms(c_.drive_lost_ms)) fail(MasterFault::HeartbeatLost, i);
+    }
+    // the power state machine, and the enable bound
+    bool all_enabled = true;
+    if (demand == Demand::Enable && !enabling_) {
+        enabling_ = true;
+        enable_since_ns_ = t_ns;
+    }
+    if (demand != Demand::Enable) enabling_ = false;
+    hal::CanFrame f;
+    for (int i = 0; i < kJoints; ++i) {
+        const DriveView& v = view_[i];
+        const PowerState ps = v.seen ? power_state(v.statusword) : PowerState::Unknown;
+        const bool enabled = ps == PowerState::OperationEnabled;
+        all_enabled = all_enabled && enabled;
+        std::uint16_t cw = cw::kDisableVoltage;
+        switch (demand) {
+            case Demand::Disable: cw = cw::kDisableVoltage; break;
+            case Demand::Enable:
+                cw = v.seen ? controlword_toward_enabled(ps) : cw::kDisableVoltage;
+                if (!enabled && enabling_ && t_ns - enable_since_ns_ > ms(c_.enable_timeout_ms) &&
+                    fault_.kind == MasterFault::None) {
+                    fail(MasterFault::EnableTimeout, i);
+                    fault_.statusword = v.statusword;
+                }
+                break;
+            case Demand::QuickStop: cw = cw::kQuickStop; break;
+            case Demand::FaultReset: cw = cw::kFaultReset; break;
+        }
+        if (reset_on_ack_[i] && demand == Demand::Enable) {
+            // after an acknowledged restart: a drive still in fault gets its one reset
+            if (!v.seen) cw = cw::kDisableVoltage;
+            else {
+                if (ps == PowerState::Fault) cw = cw::kFaultReset;
+                reset_on_ack_[i] = false;
+            }
+        }
+        // a drive that does not follow its target yet holds where it is
+        const std::int32_t target = enabled || !v.seen ? targets[i] : v.actual;
+        if (encode_rpdo_csp(c_.drives[i].node, cw, target, f)) send(bus, f);
+    }
+    if (all_enabled && demand == Demand::Enable && enabled_ns_ == 0) enabled_ns_ = t_ns;
+    encode_sync(f);
+    send(bus, f);
+}
+
+void Master::cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus) {
+    now_ns_ = t_ns;
+    if (phase_ == MasterPhase::Idle) return;
+    hal::CanFrame f;
+    if (phase_ == MasterPhase::WaitBoot || phase_ == MasterPhase::Configure) run_bringup(t_ns, bus);
+    if (phase_ == MasterPhase::Running) run_pdos(t_ns, demand, targets, bus);
+    // the master's heartbeat: from the first bring-up on, so that a drive whose
+    // consumer is armed sees it at once
+    if (!heartbeat_started_ || t_ns >= next_heartbeat_ns_) {
+        heartbeat_started_ = true;
+        next_heartbeat_ns_ = t_ns + ms(c_.master_heartbeat_ms);
+        if (encode_heartbeat(c_.master_node, NmtState::Operational, f)) send(bus, f);
+    }
+}
+
+}  // namespace camtrack::canopen
