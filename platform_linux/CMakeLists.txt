@@ -1,7 +1,7 @@
 # Everything that touches the OS: programs, simulation, SocketCAN, RT runtime.
 find_package(CLI11 REQUIRED)
 
-add_library(camtrack_sim STATIC sim/scenario.cpp sim/plant.cpp sim/recorder.cpp sim/simulation.cpp sim/bus_peers.cpp)
+add_library(camtrack_sim STATIC sim/scenario.cpp sim/plant.cpp sim/recorder.cpp sim/simulation.cpp sim/bus_peers.cpp sim/cia402_drives.cpp)
 target_include_directories(camtrack_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(camtrack_sim PUBLIC camtrack_firmware)
 target_compile_options(camtrack_sim PRIVATE -Wall -Wextra -Werror)

@@ -59,7 +59,7 @@ camtrack_catch_tests(camtrack_noheap_test "noheap: ")
 
 if(CAMTRACK_BUILD_PLATFORM)
   add_executable(camtrack_scenario_tests test_scenarios.cpp test_follower.cpp test_invariants.cpp test_plant.cpp
-    test_hostile_bus.cpp alloc_counter.cpp)
+    test_hostile_bus.cpp test_cia402.cpp alloc_counter.cpp)
   target_link_libraries(camtrack_scenario_tests PRIVATE camtrack_sim camtrack_catch_main)
   camtrack_catch_tests(camtrack_scenario_tests "scenario: ")
 endif()

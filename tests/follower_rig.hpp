@@ -66,6 +66,8 @@ struct Rig {
     std::function<void(long, std::uint64_t)> before_cycle;
     /// Called with every frame the follower sent, before the peers see it.
     std::function<void(const hal::CanFrame&, long)> on_sent;
+    /// Called after on_sent: change the frame, or return false to drop it (the peers never see it).
+    std::function<bool(hal::CanFrame&, long)> tamper;
     /// Called after each cycle.
     std::function<void(long)> after_cycle;
 
@@ -89,6 +91,7 @@ struct Rig {
             hal::CanFrame f;
             while (pbus.receive(f) == hal::IoResult::Ok) {
                 if (on_sent) on_sent(f, k);
+                if (tamper && !tamper(f, k)) continue;
                 a0 = alloc_count();
                 peers.on_frame(f, t, pbus);
                 peer_allocs += alloc_count() - a0;

@@ -47,6 +47,7 @@ const char* to_string(MasterConfigError e) {
         case MasterConfigError::CyclePeriod: return "the cycle cannot be written to 0x60C2 (1..255 x 10^-3..10^-6 s)";
         case MasterConfigError::Heartbeat: return "heartbeat times: producers 1..65535 ms and each lost time above its producer's";
         case MasterConfigError::Timeouts: return "SDO, boot and enable timeouts must be above 0";
+        case MasterConfigError::FollowingWindow: return "following error window must be in (0, 2 pi] rad and fit 32 bits of counts";
     }
     return "unknown";
 }
@@ -115,6 +116,11 @@ MasterConfigError check(const MasterConfig& c, double max_rad) {
         c.master_lost_ms <= c.master_heartbeat_ms)
         return MasterConfigError::Heartbeat;
     if (c.sdo_timeout_ms < 1 || c.boot_timeout_ms < 1 || c.enable_timeout_ms < 1) return MasterConfigError::Timeouts;
+    if (!(c.following_error_window_rad > 0.0 && c.following_error_window_rad <= 6.2831853071795865))
+        return MasterConfigError::FollowingWindow;
+    for (int i = 0; i < kJoints; ++i)
+        if (!(c.following_error_window_rad * counts_per_rad(c.drives[i].scaling) < 4294967295.0))
+            return MasterConfigError::FollowingWindow;
     return MasterConfigError::Ok;
 }
 
@@ -191,6 +197,8 @@ void Master::build_steps(int i) {
     interpolation_period(c_.cycle_us, period, exponent);
     const std::uint32_t rpdo = kIdRpdo1 + node, tpdo = kIdTpdo1 + node;
     const std::uint32_t consumer = (static_cast<std::uint32_t>(c_.master_node) << 16) | c_.master_lost_ms;
+    const double window = c_.following_error_window_rad * counts_per_rad(c_.drives[i].scaling) + 0.5;
+    const std::uint32_t fe_window = window >= 1.0 ? static_cast<std::uint32_t>(window) : 1u;
     // writes, in the order CiA 301 requires for PDO mapping (invalidate the
     // COB-ID, clear the count, map, set the count, validate), then every value
     // read back; the device type first (a drive that is not CiA 402 is refused
@@ -216,7 +224,7 @@ void Master::build_steps(int i) {
         {0x1A00, 2, 4, false, 0x60640020},  // position actual, 32 bit
         {0x1A00, 0, 1, false, 2},
         {0x1800, 1, 4, false, tpdo},
-        {0x6065, 0, 4, false, c_.following_error_window},
+        {0x6065, 0, 4, false, fe_window},
         {0x6060, 0, 1, true, 8},
         {0x60C2, 1, 1, true, period},
         {0x60C2, 2, 1, true, static_cast<std::uint8_t>(exponent)},
@@ -232,7 +240,7 @@ void Master::build_steps(int i) {
         {0x1A00, 0, 1, true, 2},
         {0x1A00, 1, 4, true, 0x60410010},
         {0x1A00, 2, 4, true, 0x60640020},
-        {0x6065, 0, 4, true, c_.following_error_window},
+        {0x6065, 0, 4, true, fe_window},
     };
     constexpr int n = static_cast<int>(sizeof s / sizeof s[0]);
     static_assert(n <= kMaxSteps, "kMaxSteps too small");
@@ -510,6 +518,7 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
                     fault_.statusword = v.statusword;
                 }
                 break;
+            case Demand::Run: cw = enabled ? cw::kEnableOperation : cw::kQuickStop; break;
             case Demand::QuickStop: cw = cw::kQuickStop; break;
             case Demand::FaultReset: cw = cw::kFaultReset; break;
         }
@@ -525,7 +534,7 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
         const std::int32_t target = enabled || !v.seen ? targets[i] : v.actual;
         if (encode_rpdo_csp(c_.drives[i].node, cw, target, f)) send(bus, f);
     }
-    if (all_enabled && demand == Demand::Enable && enabled_ns_ == 0) enabled_ns_ = t_ns;
+    if (all_enabled && enabled_ns_ == 0) enabled_ns_ = t_ns;  // (the first time in this bring-up)
     encode_sync(f);
     send(bus, f);
 }

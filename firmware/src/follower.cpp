@@ -657,9 +657,12 @@ void Follower::send(hal::CanBus& bus, const hal::CanFrame& f) {
 }
 
 void Follower::send_cia402(hal::CanBus& bus) {
-    canopen::Demand d = canopen::Demand::Enable;
+    // start-up walks the drives up to operation enabled; while moving a drive
+    // that left it is never re-enabled behind the follower's back (its target
+    // would jump from where it stopped to the commanded position)
+    canopen::Demand d = canopen::Demand::Run;
     if (state_ == ControllerState::Fault) d = fault_reset_ ? canopen::Demand::FaultReset : canopen::Demand::QuickStop;
-    else if (state_ == ControllerState::Startup && stop_requested_) d = canopen::Demand::QuickStop;
+    else if (state_ == ControllerState::Startup) d = stop_requested_ ? canopen::Demand::QuickStop : canopen::Demand::Enable;
     std::int32_t targets[kJoints];
     for (int i = 0; i < kJoints; ++i) {
         const canopen::DriveScaling& sc = config_.canopen.drives[i].scaling;

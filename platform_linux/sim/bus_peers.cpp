@@ -1,5 +1,6 @@
 #include "bus_peers.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -15,6 +16,18 @@ BusPeers::BusPeers(const PeerOptions& o)
     : o_(o), plant_(o.drives), rec_(o.model.limits.v_max), rng_(o.faults.seed) {
     plant_.reset(o.scenario.q0);
     q_ref_ = o.scenario.q0;
+    if (o.profile == BusProfile::Cia402) {
+        Cia402Options c;
+        c.model = o.model;
+        c.q0 = o.scenario.q0;
+        c.servo = o.drives;
+        c.faults = o.cia402;
+        for (int i = 0; i < kJoints; ++i) {
+            c.node[i] = o.node[i];
+            c.scaling[i] = o.scaling[i];
+        }
+        cia_ = std::make_unique<Cia402Drives>(c);
+    }
 }
 
 hal::CanFrame BusPeers::corrupted(const hal::CanFrame& f, unsigned bit) {
@@ -49,6 +62,18 @@ void BusPeers::send(hal::CanBus& bus, const hal::CanFrame& f, double now_s, doub
 
 void BusPeers::on_frame(const hal::CanFrame& f, double now_s, hal::CanBus& bus) {
     proto::Message m;
+    if (cia_) {
+        if (cia_->on_frame(f, now_s, bus)) {
+            if (f.id == canopen::kIdSync && f.len == 0) on_sync_cia402(now_s);
+            return;
+        }
+        if (proto::decode(o_.ids, f, m) != proto::DecodeResult::Ok) {
+            ++stats_.rejected_frames;
+            return;
+        }
+        if (m.kind == proto::Kind::CtrlStatus) reported_state_ = static_cast<int>(m.status.state);
+        return;
+    }
     if (proto::decode(o_.ids, f, m) != proto::DecodeResult::Ok) {
         ++stats_.rejected_frames;
         return;
@@ -208,30 +233,90 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
     // record the state at this SYNC, after the feedback is on the bus: the
     // recorder's storage is reserved before the run (reserve_samples), and if a
     // run outlasts it, its growth does not delay the drives' answers
+    record(now_s, dq, st);
+}
+
+void BusPeers::on_sync_cia402(double now_s) {
+    // the drives answered already (Cia402Drives::on_frame); the invariants, from
+    // the target positions that crossed the bus, for every drive that followed
+    // them: steps within v_max T, changes of step within a_max T^2, targets
+    // within the soft limits; with a tolerance of the counts' rounding
+    ++stats_.syncs;
+    const int st = reported_state_;
+    if (st >= 0 && st < 5) ++stats_.state_cycles[st];
+    const double T = o_.cycle_s;
+    VecJ dq = VecJ::Zero();
+    const VecJ lo = o_.model.limits.q_min.array() + o_.limit_margin;
+    const VecJ hi = o_.model.limits.q_max.array() - o_.limit_margin;
+    for (int i = 0; i < kJoints; ++i) {
+        // a drive that followed at the last SYNC: this SYNC's target is checked,
+        // whether the drive took it or refused it
+        const double t = cia_->target_rad(i);
+        const double tol = 2.5 / canopen::counts_per_rad(o_.scaling[i]);
+        if (!have_t_[i]) {
+            if (cia_->following(i)) {
+                have_t_[i] = true;  // enabled from standstill: the next step is checked against rest
+                prev_t_[i] = t;
+                prev_d_[i] = 0.0;
+            }
+            continue;
+        }
+        if (!cia_->following(i)) have_t_[i] = false;  // (checked once more, below)
+        const double d = t - prev_t_[i];
+        const double vmax = o_.model.limits.v_max[i] * T, amax = o_.model.limits.a_max[i] * T * T;
+        const bool bad = !std::isfinite(d) || std::abs(d) > vmax + tol || std::abs(d - prev_d_[i]) > amax + tol ||
+                         (d != 0 && (t > hi[i] + tol || t < lo[i] - tol));
+        if (bad) {
+            ++stats_.invariant_violations;
+            if (notes_.size() < 5) {
+                char b[256];
+                std::snprintf(b, sizeof b,
+                              "t=%.3f joint %d: target step %.7g (max %.7g) prev %.7g (max change %.7g) "
+                              "target %.7g in [%.7g, %.7g]",
+                              now_s, i + 1, d, vmax, prev_d_[i], amax, t, lo[i], hi[i]);
+                notes_.push_back(b);
+            }
+        }
+        dq[i] = d;
+        prev_d_[i] = d;
+        prev_t_[i] = t;
+    }
+    record(now_s, dq, st);
+}
+
+void BusPeers::record(double now_s, const VecJ& dq, int st) {
+    const double T = o_.cycle_s;
+    const VecJ& q = cia_ ? cia_->actual() : plant_.actual();
     Sample s;
     s.t = now_s;
     {
         Kinematics k;
-        forward_kinematics(o_.model, plant_.actual(), k);
+        forward_kinematics(o_.model, q, k);
         Target t;
         t.p = o_.scenario.leader(now_s);
         s.angle_error_deg = view_error(k, t) * 180.0 / kPi;
         s.p = t.p;
     }
-    s.q = plant_.actual();
+    s.q = q;
     s.qdot = dq / T;
     s.state = st;
     rec_.add(s);
 }
 
-double BusPeers::next_due() const {
-    if (!o_.publish_leader) return 1e300;  // nothing to publish: wait for frames only
+double BusPeers::leader_due() const {
+    if (!o_.publish_leader) return 1e300;  // nothing to publish
     return static_cast<double>(next_sample_) * o_.leader_period_s + o_.leader_delay_s;
+}
+
+double BusPeers::next_due() const {
+    const double drives = cia_ ? cia_->next_due() : 1e300;  // (cia402: the drives' timers)
+    return std::min(drives, leader_due());
 }
 
 void BusPeers::poll(double now_s, hal::CanBus& bus) {
     const FaultPlan& fp = o_.faults;
-    while (next_due() <= now_s + 1e-9) {
+    if (cia_) cia_->poll(now_s, bus);
+    while (leader_due() <= now_s + 1e-9) {
         const double ts = static_cast<double>(next_sample_) * o_.leader_period_s;
         const std::uint8_t ctr = static_cast<std::uint8_t>(next_sample_ % proto::kCounterModulo);
         ++next_sample_;

@@ -15,11 +15,14 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
 
+#include "camtrack/follower.hpp"
 #include "camtrack/protocol.hpp"
+#include "cia402_drives.hpp"
 #include "plant.hpp"
 #include "recorder.hpp"
 #include "scenario.hpp"
@@ -76,6 +79,12 @@ struct PeerOptions {
     proto::Ids ids;
     FaultPlan faults;
     bool publish_leader = true;   ///< false: drives only (the leader's frames come from elsewhere)
+    /// cia402: six emulated CiA 402 drives (Cia402Drives) instead of protocol v1's;
+    /// their nodes, scaling and faults from here (model, q0 and servo lag from above).
+    BusProfile profile = BusProfile::CamtrackV1;
+    std::uint8_t node[kJoints] = {1, 2, 3, 4, 5, 6};
+    canopen::DriveScaling scaling[kJoints];
+    Cia402Faults cia402;
 };
 
 class BusPeers {
@@ -90,6 +99,8 @@ public:
     double next_due() const;
 
     const Recorder& recorder() const { return rec_; }
+    /// cia402: the emulated drives (nullptr with protocol v1).
+    const Cia402Drives* cia402() const { return cia_.get(); }
     /// Reserve (and touch) the recorder's storage for n SYNCs before the run, so
     /// that recording allocates nothing while the drives answer.
     void reserve_samples(std::size_t n) { rec_.reserve(n); }
@@ -101,6 +112,9 @@ public:
 
 private:
     void on_sync(const proto::Message& m, double now_s, hal::CanBus& bus);
+    void on_sync_cia402(double now_s);
+    double leader_due() const;
+    void record(double now_s, const VecJ& dq, int state);
     void send(hal::CanBus& bus, const hal::CanFrame& f, double now_s, double p_drop, double p_corrupt, double p_dup);
 
     PeerOptions o_;
@@ -126,6 +140,12 @@ private:
     std::vector<std::string> notes_;
     hal::CanFrame fb_hist_[2][kJoints] = {};  ///< feedback frames of the last two SYNCs (for replays)
     bool fb_hist_ok_[2][kJoints] = {};
+    // cia402
+    std::unique_ptr<Cia402Drives> cia_;
+    int reported_state_ = 0;         ///< the follower's state, as its last CTRL_STATUS said
+    bool have_t_[kJoints] = {};      ///< the drive followed at the previous SYNC
+    double prev_t_[kJoints] = {};    ///< its target then, rad
+    double prev_d_[kJoints] = {};    ///< its target step then, rad
 };
 
 }  // namespace camtrack::sim

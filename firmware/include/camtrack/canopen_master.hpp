@@ -40,7 +40,10 @@ struct MasterConfig {
     std::uint16_t drive_lost_ms = 60;        ///< a drive's heartbeat missing this long: HeartbeatLost
     std::uint16_t master_heartbeat_ms = 20;  ///< the master's heartbeat period
     std::uint16_t master_lost_ms = 60;       ///< 0x1016:01 on every drive: master lost after this
-    std::uint32_t following_error_window = 333776;  ///< 0x6065, counts (0.02 rad at the default scaling)
+    /// 0x6065, written in each drive's counts: the drive's own following error
+    /// bound (statusword bit 13).  Above the lag at full speed, v_max (tau + T)
+    /// (0.06 rad for the KR16-2's wrist); the follower's own check is finer.
+    double following_error_window_rad = 0.1;
     std::uint16_t sdo_timeout_ms = 50;
     std::uint8_t sdo_retries = 2;
     std::uint16_t boot_timeout_ms = 2000;    ///< from reset communication to the last boot-up
@@ -54,6 +57,7 @@ enum class MasterConfigError : std::uint8_t {
     CyclePeriod,     ///< the cycle cannot be written as 0x60C2 (value 1..255 x 10^-3..-6 s)
     Heartbeat,       ///< heartbeat times: producers 1..65535 ms, lost > producer
     Timeouts,        ///< an SDO, boot or enable timeout of 0
+    FollowingWindow, ///< following_error_window_rad not in (0, 2 pi] or not representable in a drive's counts
 };
 const char* to_string(MasterConfigError e);
 /// Check a configuration; `max_rad` is the joint range the scaling must map into int32.
@@ -101,7 +105,8 @@ void describe(const FaultInfo& f, char* out, unsigned n);
 /// What the follower asks of the drives this cycle.
 enum class Demand : std::uint8_t {
     Disable,     ///< disable voltage (0x0000)
-    Enable,      ///< toward operation enabled (shutdown, switch on, enable operation)
+    Enable,      ///< start-up: toward operation enabled (shutdown, switch on, enable operation), bounded by enable_timeout_ms
+    Run,         ///< moving: enabled drives stay enabled (0x000F); any other gets quick stop (0x0002), never re-enabled
     QuickStop,   ///< quick stop (0x0002): the drive stops on its own ramp
     FaultReset,  ///< controlword bit 7 (0x0080): sent only on the operator's acknowledge
 };

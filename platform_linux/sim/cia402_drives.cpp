@@ -1,0 +1,597 @@
+#include "cia402_drives.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace camtrack::sim {
+
+namespace {
+
+using canopen::PowerState;
+using canopen::NmtState;
+namespace ac = canopen::abort_code;
+
+constexpr std::uint32_t kDeviceType = 0x00020192;  // CiA 402 (0x192 = 402), servo drive
+constexpr std::uint32_t kVendorId = 0x43414D54;    // "CAMT": the emulator, not a vendor
+constexpr std::uint16_t kEmcyFollowing = 0x8611;   // following error / command refused
+constexpr std::uint16_t kEmcyHeartbeat = 0x8130;   // life guard / heartbeat error
+
+std::uint16_t base_statusword(PowerState s) {
+    switch (s) {
+        case PowerState::NotReadyToSwitchOn: return 0x0000;
+        case PowerState::SwitchOnDisabled: return 0x0040;
+        case PowerState::ReadyToSwitchOn: return 0x0031;
+        case PowerState::SwitchedOn: return 0x0033;
+        case PowerState::OperationEnabled: return 0x0037;
+        case PowerState::QuickStopActive: return 0x0017;
+        case PowerState::FaultReactionActive: return 0x001F;
+        case PowerState::Fault: return 0x0008;
+        case PowerState::Unknown: break;
+    }
+    return 0x0000;
+}
+
+void put_le(std::uint8_t* p, std::uint32_t v, int bytes) {
+    for (int b = 0; b < bytes; ++b) p[b] = static_cast<std::uint8_t>((v >> (8 * b)) & 0xFFu);
+}
+std::uint32_t get_le(const std::uint8_t* p, int bytes) {
+    std::uint32_t v = 0;
+    for (int b = 0; b < bytes; ++b) v |= static_cast<std::uint32_t>(p[b]) << (8 * b);
+    return v;
+}
+/// Objects a PDO may carry: RPDO (receive) or TPDO (transmit).
+bool mappable(std::uint32_t entry, bool receive) {
+    const std::uint32_t obj = entry >> 8;  // index, sub
+    const std::uint32_t bits = entry & 0xFFu;
+    if (receive) return (obj == 0x604000 && bits == 16) || (obj == 0x607A00 && bits == 32) || (obj == 0x606000 && bits == 8);
+    return (obj == 0x604100 && bits == 16) || (obj == 0x606400 && bits == 32) || (obj == 0x606100 && bits == 8) ||
+           (obj == 0x607A00 && bits == 32);
+}
+
+}  // namespace
+
+bool Cia402Faults::any() const {
+    return emcy_drive >= 0 || heartbeat_stop_drive >= 0 || sdo_abort_drive >= 0 || stuck_drive >= 0 ||
+           reboot_drive >= 0 || silent_drive >= 0;
+}
+
+Cia402Drives::Cia402Drives(const Cia402Options& o) : o_(o), plant_(o.servo) {
+    plant_.reset(o.q0);
+    for (int i = 0; i < kJoints; ++i) power_on(i, 0.0);
+}
+
+int Cia402Drives::drive_of(std::uint8_t node) const {
+    for (int i = 0; i < kJoints; ++i)
+        if (o_.node[i] == node) return i;
+    return -1;
+}
+
+void Cia402Drives::note(const char* what, int i, double now_s) {
+    // into fixed storage: the drives answer without allocating
+    if (events_len_ + 1 >= sizeof events_) return;
+    const int n = std::snprintf(events_ + events_len_, sizeof events_ - events_len_, "t=%.3f node %u: %s\n", now_s,
+                                static_cast<unsigned>(o_.node[i]), what);
+    if (n > 0) events_len_ = std::min(sizeof events_ - 1, events_len_ + static_cast<std::size_t>(n));
+}
+
+void Cia402Drives::power_on(int i, double now_s) {
+    powered_[i] = false;  // initialising: the boot-up message follows boot_s later
+    boot_at_s_[i] = now_s + o_.boot_s;
+    power_[i] = PowerState::NotReadyToSwitchOn;
+    cw_latched_[i] = cw_prev_[i] = cw_rx_[i] = 0;
+    rpdo_rx_[i] = false;
+    following_error_[i] = false;
+    error_register_[i] = 0;
+    mode_[i] = 0;
+    fe_window_[i] = 0xFFFFFFFFu;
+    target_rx_[i] = target_latched_[i] = 0;
+    have_target_[i] = false;
+    reset_comm(i);
+}
+
+void Cia402Drives::reset_comm(int i) {
+    const std::uint32_t n = o_.node[i];
+    hb_ms_[i] = 0;
+    consumer_[i] = 0;
+    last_master_hb_s_[i] = -1;
+    rpdo_cob_[i] = 0x200 + n;
+    tpdo_cob_[i] = 0x180 + n;
+    rpdo_type_[i] = tpdo_type_[i] = 0xFF;
+    rpdo_n_[i] = tpdo_n_[i] = 0;  // no default mapping: the master must map
+    for (int k = 0; k < 8; ++k) rpdo_map_[i][k] = tpdo_map_[i][k] = 0;
+    ip_value_[i] = 1;
+    ip_exp_[i] = -3;
+    nmt_[i] = NmtState::BootUp;
+}
+
+void Cia402Drives::boot_up(int i, hal::CanBus& bus) {
+    powered_[i] = true;
+    nmt_[i] = NmtState::PreOperational;
+    if (power_[i] == PowerState::NotReadyToSwitchOn) power_[i] = PowerState::SwitchOnDisabled;
+    hal::CanFrame f;
+    canopen::encode_heartbeat(o_.node[i], NmtState::BootUp, f);
+    bus.send(f);
+    ++stats_.boot_ups;
+    next_hb_s_[i] = 1e300;  // the heartbeat starts when 0x1017 is written
+}
+
+std::uint16_t Cia402Drives::statusword(int i) const {
+    std::uint16_t w = base_statusword(power_[i]);
+    if (i != o_.faults.stuck_drive) w = static_cast<std::uint16_t>(w | canopen::sw::kRemote);
+    if (power_[i] == PowerState::OperationEnabled) {
+        w = static_cast<std::uint16_t>(w | (1u << 12));  // CSP: the drive follows the target
+        if (following_error_[i]) w = static_cast<std::uint16_t>(w | canopen::sw::kFollowingError);
+    }
+    return w;
+}
+
+double Cia402Drives::target_rad(int i) const { return canopen::to_rad(o_.scaling[i], target_latched_[i]); }
+
+std::uint32_t Cia402Drives::read(int i, std::uint16_t index, std::uint8_t sub, std::uint32_t& v,
+                                 std::uint8_t& size) const {
+    auto one = [&](std::uint32_t value, std::uint8_t bytes) {
+        if (sub != 0) return ac::kNoSubIndex;
+        v = value;
+        size = bytes;
+        return 0u;
+    };
+    auto pdo_comm = [&](std::uint32_t cob, std::uint8_t type) {
+        switch (sub) {
+            case 0: v = 2; size = 1; return 0u;
+            case 1: v = cob; size = 4; return 0u;
+            case 2: v = type; size = 1; return 0u;
+            default: return ac::kNoSubIndex;
+        }
+    };
+    auto pdo_map = [&](std::uint8_t n, const std::uint32_t* map) {
+        if (sub > 8) return ac::kNoSubIndex;
+        v = sub == 0 ? n : map[sub - 1];
+        size = sub == 0 ? 1 : 4;
+        return 0u;
+    };
+    std::int32_t actual = 0;
+    switch (index) {
+        case 0x1000: return one(kDeviceType, 4);
+        case 0x1001: return one(error_register_[i], 1);
+        case 0x1016:
+            if (sub == 0) { v = 1; size = 1; return 0; }
+            if (sub == 1) { v = consumer_[i]; size = 4; return 0; }
+            return ac::kNoSubIndex;
+        case 0x1017: return one(hb_ms_[i], 2);
+        case 0x1018:
+            switch (sub) {
+                case 0: v = 4; size = 1; return 0;
+                case 1: v = kVendorId; size = 4; return 0;
+                case 2: v = 0x00000402; size = 4; return 0;
+                case 3: v = 0x00010000; size = 4; return 0;
+                case 4: v = o_.node[i]; size = 4; return 0;
+                default: return ac::kNoSubIndex;
+            }
+        case 0x1400: return pdo_comm(rpdo_cob_[i], rpdo_type_[i]);
+        case 0x1600: return pdo_map(rpdo_n_[i], rpdo_map_[i]);
+        case 0x1800: return pdo_comm(tpdo_cob_[i], tpdo_type_[i]);
+        case 0x1A00: return pdo_map(tpdo_n_[i], tpdo_map_[i]);
+        case 0x6040: return one(cw_latched_[i], 2);
+        case 0x6041: return one(statusword(i), 2);
+        case 0x6060: return one(static_cast<std::uint8_t>(mode_[i]), 1);
+        case 0x6061: return one(static_cast<std::uint8_t>(mode_[i]), 1);
+        case 0x6064:
+            canopen::to_counts(o_.scaling[i], plant_.actual()[i], actual);
+            return one(static_cast<std::uint32_t>(actual), 4);
+        case 0x6065: return one(fe_window_[i], 4);
+        case 0x607A: return one(static_cast<std::uint32_t>(target_latched_[i]), 4);
+        case 0x60C2:
+            if (sub == 0) { v = 2; size = 1; return 0; }
+            if (sub == 1) { v = ip_value_[i]; size = 1; return 0; }
+            if (sub == 2) { v = static_cast<std::uint8_t>(ip_exp_[i]); size = 1; return 0; }
+            return ac::kNoSubIndex;
+        default: return ac::kNoObject;
+    }
+}
+
+std::uint32_t Cia402Drives::write(int i, std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                                  std::uint8_t size) {
+    if (i == o_.faults.sdo_abort_drive && index == o_.faults.sdo_abort_index) {
+        ++stats_.injected;
+        return o_.faults.sdo_abort_code;
+    }
+    // existence, access and length first (read() knows every object and its size)
+    std::uint32_t cur = 0;
+    std::uint8_t cur_size = 0;
+    const std::uint32_t r = read(i, index, sub, cur, cur_size);
+    if (r != 0) return r;
+    const bool writable = (index == 0x1016 && sub == 1) || index == 0x1017 || ((index == 0x1400 || index == 0x1800) && sub >= 1) ||
+                          index == 0x1600 || index == 0x1A00 || index == 0x6040 || index == 0x6060 ||
+                          index == 0x6065 || index == 0x607A || (index == 0x60C2 && sub >= 1);
+    if (!writable) return ac::kReadOnly;
+    if (size != 0 && size != cur_size) return ac::kLengthMismatch;
+    switch (index) {
+        case 0x1016: consumer_[i] = value; return 0;
+        case 0x1017:
+            hb_ms_[i] = static_cast<std::uint16_t>(value);
+            next_hb_s_[i] = -1;  // (re)start at once, then every hb_ms_
+            return 0;
+        case 0x1400:
+        case 0x1800: {
+            std::uint32_t& cob = index == 0x1400 ? rpdo_cob_[i] : tpdo_cob_[i];
+            std::uint8_t& type = index == 0x1400 ? rpdo_type_[i] : tpdo_type_[i];
+            if (sub == 1) {
+                // a valid PDO's COB-ID can only be invalidated, not changed (CiA 301)
+                if (!(cob & 0x80000000u) && !(value & 0x80000000u) && (value & 0x7FFu) != (cob & 0x7FFu))
+                    return ac::kValueRange;
+                if ((value & 0x7FFu) == 0 || (value & 0x3FFFF800u)) return ac::kValueRange;
+                cob = value;
+                return 0;
+            }
+            if (!(value <= 240 || value == 254 || value == 255)) return ac::kValueRange;
+            type = static_cast<std::uint8_t>(value);
+            return 0;
+        }
+        case 0x1600:
+        case 0x1A00: {
+            const bool rx = index == 0x1600;
+            const std::uint32_t cob = rx ? rpdo_cob_[i] : tpdo_cob_[i];
+            std::uint8_t& n = rx ? rpdo_n_[i] : tpdo_n_[i];
+            std::uint32_t* map = rx ? rpdo_map_[i] : tpdo_map_[i];
+            if (!(cob & 0x80000000u)) return ac::kDeviceState;  // mapping only while the PDO is invalid
+            if (sub == 0) {
+                if (value > 8) return ac::kValueRange;
+                unsigned bits = 0;
+                for (std::uint32_t k = 0; k < value; ++k) {
+                    if (!mappable(map[k], rx)) return ac::kCannotMap;
+                    bits += map[k] & 0xFFu;
+                }
+                if (bits > 64) return ac::kPdoLength;
+                n = static_cast<std::uint8_t>(value);
+                return 0;
+            }
+            if (n != 0) return ac::kDeviceState;  // entries only while sub 0 is 0
+            if (!mappable(value, rx)) return ac::kCannotMap;
+            map[sub - 1] = value;
+            return 0;
+        }
+        case 0x6040: cw_rx_[i] = static_cast<std::uint16_t>(value); return 0;
+        case 0x6060: {
+            const auto m = static_cast<std::int8_t>(value & 0xFFu);
+            if (!(m == 0 || m == 1 || m == 3 || m == 6 || m == 8)) return ac::kValueRange;
+            mode_[i] = m;
+            return 0;
+        }
+        case 0x6065: fe_window_[i] = value; return 0;
+        case 0x607A: target_rx_[i] = static_cast<std::int32_t>(value); return 0;
+        case 0x60C2:
+            if (sub == 1) {
+                if (value == 0) return ac::kValueLow;
+                ip_value_[i] = static_cast<std::uint8_t>(value);
+            } else {
+                const auto e = static_cast<std::int8_t>(value & 0xFFu);
+                if (e < -6 || e > -3) return ac::kValueRange;
+                ip_exp_[i] = e;
+            }
+            return 0;
+        default: return ac::kReadOnly;
+    }
+}
+
+void Cia402Drives::on_sdo(int i, const hal::CanFrame& f, hal::CanBus& bus) {
+    ++stats_.sdo_requests;
+    hal::CanFrame r;
+    r.id = 0x580u + o_.node[i];
+    r.len = 8;
+    const std::uint16_t index = static_cast<std::uint16_t>(f.data[1] | (f.data[2] << 8));
+    const std::uint8_t sub = f.data[3];
+    r.data[1] = f.data[1];
+    r.data[2] = f.data[2];
+    r.data[3] = sub;
+    auto abort = [&](std::uint32_t code) {
+        r.data[0] = 0x80;
+        put_le(r.data + 4, code, 4);
+        ++stats_.sdo_aborts;
+        bus.send(r);
+    };
+    if (f.len != 8) {
+        ++stats_.rejected_frames;  // CiA 301: an SDO frame is 8 bytes; not answered
+        return;
+    }
+    const unsigned ccs = f.data[0] >> 5;
+    if (ccs == 4) return;  // the client aborted: nothing to answer
+    if (ccs == 1) {  // initiate download
+        const bool expedited = f.data[0] & 0x02, sized = f.data[0] & 0x01;
+        if (!expedited) return abort(ac::kUnsupportedAccess);  // segmented transfers are not offered
+        const std::uint8_t size = sized ? static_cast<std::uint8_t>(4 - ((f.data[0] >> 2) & 3u)) : 0;
+        const std::uint32_t v = get_le(f.data + 4, size ? size : 4);
+        const std::uint32_t code = write(i, index, sub, v, size);
+        if (code != 0) return abort(code);
+        r.data[0] = 0x60;
+        bus.send(r);
+        return;
+    }
+    if (ccs == 2) {  // initiate upload
+        std::uint32_t v = 0;
+        std::uint8_t size = 0;
+        const std::uint32_t code = read(i, index, sub, v, size);
+        if (code != 0) return abort(code);
+        r.data[0] = static_cast<std::uint8_t>(0x43 | ((4 - size) << 2));
+        put_le(r.data + 4, v, size);
+        bus.send(r);
+        return;
+    }
+    abort(ac::kCommandSpecifier);
+}
+
+void Cia402Drives::emcy(int i, std::uint16_t code, std::uint8_t reg, hal::CanBus& bus) {
+    canopen::Emcy e;
+    e.node = o_.node[i];
+    e.error_code = code;
+    e.error_register = reg;
+    hal::CanFrame f;
+    canopen::encode_emcy(e, f);
+    bus.send(f);
+    ++stats_.emcy;
+}
+
+void Cia402Drives::quick_stop(int i) {
+    if (power_[i] == PowerState::OperationEnabled) power_[i] = PowerState::QuickStopActive;
+}
+
+void Cia402Drives::apply_controlword(int i, std::uint16_t cw) {
+    const std::uint16_t prev = cw_prev_[i];
+    cw_prev_[i] = cw;
+    cw_latched_[i] = cw;
+    if (i == o_.faults.stuck_drive) return;  // local control: the bus's controlword is ignored
+    PowerState& s = power_[i];
+    if (s == PowerState::Fault) {
+        if ((cw & 0x80u) && !(prev & 0x80u)) {  // fault reset: rising edge of bit 7
+            s = PowerState::SwitchOnDisabled;
+            error_register_[i] = 0;
+            ++stats_.fault_resets;
+        }
+        return;
+    }
+    if (s == PowerState::FaultReactionActive || s == PowerState::NotReadyToSwitchOn) return;
+    if (cw & 0x80u) return;  // fault reset outside fault: no transition
+    const bool disable_voltage = (cw & 0x02u) == 0;
+    const bool quick_stop_cmd = (cw & 0x06u) == 0x02u;
+    const bool shutdown = (cw & 0x07u) == 0x06u;
+    const bool switch_on = (cw & 0x0Fu) == 0x07u;
+    const bool enable = (cw & 0x0Fu) == 0x0Fu;
+    switch (s) {
+        case PowerState::SwitchOnDisabled:
+            if (shutdown) s = PowerState::ReadyToSwitchOn;
+            break;
+        case PowerState::ReadyToSwitchOn:
+            if (disable_voltage || quick_stop_cmd) s = PowerState::SwitchOnDisabled;
+            else if (switch_on) s = PowerState::SwitchedOn;
+            break;
+        case PowerState::SwitchedOn:
+            if (disable_voltage || quick_stop_cmd) s = PowerState::SwitchOnDisabled;
+            else if (shutdown) s = PowerState::ReadyToSwitchOn;
+            else if (enable && mode_[i] == 8) s = PowerState::OperationEnabled;  // CSP only
+            break;
+        case PowerState::OperationEnabled:
+            if (disable_voltage) s = PowerState::SwitchOnDisabled;
+            else if (quick_stop_cmd) s = PowerState::QuickStopActive;
+            else if (shutdown) s = PowerState::ReadyToSwitchOn;
+            else if (switch_on) s = PowerState::SwitchedOn;
+            break;
+        case PowerState::QuickStopActive:
+            if (disable_voltage) s = PowerState::SwitchOnDisabled;  // quick stop option: stay until disabled
+            break;
+        default: break;
+    }
+}
+
+void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
+    ++stats_.syncs;
+    // the drives move until now with the previous targets
+    if (last_sync_s_ >= 0) plant_.advance(now_s - last_sync_s_);
+    last_sync_s_ = now_s;
+    sync_stopped_ = false;
+    VecJ dq = VecJ::Zero();
+    for (int i = 0; i < kJoints; ++i) {
+        if (!powered_[i] || nmt_[i] != NmtState::Operational) continue;
+        const double T = ip_value_[i] * std::pow(10.0, ip_exp_[i]);
+        if (rpdo_rx_[i]) {
+            rpdo_rx_[i] = false;
+            apply_controlword(i, cw_rx_[i]);
+            target_latched_[i] = target_rx_[i];
+        }
+        if (power_[i] != PowerState::OperationEnabled) {
+            have_target_[i] = false;  // not following: the position holds (brake / standstill)
+            continue;
+        }
+        const double t = canopen::to_rad(o_.scaling[i], target_latched_[i]);
+        if (!have_target_[i]) {
+            last_target_rad_[i] = plant_.reference()[i];  // enabling: from where the drive stands
+            have_target_[i] = true;
+        }
+        const double d = t - last_target_rad_[i];
+        const double step_max = o_.model.limits.v_max[i] * T * (1.0 + 1e-6) + 2.0 / canopen::counts_per_rad(o_.scaling[i]);
+        if (std::abs(d) > step_max || t > o_.model.limits.q_max[i] || t < o_.model.limits.q_min[i]) {
+            power_[i] = PowerState::Fault;
+            error_register_[i] = 0x21;  // generic + manufacturer
+            have_target_[i] = false;
+            ++stats_.refused_targets;
+            emcy(i, kEmcyFollowing, error_register_[i], bus);
+            note("target refused (speed or hard limit): fault", i, now_s);
+            continue;
+        }
+        dq[i] = d;
+        last_target_rad_[i] = t;
+        following_error_[i] =
+            std::abs(plant_.actual()[i] - t) * canopen::counts_per_rad(o_.scaling[i]) > static_cast<double>(fe_window_[i]);
+    }
+    const double T0 = ip_value_[0] * std::pow(10.0, ip_exp_[0]);
+    cycle_s_ = T0;
+    plant_.command(dq, T0);
+    // TPDO1 of every operational drive with a synchronous TPDO, per its mapping
+    for (int i = 0; i < kJoints; ++i) {
+        if (!powered_[i] || nmt_[i] != NmtState::Operational || i == o_.faults.silent_drive) continue;
+        if ((tpdo_cob_[i] & 0x80000000u) || !(tpdo_type_[i] >= 1 && tpdo_type_[i] <= 240)) continue;
+        hal::CanFrame f;
+        f.id = tpdo_cob_[i] & 0x7FFu;
+        unsigned at = 0;
+        for (int k = 0; k < tpdo_n_[i]; ++k) {
+            const std::uint32_t e = tpdo_map_[i][k];
+            std::uint32_t v = 0;
+            std::uint8_t size = 0;
+            read(i, static_cast<std::uint16_t>(e >> 16), static_cast<std::uint8_t>((e >> 8) & 0xFFu), v, size);
+            const int bytes = static_cast<int>((e & 0xFFu) / 8);
+            put_le(f.data + at, v, bytes);
+            at += static_cast<unsigned>(bytes);
+        }
+        f.len = static_cast<std::uint8_t>(at);
+        bus.send(f);
+        ++stats_.tpdos;
+    }
+    bool all = true;
+    for (int i = 0; i < kJoints; ++i) all = all && power_[i] == PowerState::OperationEnabled;
+    if (all && all_enabled_s_ < 0) all_enabled_s_ = now_s;
+}
+
+bool Cia402Drives::on_frame(const hal::CanFrame& f, double now_s, hal::CanBus& bus) {
+    if (f.id == canopen::kIdSync && f.len == 0) {
+        on_sync(now_s, bus);
+        return true;
+    }
+    if (f.id == canopen::kIdNmt) {
+        if (f.len != 2) return false;
+        ++stats_.nmt_commands;
+        for (int i = 0; i < kJoints; ++i) {
+            if (!powered_[i] || i == o_.faults.silent_drive) continue;
+            if (f.data[1] != 0 && f.data[1] != o_.node[i]) continue;
+            switch (f.data[0]) {
+                case 0x01: nmt_[i] = NmtState::Operational; break;
+                case 0x02: nmt_[i] = NmtState::Stopped; break;
+                case 0x80: nmt_[i] = NmtState::PreOperational; break;
+                case 0x81:  // reset node: the application too
+                    power_on(i, now_s);
+                    boot_up(i, bus);
+                    break;
+                case 0x82:
+                    reset_comm(i);
+                    boot_up(i, bus);
+                    break;
+                default: break;
+            }
+        }
+        return true;
+    }
+    // the master's heartbeat, for every drive whose consumer watches its node
+    if (f.id > 0x700 && f.id <= 0x77F && f.len == 1) {
+        const std::uint32_t node = f.id - 0x700;
+        for (int i = 0; i < kJoints; ++i)
+            if (consumer_[i] && ((consumer_[i] >> 16) & 0x7Fu) == node) last_master_hb_s_[i] = now_s;
+        return drive_of(static_cast<std::uint8_t>(node)) < 0;
+    }
+    const int i = drive_of(static_cast<std::uint8_t>(f.id & 0x7Fu));
+    if (i < 0 || !powered_[i] || i == o_.faults.silent_drive) return false;
+    if ((f.id & 0x780u) == canopen::kIdSdoRx) {
+        if (nmt_[i] == NmtState::Stopped) return true;  // SDO is not served in stopped
+        on_sdo(i, f, bus);
+        return true;
+    }
+    if (!(rpdo_cob_[i] & 0x80000000u) && f.id == (rpdo_cob_[i] & 0x7FFu)) {
+        if (nmt_[i] != NmtState::Operational) return true;  // PDOs only when operational
+        unsigned need = 0;
+        for (int k = 0; k < rpdo_n_[i]; ++k) need += (rpdo_map_[i][k] & 0xFFu) / 8;
+        if (f.len < need) {
+            ++stats_.rejected_frames;  // shorter than the mapping: not used (an EMCY 0x8210 in a real drive)
+            return true;
+        }
+        unsigned at = 0;
+        for (int k = 0; k < rpdo_n_[i]; ++k) {
+            const std::uint32_t e = rpdo_map_[i][k];
+            const int bytes = static_cast<int>((e & 0xFFu) / 8);
+            const std::uint32_t v = get_le(f.data + at, bytes);
+            at += static_cast<unsigned>(bytes);
+            switch (e >> 16) {
+                case 0x6040: cw_rx_[i] = static_cast<std::uint16_t>(v); break;
+                case 0x607A: target_rx_[i] = static_cast<std::int32_t>(v); break;
+                case 0x6060: mode_[i] = static_cast<std::int8_t>(v & 0xFFu); break;
+                default: break;
+            }
+        }
+        rpdo_rx_[i] = true;
+        ++stats_.rpdos;
+        return true;
+    }
+    return false;
+}
+
+void Cia402Drives::poll(double now_s, hal::CanBus& bus) {
+    const Cia402Faults& fp = o_.faults;
+    for (int i = 0; i < kJoints; ++i) {
+        if (!powered_[i] && now_s >= boot_at_s_[i] && i != fp.silent_drive) boot_up(i, bus);
+        if (!powered_[i]) continue;
+        // heartbeat producer
+        if (hb_ms_[i] > 0 && now_s >= next_hb_s_[i]) {
+            next_hb_s_[i] = now_s + hb_ms_[i] * 1e-3;
+            if (!(i == fp.heartbeat_stop_drive && fp.heartbeat_stop_at_s >= 0 && now_s >= fp.heartbeat_stop_at_s)) {
+                hal::CanFrame f;
+                canopen::encode_heartbeat(o_.node[i], nmt_[i], f);
+                bus.send(f);
+                ++stats_.heartbeats;
+            } else if (!hb_stop_noted_) {
+                hb_stop_noted_ = true;
+                ++stats_.injected;
+                note("injected: heartbeat stops (PDOs go on)", i, now_s);
+            }
+        }
+        // the master's heartbeat (armed by its first heartbeat, CiA 301)
+        const double lost_s = (consumer_[i] & 0xFFFFu) * 1e-3;
+        if (consumer_[i] && last_master_hb_s_[i] >= 0 && now_s - last_master_hb_s_[i] > lost_s) {
+            last_master_hb_s_[i] = -1;  // one event per loss
+            emcy(i, kEmcyHeartbeat, 0x11, bus);
+            if (power_[i] == PowerState::OperationEnabled) {
+                quick_stop(i);
+                ++stats_.master_lost_stops;
+                note("master heartbeat lost: quick stop", i, now_s);
+            }
+        }
+        // SYNC watchdog: a following drive that sees no SYNC for 1.5 cycles stops
+        if (power_[i] == PowerState::OperationEnabled && last_sync_s_ >= 0 && now_s - last_sync_s_ > 1.5 * cycle_s_) {
+            quick_stop(i);
+            ++stats_.sync_watchdog_stops;
+            note("no SYNC for 1.5 cycles: quick stop", i, now_s);
+        }
+    }
+    if (fp.emcy_drive >= 0 && fp.emcy_drive < kJoints && !emcy_done_ && fp.emcy_at_s >= 0 && now_s >= fp.emcy_at_s &&
+        power_[fp.emcy_drive] == PowerState::OperationEnabled) {
+        emcy_done_ = true;
+        ++stats_.injected;
+        const int i = fp.emcy_drive;
+        power_[i] = PowerState::Fault;
+        have_target_[i] = false;
+        error_register_[i] = 0x03;  // generic + current
+        emcy(i, fp.emcy_code, error_register_[i], bus);
+        note("injected EMCY: fault", i, now_s);
+    }
+    if (fp.reboot_drive >= 0 && fp.reboot_drive < kJoints && !reboot_done_ && fp.reboot_at_s >= 0 &&
+        now_s >= fp.reboot_at_s) {
+        reboot_done_ = true;
+        ++stats_.injected;
+        note("injected reboot (power cycle)", fp.reboot_drive, now_s);
+        power_on(fp.reboot_drive, now_s);
+    }
+}
+
+double Cia402Drives::next_due() const {
+    double t = 1e300;
+    for (int i = 0; i < kJoints; ++i) {
+        if (!powered_[i]) {
+            t = std::min(t, boot_at_s_[i]);
+            continue;
+        }
+        if (hb_ms_[i] > 0) t = std::min(t, next_hb_s_[i]);
+        if (consumer_[i] && last_master_hb_s_[i] >= 0) t = std::min(t, last_master_hb_s_[i] + (consumer_[i] & 0xFFFFu) * 1e-3 + 1e-4);
+        if (power_[i] == PowerState::OperationEnabled && last_sync_s_ >= 0) t = std::min(t, last_sync_s_ + 1.5 * cycle_s_ + 1e-4);
+    }
+    const Cia402Faults& fp = o_.faults;
+    if (fp.emcy_drive >= 0 && !emcy_done_ && fp.emcy_at_s >= 0) t = std::min(t, fp.emcy_at_s);
+    if (fp.reboot_drive >= 0 && !reboot_done_ && fp.reboot_at_s >= 0) t = std::min(t, fp.reboot_at_s);
+    return t;
+}
+
+}  // namespace camtrack::sim

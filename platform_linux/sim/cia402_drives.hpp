@@ -1,0 +1,152 @@
+// Six emulated CiA 402 servo drives on a hal::CanBus, for the cia402 bus
+// profile (docs/cia402.md): what camtrack-bus-sim --profile cia402 and the host
+// tests put on the far side of the bus.  Written from CiA 301 / CiA 402, not
+// from camtrack's master: each drive has
+//   - an object dictionary (0x1000, 0x1001, 0x1016-0x1018, 0x1400/0x1600,
+//     0x1800/0x1A00, 0x6040, 0x6041, 0x6060, 0x6061, 0x6064, 0x6065, 0x607A,
+//     0x60C2) behind an expedited SDO server that answers with the standard
+//     abort codes (object / sub-index does not exist, length, read only, value
+//     range, PDO mapping);
+//   - the NMT slave: boot-up after power-on and after a reset, pre-operational
+//     (SDO only), operational (PDOs), stopped; its heartbeat at 0x1017;
+//   - the power state machine, commanded by the controlword of RPDO1 and
+//     latched on SYNC (transmission type 1), answered by TPDO1 after SYNC;
+//   - cyclic synchronous position: the latched target is followed with the
+//     same first-order servo lag as protocol v1's simulated drives; a target
+//     step beyond the joint's speed or outside its hard limits is a fault (EMCY
+//     0x8611); |actual - target| above 0x6065 raises statusword bit 13;
+//   - its own watchdogs: no SYNC for 1.5 cycles while enabled, or the master's
+//     heartbeat missing for its 0x1016 time: quick stop by itself (EMCY 0x8130
+//     for the heartbeat), so the arm stops when the controller dies.
+#pragma once
+
+#include <cstdint>
+
+#include "camtrack/canopen.hpp"
+#include "camtrack/robot.hpp"
+#include "plant.hpp"
+
+namespace camtrack::sim {
+
+/// Faults the emulated drives inject (the cia402 fault classes of docs/safety.md).
+/// Drives are numbered 0..5 (joint - 1); -1: none.
+struct Cia402Faults {
+    int emcy_drive = -1;              ///< this drive faults with an EMCY ...
+    double emcy_at_s = -1;            ///< ... at this time (once)
+    std::uint16_t emcy_code = 0x2310;  ///< the EMCY error code (0x2310: continuous over-current)
+    int heartbeat_stop_drive = -1;    ///< this drive's heartbeat stops (its PDOs go on) ...
+    double heartbeat_stop_at_s = -1;  ///< ... from this time on
+    int sdo_abort_drive = -1;         ///< this drive refuses writes to sdo_abort_index ...
+    std::uint16_t sdo_abort_index = 0x60C2;
+    std::uint32_t sdo_abort_code = canopen::abort_code::kValueRange;  ///< ... with this abort code
+    int stuck_drive = -1;             ///< this drive stays in switch on disabled (remote bit clear: local control)
+    int reboot_drive = -1;            ///< this drive reboots (power cycle) ...
+    double reboot_at_s = -1;          ///< ... at this time (once)
+    int silent_drive = -1;            ///< this drive says nothing at all (no boot-up, no answers)
+    bool any() const;
+};
+
+struct Cia402Options {
+    RobotModel model;                 ///< hard limits and speeds (what the drive refuses)
+    VecJ q0 = VecJ::Zero();           ///< joint positions at power-on
+    canopen::DriveScaling scaling[kJoints];
+    std::uint8_t node[kJoints] = {1, 2, 3, 4, 5, 6};
+    double boot_s = 0.02;             ///< power-on to boot-up message
+    DriveParams servo;                ///< servo lag
+    Cia402Faults faults;
+};
+
+struct Cia402Stats {
+    std::uint64_t syncs = 0;
+    std::uint64_t sdo_requests = 0, sdo_aborts = 0;
+    std::uint64_t boot_ups = 0, heartbeats = 0, emcy = 0;
+    std::uint64_t nmt_commands = 0;
+    std::uint64_t rpdos = 0, tpdos = 0;
+    std::uint64_t refused_targets = 0;      ///< target steps beyond speed / hard limits (drive faulted)
+    std::uint64_t sync_watchdog_stops = 0;  ///< drives that quick-stopped on a SYNC gap
+    std::uint64_t master_lost_stops = 0;    ///< drives that quick-stopped on the master's heartbeat
+    std::uint64_t fault_resets = 0;         ///< fault -> switch on disabled on controlword bit 7
+    std::uint64_t rejected_frames = 0;      ///< frames for a drive it could not use (length, command)
+    std::uint64_t injected = 0;             ///< injected faults that happened
+};
+
+class Cia402Drives {
+public:
+    explicit Cia402Drives(const Cia402Options& o);
+
+    /// A frame from the bus at `now_s`.  true if a drive used it (SYNC included).
+    bool on_frame(const hal::CanFrame& f, double now_s, hal::CanBus& bus);
+    /// Timers due by `now_s`: boot-up, heartbeats, watchdogs, injected faults.
+    void poll(double now_s, hal::CanBus& bus);
+    /// The next time poll() has something to do.
+    double next_due() const;
+
+    const VecJ& actual() const { return plant_.actual(); }
+    /// The target (rad) drive i latched at the last SYNC, and whether it followed it.
+    double target_rad(int i) const;
+    bool following(int i) const { return power_[i] == canopen::PowerState::OperationEnabled && nmt_[i] == canopen::NmtState::Operational; }
+    canopen::PowerState power(int i) const { return power_[i]; }
+    canopen::NmtState nmt(int i) const { return nmt_[i]; }
+    std::uint16_t statusword(int i) const;
+    const Cia402Stats& stats() const { return stats_; }
+    /// Time the last drive reached operation enabled (first time), or -1.
+    double all_enabled_s() const { return all_enabled_s_; }
+    /// Human-readable events (EMCYs, watchdog stops, refusals), as many as 4 KiB hold.
+    const char* events() const { return events_; }
+
+private:
+    void power_on(int i, double now_s);
+    void reset_comm(int i);
+    void boot_up(int i, hal::CanBus& bus);
+    void on_sdo(int i, const hal::CanFrame& f, hal::CanBus& bus);
+    void on_sync(double now_s, hal::CanBus& bus);
+    void apply_controlword(int i, std::uint16_t cw);
+    void emcy(int i, std::uint16_t code, std::uint8_t reg, hal::CanBus& bus);
+    void quick_stop(int i);
+    void note(const char* what, int i, double now_s);
+    int drive_of(std::uint8_t node) const;
+    /// SDO access: 0 or an abort code.
+    std::uint32_t read(int i, std::uint16_t index, std::uint8_t sub, std::uint32_t& value, std::uint8_t& size) const;
+    std::uint32_t write(int i, std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size);
+
+    Cia402Options o_;
+    DrivePlant plant_;
+    double cycle_s_ = 0.004;  ///< from 0x60C2 (for the SYNC watchdog and the servo)
+    // per drive
+    canopen::NmtState nmt_[kJoints] = {};
+    bool powered_[kJoints] = {};
+    double boot_at_s_[kJoints] = {};
+    canopen::PowerState power_[kJoints] = {};
+    std::uint16_t cw_latched_[kJoints] = {}, cw_prev_[kJoints] = {};
+    std::int32_t target_latched_[kJoints] = {}, target_rx_[kJoints] = {};
+    std::uint16_t cw_rx_[kJoints] = {};
+    bool rpdo_rx_[kJoints] = {};
+    bool following_error_[kJoints] = {};
+    double last_target_rad_[kJoints] = {};
+    bool have_target_[kJoints] = {};
+    std::uint8_t error_register_[kJoints] = {};
+    double next_hb_s_[kJoints] = {};
+    double last_master_hb_s_[kJoints] = {};
+    // object dictionary (the writable communication and application objects)
+    std::uint16_t hb_ms_[kJoints] = {};
+    std::uint32_t consumer_[kJoints] = {};
+    std::uint32_t rpdo_cob_[kJoints] = {}, tpdo_cob_[kJoints] = {};
+    std::uint8_t rpdo_type_[kJoints] = {}, tpdo_type_[kJoints] = {};
+    std::uint8_t rpdo_n_[kJoints] = {}, tpdo_n_[kJoints] = {};
+    std::uint32_t rpdo_map_[kJoints][8] = {}, tpdo_map_[kJoints][8] = {};
+    std::int8_t mode_[kJoints] = {};
+    std::uint32_t fe_window_[kJoints] = {};
+    std::uint8_t ip_value_[kJoints] = {};
+    std::int8_t ip_exp_[kJoints] = {};
+    // bus-wide
+    double last_sync_s_ = -1;
+    bool sync_stopped_ = false;
+    double all_enabled_s_ = -1;
+    bool emcy_done_ = false, reboot_done_ = false;
+    Cia402Stats stats_{};
+    char events_[4096] = {};
+    std::size_t events_len_ = 0;
+    bool hb_stop_noted_ = false;
+};
+
+}  // namespace camtrack::sim

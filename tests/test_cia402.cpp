@@ -1,0 +1,343 @@
+// The cia402 bus profile: camtrack's CANopen master (firmware) against the
+// emulated CiA 402 drives (platform_linux/sim/cia402_drives), closed loop over
+// the in-memory loopback bus.  Every fault class of docs/safety.md's CiA 402
+// table is provoked here; the board tests run the same over vcan.
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "camtrack/canopen_master.hpp"
+#include "camtrack/follower.hpp"
+#include "follower_rig.hpp"
+#include "sim/bus_peers.hpp"
+
+using namespace camtrack;
+using camtrack::test::Rig;
+
+namespace {
+
+FollowerConfig cia402_config() {
+    FollowerConfig c;
+    c.profile = BusProfile::Cia402;
+    c.ids = cia402_default_ids();
+    c.canopen.cycle_us = 4000;
+    return c;
+}
+
+sim::PeerOptions cia402_peers(const std::string& scenario, const sim::Cia402Faults& f = {}) {
+    sim::PeerOptions o = Rig::peer_options(scenario, {});
+    o.profile = BusProfile::Cia402;
+    o.ids = cia402_default_ids();
+    o.cia402 = f;
+    return o;
+}
+
+std::string master_text(const Follower& f) {
+    char b[256];
+    canopen::describe(f.master().fault(), b, sizeof b);
+    return b;
+}
+
+/// Cycle index of the first cycle whose record shows fault code `code`, or -1.
+struct FaultWatch {
+    long at = -1;
+    void attach(Rig& r, FaultCode code) {
+        r.after_cycle = [this, &r, code](long k) {
+            if (at < 0 && r.follower.fault() == code) at = k;
+        };
+    }
+};
+
+}  // namespace
+
+TEST_CASE("cia402: bring-up from power-on to operation enabled on all six in under 1 s, every object read back",
+          "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    r.run(250);  // 1 s
+    const canopen::Master& m = r.follower.master();
+    INFO("master: " << to_string(m.phase()) << ", " << master_text(r.follower));
+    REQUIRE(m.running());
+    const sim::Cia402Drives& d = *r.peers.cia402();
+    REQUIRE(d.all_enabled_s() > 0.0);
+    std::printf("cia402 bring-up (host, loopback): drives enabled %.3f s after power-on, %u SDO transfers, "
+                "%.3f s from reset communication\n",
+                d.all_enabled_s(), m.counters().sdo_transfers, static_cast<double>(m.bringup_ns()) * 1e-9);
+    CHECK(d.all_enabled_s() < 1.0);
+    CHECK(m.counters().sdo_transfers == 6u * 37u);  // 20 writes + 16 read-backs + the device type, per drive
+    CHECK(m.counters().sdo_retries == 0u);
+    for (int i = 0; i < kJoints; ++i) {
+        CHECK(d.power(i) == canopen::PowerState::OperationEnabled);
+        CHECK(d.nmt(i) == canopen::NmtState::Operational);
+    }
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(d.stats().sdo_aborts == 0u);
+}
+
+TEST_CASE("cia402: closed-loop tracking with feedforward within 10 % of protocol v1's, invariants on the targets, no heap",
+          "[cia402]") {
+    Rig v1("tracking", FollowerConfig{});
+    v1.run(7500);
+    Rig co(cia402_peers("tracking"), cia402_config());
+    co.peers.reserve_samples(7600);  // (as camtrack-bus-sim does before its loop)
+    co.run(7500);
+    // the same 30 s leader path; compare after both are tracking
+    const sim::Summary s1 = v1.peers.recorder().summarize(1.0);
+    const sim::Summary s2 = co.peers.recorder().summarize(1.0);
+    std::printf("tracking, 1..30 s: max view error %.4f deg (v1) and %.4f deg (cia402), rms %.4f and %.4f deg\n",
+                s1.max_error_deg, s2.max_error_deg, s1.rms_error_deg, s2.rms_error_deg);
+    CHECK(co.follower.state() == ControllerState::Tracking);
+    CHECK(co.follower.fault_count() == 0u);
+    CHECK(s2.max_error_deg <= 1.10 * s1.max_error_deg);
+    CHECK(co.peers.stats().invariant_violations == 0u);
+    CHECK(co.peers.cia402()->stats().refused_targets == 0u);
+    CHECK(co.peers.cia402()->stats().sync_watchdog_stops == 0u);
+    CHECK(co.follower.rejects().drive_timeouts == 0u);
+    CHECK(co.follower.rejects().feedback_implausible == 0u);
+    CHECK(co.follower_allocs == 0);
+    CHECK(co.peer_allocs == 0);
+}
+
+TEST_CASE("cia402: the invariant check on the bus and the drive both catch a target step beyond v_max T", "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    const std::uint32_t rpdo1 = canopen::kIdRpdo1 + 1;
+    const double jump = 1.5 * r.follower.controller().max_increment()[0];
+    const std::int32_t jump_counts =
+        static_cast<std::int32_t>(jump * canopen::counts_per_rad(canopen::DriveScaling{}));
+    r.tamper = [&](hal::CanFrame& f, long k) {
+        if (k == 1000 && f.id == rpdo1) {  // node 1's target, 1.5 x its largest step further
+            std::int32_t t;
+            std::memcpy(&t, f.data + 2, 4);
+            t += jump_counts;
+            std::memcpy(f.data + 2, &t, 4);
+        }
+        return true;
+    };
+    r.run(1100);
+    CHECK(r.peers.stats().invariant_violations >= 1u);
+    CHECK(r.peers.cia402()->stats().refused_targets == 1u);  // the drive faulted (EMCY 0x8611)
+    CHECK(r.follower.fault() == FaultCode::DriveEmergency);
+    CHECK(r.follower.master().fault().emcy_code == 0x8611);
+}
+
+TEST_CASE("cia402: an SDO abort during configuration refuses to start, naming the node, the object and the abort code",
+          "[cia402]") {
+    sim::Cia402Faults f;
+    f.sdo_abort_drive = 2;  // node 3 refuses the interpolation period
+    f.sdo_abort_index = 0x60C2;
+    f.sdo_abort_code = canopen::abort_code::kValueRange;
+    Rig r(cia402_peers("tracking", f), cia402_config());
+    r.run(250);
+    const std::string text = master_text(r.follower);
+    std::printf("SDO abort: %s\n", text.c_str());
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.follower.fault() == FaultCode::DriveStartup);
+    CHECK(r.follower.master().phase() == canopen::MasterPhase::Failed);
+    CHECK(text.find("node 3") != std::string::npos);
+    CHECK(text.find("0x60C2:1") != std::string::npos);
+    CHECK(text.find("0x06090030") != std::string::npos);
+    CHECK(text.find("invalid value for parameter") != std::string::npos);
+    for (int i = 0; i < kJoints; ++i) CHECK(r.peers.cia402()->nmt(i) == canopen::NmtState::PreOperational);
+    // and it stays so: no PDO, no SYNC, nothing moves
+    const auto syncs = r.peers.cia402()->stats().syncs;
+    r.run(250);
+    CHECK(r.peers.cia402()->stats().syncs == syncs);
+    CHECK(r.follower.state() == ControllerState::Fault);
+}
+
+TEST_CASE("cia402: a drive that never boots is a start-up error naming it, after the boot timeout", "[cia402]") {
+    sim::Cia402Faults f;
+    f.silent_drive = 4;  // node 5: no boot-up at all
+    Rig r(cia402_peers("tracking", f), cia402_config());
+    FaultWatch w;
+    w.attach(r, FaultCode::DriveStartup);
+    r.run(700);  // the boot timeout is 2 s
+    const std::string text = master_text(r.follower);
+    std::printf("silent drive: %s (after %.3f s)\n", text.c_str(), static_cast<double>(w.at) * r.T);
+    CHECK(r.follower.fault() == FaultCode::DriveStartup);
+    CHECK(r.follower.master().fault().kind == canopen::MasterFault::BootTimeout);
+    CHECK(text.find("node 5") != std::string::npos);
+    REQUIRE(w.at > 0);
+    CHECK(static_cast<double>(w.at) * r.T <= 2.0 + 2 * r.T);
+    CHECK(static_cast<double>(w.at) * r.T >= 2.0);
+}
+
+TEST_CASE("cia402: an SDO request never answered is a start-up error after its retries", "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    long dropped = 0;
+    r.tamper = [&](hal::CanFrame& fr, long) {  // node 5's requests never reach it
+        if (fr.id != canopen::kIdSdoRx + 5) return true;
+        ++dropped;
+        return false;
+    };
+    FaultWatch w;
+    w.attach(r, FaultCode::DriveStartup);
+    r.run(250);
+    const std::string text = master_text(r.follower);
+    std::printf("SDO timeout: %s (after %.3f s)\n", text.c_str(), static_cast<double>(w.at) * r.T);
+    CHECK(r.follower.master().fault().kind == canopen::MasterFault::SdoTimeout);
+    CHECK(text.find("node 5") != std::string::npos);
+    CHECK(text.find("0x1000:0") != std::string::npos);  // the first object it asks for
+    CHECK(text.find("SDO protocol timed out") != std::string::npos);
+    CHECK(dropped == 1 + 2 + 1);  // the request, two retries, and the master's abort
+    CHECK(r.follower.master().counters().sdo_retries == 2u);
+}
+
+TEST_CASE("cia402: a drive stuck in switch on disabled is a start-up error that names the state", "[cia402]") {
+    sim::Cia402Faults f;
+    f.stuck_drive = 1;  // node 2: local control, remote bit clear
+    Rig r(cia402_peers("tracking", f), cia402_config());
+    FaultWatch w;
+    w.attach(r, FaultCode::DriveStartup);
+    r.run(500);
+    const std::string text = master_text(r.follower);
+    std::printf("stuck drive: %s (after %.3f s)\n", text.c_str(), static_cast<double>(w.at) * r.T);
+    CHECK(r.follower.fault() == FaultCode::DriveStartup);
+    CHECK(r.follower.master().fault().kind == canopen::MasterFault::EnableTimeout);
+    CHECK(text.find("node 2") != std::string::npos);
+    CHECK(text.find("switch on disabled (remote bit not set)") != std::string::npos);
+    // bounded: bring-up plus the enable timeout (0.5 s) plus a cycle
+    REQUIRE(w.at > 0);
+    CHECK(static_cast<double>(w.at) * r.T < 1.0 + 0.5);
+    CHECK(r.peers.cia402()->power(1) == canopen::PowerState::SwitchOnDisabled);
+    CHECK(r.count(ControllerState::Tracking, 0, 500) == 0);
+}
+
+TEST_CASE("cia402: an EMCY from a drive stops the arm and is latched, only the acknowledge resets the drive",
+          "[cia402]") {
+    sim::Cia402Faults f;
+    f.emcy_drive = 3;  // node 4
+    f.emcy_at_s = 4.0;
+    f.emcy_code = 0x2310;
+    Rig r(cia402_peers("tracking", f), cia402_config());
+    FaultWatch w;
+    w.attach(r, FaultCode::DriveEmergency);
+    r.run(1500);  // 6 s
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.follower.fault() == FaultCode::DriveEmergency);
+    const canopen::FaultInfo& fi = r.follower.master().fault();
+    CHECK(fi.node == 4);
+    CHECK(fi.emcy_code == 0x2310);
+    CHECK(fi.emcy_register == 0x03);
+    // reaction within one cycle of the EMCY
+    REQUIRE(w.at > 0);
+    CHECK(static_cast<double>(w.at) * r.T <= 4.0 + 2 * r.T);
+    CHECK(r.peers.cia402()->power(3) == canopen::PowerState::Fault);
+    CHECK(r.peers.cia402()->stats().fault_resets == 0u);
+    CHECK(r.peers.stats().invariant_violations == 0u);
+    // no reset without the acknowledge, however long
+    r.run(500);
+    CHECK(r.peers.cia402()->stats().fault_resets == 0u);
+    CHECK(r.follower.state() == ControllerState::Fault);
+    r.send_operator();
+    r.run(250);
+    CHECK(r.peers.cia402()->stats().fault_resets == 1u);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.follower.acknowledges() == 1u);
+}
+
+TEST_CASE("cia402: a drive's heartbeat lost is a fault within its bound", "[cia402]") {
+    sim::Cia402Faults f;
+    f.heartbeat_stop_drive = 0;  // node 1: heartbeat stops, PDOs go on
+    f.heartbeat_stop_at_s = 4.0;
+    Rig r(cia402_peers("tracking", f), cia402_config());
+    FaultWatch w;
+    w.attach(r, FaultCode::DriveLost);
+    r.run(1500);
+    CHECK(r.follower.fault() == FaultCode::DriveLost);
+    CHECK(r.follower.master().fault().kind == canopen::MasterFault::HeartbeatLost);
+    CHECK(r.follower.master().fault().node == 1);
+    REQUIRE(w.at > 0);
+    // the last heartbeat went out at most 20 ms before 4 s; lost after 60 ms without one
+    const double t = static_cast<double>(w.at) * r.T;
+    std::printf("heartbeat lost at 4.0 s: fault at %.3f s\n", t);
+    CHECK(t <= 4.0 + 0.060 + 2 * r.T);
+    CHECK(t >= 4.0 + 0.060 - 0.020 - r.T);
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.peers.stats().invariant_violations == 0u);
+}
+
+TEST_CASE("cia402: the master's heartbeat lost: the drives quick-stop on their own", "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    const std::uint32_t master_hb = canopen::kIdHeartbeat + 0x7F;
+    r.tamper = [&](hal::CanFrame& f, long k) { return !(k >= 1000 && f.id == master_hb); };  // from 4 s on
+    r.run(1100);
+    const sim::Cia402Drives& d = *r.peers.cia402();
+    CHECK(d.stats().master_lost_stops == 6u);  // each drive quick-stopped by itself ...
+    CHECK(d.stats().emcy == 6u);               // ... and said why: EMCY 0x8130 (heartbeat error)
+    // and none was enabled again behind the follower's back
+    for (int i = 0; i < kJoints; ++i) CHECK(d.power(i) != canopen::PowerState::OperationEnabled);
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.follower.fault() == FaultCode::DriveEmergency);
+    CHECK(r.follower.master().fault().emcy_code == 0x8130);
+    CHECK(r.peers.stats().invariant_violations == 0u);
+}
+
+TEST_CASE("cia402: the controller dies: the drives stop on their SYNC watchdog, then on the lost heartbeat", "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    r.run(1000);
+    REQUIRE(r.follower.state() == ControllerState::Tracking);
+    r.stall(100);  // no cycle runs: no SYNC, no PDO, no heartbeat
+    const sim::Cia402Drives& d = *r.peers.cia402();
+    CHECK(d.stats().sync_watchdog_stops == 6u);
+    for (int i = 0; i < kJoints; ++i) CHECK(d.power(i) == canopen::PowerState::QuickStopActive);
+    CHECK(d.stats().emcy == 6u);  // the heartbeat consumer's 0x8130, once each
+}
+
+TEST_CASE("cia402: a drive rebooting mid-run is a fault, the acknowledge brings the bus up again", "[cia402]") {
+    sim::Cia402Faults f;
+    f.reboot_drive = 5;  // node 6
+    f.reboot_at_s = 4.0;
+    Rig r(cia402_peers("tracking", f), cia402_config());
+    FaultWatch wt;
+    wt.attach(r, FaultCode::DriveTimeout);
+    r.run(1500);
+    // the power cycle silences its TPDO at once: the feedback timeout stops the
+    // arm within 2 cycles; its boot-up message, 20 ms later, names the reboot
+    CHECK(r.follower.fault() == FaultCode::DriveTimeout);
+    CHECK(r.follower.master().fault().kind == canopen::MasterFault::Rebooted);
+    CHECK(r.follower.master().fault().node == 6);
+    REQUIRE(wt.at > 0);
+    CHECK(static_cast<double>(wt.at) * r.T <= 4.0 + 3 * r.T);
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.peers.stats().invariant_violations == 0u);
+    r.send_operator();
+    r.run(500);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.follower.master().counters().bringups == 2u);
+    CHECK(r.follower.fault_count() == 1u);
+}
+
+TEST_CASE("cia402: configure() refuses camtrack identifiers in a node's predefined connection set, naming both",
+          "[cia402]") {
+    RobotModel m;
+    REQUIRE(build_model(kr16_spec(), m) == ModelError::Ok);
+    Follower f;
+    FollowerConfig c = cia402_config();
+    REQUIRE(f.configure(m, c) == ConfigError::Ok);
+    c.ids.leader_a = 0x203;  // RPDO1 of node 3
+    REQUIRE(f.configure(m, c) == ConfigError::IdCollision);
+    CHECK(std::string(f.collision().frame) == "LEADER_A");
+    CHECK(f.collision().node == 3);
+    CHECK(f.collision().use == canopen::PredefinedUse::Rpdo1);
+    // protocol v1's defaults cannot share a bus with these drives (docs/protocol.md)
+    c.ids = proto::Ids{};
+    REQUIRE(f.configure(m, c) == ConfigError::IdCollision);
+    CHECK(std::string(f.collision().frame) == "LEADER_B");
+    CHECK(f.collision().id == 0x201u);
+    CHECK(f.collision().node == 1);
+    // and the master's own node id counts
+    c = cia402_config();
+    c.canopen.master_node = 0x63;  // its TPDO1 would be 0x1E3 (CTRL_STATUS)
+    REQUIRE(f.configure(m, c) == ConfigError::IdCollision);
+    CHECK(f.collision().node == 0x63);
+    // a cycle that is not the one written to the drives
+    c = cia402_config();
+    c.canopen.cycle_us = 2000;
+    CHECK(f.configure(m, c) == ConfigError::Canopen);
+    c = cia402_config();
+    c.canopen.drives[4].node = 2;  // two drives on one node id
+    CHECK(f.configure(m, c) == ConfigError::Canopen);
+    CHECK(f.canopen_error() == canopen::MasterConfigError::NodeId);
+}
