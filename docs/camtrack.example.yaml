@@ -48,10 +48,33 @@ watchdog:
   overrun_fault_cycles: 3       # consecutive overruns before a controlled stop and fault, [1, 10000]
   recovery_cycles: 250          # healthy cycles after a fault before start-up again, [1, 1000000]
 
+bus:
+  profile: camtrack-v1          # the drive bus protocol: camtrack-v1 (docs/protocol.md) or cia402 (docs/cia402.md)
+  cia402:                       # CANopen CiA 402 drives in cyclic synchronous position (profile cia402 only)
+    master_node: 127            # camtrack's own node id (its heartbeat 0x77F), [1, 127]
+    drive_heartbeat_s: 0.02     # s, written to each drive's 0x1017, whole ms in [0.001, 65.535]
+    drive_lost_s: 0.06          # s, a drive's heartbeat missing this long: fault (above drive_heartbeat_s)
+    master_heartbeat_s: 0.02    # s, camtrack's heartbeat period
+    master_lost_s: 0.06         # s, written to each drive's 0x1016: it quick-stops without camtrack's heartbeat this long
+    following_error_window_rad: 0.1  # rad, written to 0x6065 in each drive's counts, (0, 2 pi]
+    sdo_timeout_s: 0.05         # s, per SDO transfer at bring-up
+    sdo_retries: 2              # retries per SDO transfer, [0, 10]
+    boot_timeout_s: 2.0         # s, reset communication to the last drive's boot-up message
+    enable_timeout_s: 0.5       # s, start-up to operation enabled on every drive
+    drives:                     # joints 1..6: node id [1, 127], counts per motor turn, motor turns per joint turn,
+                                # sign (+1 / -1), counts at joint position 0
+      - {node: 1, counts_per_rev: 1048576, gear_ratio: 100, sign: 1, zero_offset: 0}
+      - {node: 2, counts_per_rev: 1048576, gear_ratio: 100, sign: 1, zero_offset: 0}
+      - {node: 3, counts_per_rev: 1048576, gear_ratio: 100, sign: 1, zero_offset: 0}
+      - {node: 4, counts_per_rev: 1048576, gear_ratio: 100, sign: 1, zero_offset: 0}
+      - {node: 5, counts_per_rev: 1048576, gear_ratio: 100, sign: 1, zero_offset: 0}
+      - {node: 6, counts_per_rev: 1048576, gear_ratio: 100, sign: 1, zero_offset: 0}
+
 can:
   interface: vcan0              # SocketCAN interface name (at most 15 characters)
   status_period_cycles: 25      # CTRL_STATUS + one CTRL_DIAG page every this many cycles, [1, 10000]
-  ids:                          # 11-bit identifiers, [0, 0x7FF], all distinct (docs/protocol.md)
+  ids:                          # 11-bit identifiers, [0, 0x7FF], all distinct (docs/protocol.md); camtrack-v1's
+                                # defaults. Without this block, cia402 uses its own (0x1E0..0x1E4, docs/cia402.md)
     sync: 0x080
     cmd_a: 0x100                # joints 1-3
     cmd_b: 0x101                # joints 4-6

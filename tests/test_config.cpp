@@ -37,6 +37,23 @@ bool same_ids(const proto::Ids& a, const proto::Ids& b) {
            a.leader_b == b.leader_b && a.ctrl_status == b.ctrl_status && a.ctrl_diag == b.ctrl_diag;
 }
 
+bool same_canopen(const FollowerConfig& a, const FollowerConfig& b) {
+    const canopen::MasterConfig &x = a.canopen, &y = b.canopen;
+    bool ok = a.profile == b.profile && x.master_node == y.master_node && x.cycle_us == y.cycle_us &&
+              x.drive_heartbeat_ms == y.drive_heartbeat_ms && x.drive_lost_ms == y.drive_lost_ms &&
+              x.master_heartbeat_ms == y.master_heartbeat_ms && x.master_lost_ms == y.master_lost_ms &&
+              x.following_error_window_rad == y.following_error_window_rad && x.sdo_timeout_ms == y.sdo_timeout_ms &&
+              x.sdo_retries == y.sdo_retries && x.boot_timeout_ms == y.boot_timeout_ms &&
+              x.enable_timeout_ms == y.enable_timeout_ms;
+    for (int i = 0; i < kJoints; ++i) {
+        const canopen::DriveNode &p = x.drives[i], &q = y.drives[i];
+        ok = ok && p.node == q.node && p.scaling.counts_per_rev == q.scaling.counts_per_rev &&
+             p.scaling.gear_ratio == q.scaling.gear_ratio && p.scaling.sign == q.scaling.sign &&
+             p.scaling.zero_offset == q.scaling.zero_offset;
+    }
+    return ok;
+}
+
 /// Every field of AppConfig.
 bool same(const AppConfig& a, const AppConfig& b) {
     const ControllerParams &c = a.follower.control, &d = b.follower.control;
@@ -64,7 +81,7 @@ bool same(const AppConfig& a, const AppConfig& b) {
            w.drive_sync_timeout_cycles == v.drive_sync_timeout_cycles &&
            w.feedback_jump_margin_rad == v.feedback_jump_margin_rad && w.counter_max_step == v.counter_max_step &&
            // can, realtime, simulator
-           same_ids(a.follower.ids, b.follower.ids) && a.follower.status_period_cycles == b.follower.status_period_cycles &&
+           same_ids(a.follower.ids, b.follower.ids) && same_canopen(a.follower, b.follower) && a.follower.status_period_cycles == b.follower.status_period_cycles &&
            a.can_interface == b.can_interface && a.rt_priority == b.rt_priority && a.cpu == b.cpu &&
            a.lock_memory == b.lock_memory && a.simulator.servo_tau_s == b.simulator.servo_tau_s &&
            a.simulator.leader_period_s == b.simulator.leader_period_s &&
@@ -539,4 +556,59 @@ extra: true
     CHECK_THAT(e[1], Contains("control.cycle_s") && Contains("test.yaml:5"));
     CHECK_THAT(e[2], Contains("control.kp: must be a number") && Contains("test.yaml:6"));
     CHECK_THAT(e[9], Contains("extra: unknown key") && Contains("test.yaml:19"));
+}
+
+TEST_CASE("bus.profile cia402: the CANopen keys, its own default ids, and every refusal named", "[config]") {
+    AppConfig c;
+    std::vector<std::string> errors;
+    const std::string base = "bus:\n  profile: cia402\n  cia402:\n    master_node: 120\n    drive_heartbeat_s: 0.01\n"
+                             "    drives:\n";
+    std::string drives;
+    for (int i = 0; i < 6; ++i)
+        drives += "      - {node: " + std::to_string(10 + i) + ", counts_per_rev: 4096, gear_ratio: 160, sign: " +
+                  (i == 2 ? "-1" : "1") + ", zero_offset: " + std::to_string(1000 * i) + "}\n";
+    REQUIRE(load_config_string(base + drives, "t.yaml", "", c, errors));
+    CHECK(c.follower.profile == BusProfile::Cia402);
+    CHECK(c.follower.canopen.master_node == 120);
+    CHECK(c.follower.canopen.drive_heartbeat_ms == 10);
+    CHECK(c.follower.canopen.cycle_us == 4000);
+    CHECK(c.follower.canopen.drives[5].node == 15);
+    CHECK(c.follower.canopen.drives[2].scaling.sign == -1);
+    CHECK(c.follower.canopen.drives[4].scaling.zero_offset == 4000);
+    CHECK(c.follower.canopen.drives[0].scaling.gear_ratio == 160.0);
+    CHECK(c.follower.ids.leader_a == cia402_default_ids().leader_a);
+    CHECK(!c.ids_given);
+    auto refused = [&](const std::string& yaml) {
+        AppConfig d;
+        std::vector<std::string> e;
+        const bool ok = load_config_string(yaml, "t.yaml", "", d, e);
+        std::string all;
+        for (const auto& x : e) all += x + "\n";
+        INFO(yaml);
+        CHECK(!ok);
+        return all;
+    };
+    CHECK_THAT(refused("bus:\n  profile: canopen\n"), Contains("bus.profile: must be camtrack-v1 or cia402"));
+    CHECK_THAT(refused("bus:\n  cia402:\n    drive_heartbeat_s: 0.0205\n"), Contains("whole number of milliseconds"));
+    CHECK_THAT(refused("bus:\n  cia402:\n    drives: [{node: 1}]\n"), Contains("must be a list of 6 drives"));
+    CHECK_THAT(refused("bus:\n  cia402:\n    drives:\n" + std::string(5, ' ') + "- {node: 1, sign: 0}\n" +
+                       "     - {}\n     - {}\n     - {}\n     - {}\n     - {}\n"),
+               Contains("bus.cia402.drives[0].sign: must be 1 or -1"));
+    CHECK_THAT(refused("bus:\n  cia402:\n    drives:\n     - {nod: 1}\n     - {}\n     - {}\n     - {}\n     - {}\n     - {}\n"),
+               Contains("did you mean 'node'"));
+    // two drives on one node id
+    CHECK_THAT(refused("bus:\n  profile: cia402\n  cia402:\n    drives:\n     - {node: 2}\n     - {}\n     - {}\n"
+                       "     - {}\n     - {}\n     - {}\n"),
+               Contains("node ids must be 1..127 and distinct"));
+    // camtrack's frames inside a node's predefined connection set: both named
+    CHECK_THAT(refused("bus:\n  profile: cia402\ncan:\n  ids:\n    leader_b: 0x203\n"),
+               Contains("LEADER_B 0x203 is RPDO1 of node 3"));
+    // the master's node id counts too: node 100's TPDO1 is 0x1E4
+    CHECK_THAT(refused("bus:\n  profile: cia402\n  cia402:\n    master_node: 100\n"),
+               Contains("CTRL_DIAG 0x1E4 is TPDO1 of node 100"));
+    // protocol v1's ids with the cia402 profile
+    CHECK_THAT(refused("bus:\n  profile: cia402\ncan:\n  ids:\n    leader_a: 0x200\n    leader_b: 0x201\n"),
+               Contains("can.ids.leader_b an id outside it"));
+    // a heartbeat lost time not above its period
+    CHECK_THAT(refused("bus:\n  profile: cia402\n  cia402:\n    drive_lost_s: 0.02\n"), Contains("bus.cia402"));
 }

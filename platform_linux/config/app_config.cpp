@@ -556,6 +556,73 @@ void read_can(const Section& s, AppConfig& cfg) {
     }
 }
 
+/// A time in seconds that a CANopen object holds in whole milliseconds (1 .. 65535 ms).
+void millis(const Section& s, const std::string& k, std::uint16_t& out) {
+    double v = out * 1e-3;
+    const YAML::Node n = s.get(k);
+    if (!n.IsDefined()) return;
+    number(s, k, v, "s", in_range(0.001, 65.535, "s"));
+    const double ms = v * 1e3;
+    if (s.ctx().is_bad(s.key(k))) return;
+    if (std::abs(ms - std::round(ms)) > 1e-6) {
+        s.ctx().error(s.key(k), "must be a whole number of milliseconds (the drives hold it in ms), got " + num(v) + " s",
+                      line_of(n));
+        return;
+    }
+    out = static_cast<std::uint16_t>(std::lround(ms));
+}
+
+void read_bus(const Section& s, AppConfig& cfg) {
+    std::string profile;
+    if (string(s, "profile", profile, false)) {
+        if (profile == "camtrack-v1") cfg.follower.profile = BusProfile::CamtrackV1;
+        else if (profile == "cia402") cfg.follower.profile = BusProfile::Cia402;
+        else s.ctx().error(s.key("profile"), "must be camtrack-v1 or cia402, got '" + profile + "'");
+    }
+    const Section co(s.ctx(), s.get("cia402"), s.key("cia402"),
+                     {"master_node", "drive_heartbeat_s", "drive_lost_s", "master_heartbeat_s", "master_lost_s",
+                      "following_error_window_rad", "sdo_timeout_s", "sdo_retries", "boot_timeout_s",
+                      "enable_timeout_s", "drives"});
+    canopen::MasterConfig& m = cfg.follower.canopen;
+    int master = m.master_node, retries = m.sdo_retries;
+    integer(co, "master_node", master, 1, 127);
+    m.master_node = static_cast<std::uint8_t>(master);
+    millis(co, "drive_heartbeat_s", m.drive_heartbeat_ms);
+    millis(co, "drive_lost_s", m.drive_lost_ms);
+    millis(co, "master_heartbeat_s", m.master_heartbeat_ms);
+    millis(co, "master_lost_s", m.master_lost_ms);
+    millis(co, "sdo_timeout_s", m.sdo_timeout_ms);
+    millis(co, "boot_timeout_s", m.boot_timeout_ms);
+    millis(co, "enable_timeout_s", m.enable_timeout_ms);
+    integer(co, "sdo_retries", retries, 0, 10);
+    m.sdo_retries = static_cast<std::uint8_t>(retries);
+    number(co, "following_error_window_rad", m.following_error_window_rad, "rad", above(0.0, 6.283185307179586, "rad"));
+    const YAML::Node dr = co.get("drives");
+    if (!dr.IsDefined()) return;
+    if (!dr.IsSequence() || dr.size() != static_cast<std::size_t>(kJoints)) {
+        s.ctx().error(co.key("drives"), "must be a list of 6 drives (joints 1..6), got " +
+                                           (dr.IsSequence() ? "a list of " + std::to_string(dr.size()) : describe(dr)),
+                      line_of(dr));
+        return;
+    }
+    for (int i = 0; i < kJoints; ++i) {
+        const std::string dk = co.key("drives") + "[" + std::to_string(i) + "]";
+        const Section d(s.ctx(), dr[static_cast<std::size_t>(i)], dk,
+                        {"node", "counts_per_rev", "gear_ratio", "sign", "zero_offset"});
+        canopen::DriveNode& n = m.drives[i];
+        int node = n.node, sign = n.scaling.sign, zero = static_cast<int>(n.scaling.zero_offset);
+        integer(d, "node", node, 1, 127);
+        n.node = static_cast<std::uint8_t>(node);
+        number(d, "counts_per_rev", n.scaling.counts_per_rev, "", above(0.0, 1e12, ""));
+        number(d, "gear_ratio", n.scaling.gear_ratio, "", above(0.0, 1e6, ""));
+        integer(d, "sign", sign, -1, 1);
+        if (sign == 0 && !s.ctx().is_bad(d.key("sign"))) s.ctx().error(d.key("sign"), "must be 1 or -1, got 0");
+        n.scaling.sign = sign;
+        integer(d, "zero_offset", zero, -2147483647LL - 1, 2147483647LL, "counts");
+        n.scaling.zero_offset = zero;
+    }
+}
+
 void read_realtime(const Section& s, AppConfig& cfg) {
     integer(s, "priority", cfg.rt_priority, 1, 99);
     integer(s, "cpu", cfg.cpu, -1, 1023);
@@ -726,16 +793,27 @@ void validate(Ctx& c, const AppConfig& cfg, bool accel_given) {
             case ConfigError::Watchdog: key = "watchdog"; break;
             case ConfigError::StatusPeriod: key = "can.status_period_cycles"; break;
             case ConfigError::IncrementRange: key = "control.cycle_s"; break;
+            case ConfigError::Canopen: key = "bus.cia402"; break;
+            case ConfigError::IdCollision: key = "can.ids"; break;
             default: break;  // Controller: checked above; Quantum: not configurable
         }
-        if (!c.is_bad(key)) c.error(key, std::string("refused by Follower::configure: ") + to_string(fe));
+        std::string why = to_string(fe);
+        if (fe == ConfigError::Canopen) why += std::string(": ") + canopen::to_string(follower.canopen_error());
+        if (fe == ConfigError::IdCollision) {
+            const IdCollision& k = follower.collision();
+            std::string id_key = k.frame;  // LEADER_A -> can.ids.leader_a
+            for (char& ch : id_key) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+            why += std::string(": ") + k.frame + " " + hex(k.id) + " is " + canopen::to_string(k.use) + " of node " +
+                   std::to_string(k.node) + " (give can.ids." + id_key + " an id outside it)";
+        }
+        if (!c.is_bad(key)) c.error(key, std::string("refused by Follower::configure: ") + why);
     }
 }
 
 bool load_impl(const YAML::Node& root, Ctx& c, const std::string& base_dir, AppConfig& out) {
     AppConfig cfg;
     const Section top(c, root, "",
-                      {"version", "robot", "control", "estimator", "watchdog", "can", "realtime", "simulator"});
+                      {"version", "robot", "control", "estimator", "watchdog", "bus", "can", "realtime", "simulator"});
     if (top.has("version")) {
         int version = kConfigVersion;
         integer(top, "version", version, kConfigVersion, kConfigVersion);
@@ -758,7 +836,12 @@ bool load_impl(const YAML::Node& root, Ctx& c, const std::string& base_dir, AppC
                            "drive_sync_timeout_cycles", "feedback_jump_margin_rad", "counter_max_step",
                            "auto_recovery", "ack_timeout_cycles"}),
                   cfg.follower.watchdog);
-    read_can(Section(c, top.get("can"), "can", {"interface", "status_period_cycles", "ids"}), cfg);
+    read_bus(Section(c, top.get("bus"), "bus", {"profile", "cia402"}), cfg);
+    if (cfg.follower.profile == BusProfile::Cia402) cfg.follower.ids = cia402_default_ids();
+    const Section can(c, top.get("can"), "can", {"interface", "status_period_cycles", "ids"});
+    cfg.ids_given = can.has("ids");
+    read_can(can, cfg);
+    cfg.follower.canopen.cycle_us = static_cast<std::uint32_t>(std::lround(cfg.follower.control.cycle_s * 1e6));
     read_realtime(Section(c, top.get("realtime"), "realtime", {"priority", "cpu", "lock_memory"}), cfg);
     read_simulator(Section(c, top.get("simulator"), "simulator", {"servo_tau_s", "leader_period_s", "leader_delay_s"}),
                    cfg.simulator);

@@ -29,6 +29,9 @@ struct AppConfig {
     std::string tip_link = "tool0";
     FollowerConfig follower;
     std::string can_interface = "vcan0";
+    /// can.ids was given in the file (else the profile's defaults: proto::Ids{} for
+    /// camtrack-v1, cia402_default_ids() for cia402).
+    bool ids_given = false;
     int rt_priority = 80;               ///< SCHED_FIFO priority 1..99
     int cpu = -1;                       ///< CPU to pin the control thread to, -1 = none
     bool lock_memory = true;            ///< mlockall(MCL_CURRENT | MCL_FUTURE)
