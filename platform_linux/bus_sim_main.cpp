@@ -4,7 +4,9 @@
 // crossed the bus.
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cmath>
 #include <csignal>
+#include <cstdlib>
 #include <cstdio>
 #include <fstream>
 #include <poll.h>
@@ -106,6 +108,19 @@ int main(int argc, char** argv) {
     g->add_option("--silent-drive", silent_drive, "N:FROM:TO: drive N (1..6) does not answer");
     g->add_option("--fault-drive", fault_drive, "N:AT: drive N (1..6) reports a fault once, at AT s, until the SYNC fault-reset bit (an acknowledge)");
     g->add_option("--leader-jump", fp.jump_at_s, "AT: one leader sample 1 m off");
+    std::string profile_opt, emcy_drive, hb_stop, sdo_abort, reboot_drive;
+    int stuck_drive = 0, silent_node = 0;
+    sim::Cia402Faults cf;
+    app.add_option("--profile", profile_opt,
+                   "drive bus protocol: camtrack-v1 or cia402 (default: bus.profile from the configuration, else camtrack-v1)")
+        ->check(CLI::IsMember({"camtrack-v1", "cia402"}));
+    auto* gc = app.add_option_group("cia402 faults", "fault injection of the emulated CiA 402 drives (--profile cia402)");
+    gc->add_option("--emcy-drive", emcy_drive, "N:AT[:CODE]: drive N (1..6) faults with an EMCY (CODE hex, default 0x2310) at AT s");
+    gc->add_option("--heartbeat-stop", hb_stop, "N:AT: drive N's heartbeat stops at AT s (its PDOs go on)");
+    gc->add_option("--sdo-abort", sdo_abort, "N:INDEX[:CODE]: drive N refuses SDO writes to object INDEX (hex) with abort CODE (hex, default 0x06090030)");
+    gc->add_option("--stuck-drive", stuck_drive, "N: drive N stays in switch on disabled (remote bit clear)")->check(CLI::Range(1, 6));
+    gc->add_option("--reboot-drive", reboot_drive, "N:AT: drive N power-cycles at AT s");
+    gc->add_option("--silent-node", silent_node, "N: drive N never boots and never answers")->check(CLI::Range(1, 6));
     // a fault plan file contributes its lines as options, parsed together with the command line
     std::vector<std::string> args(argv + 1, argv + argc);
     for (std::size_t i = 0; i + 1 < args.size(); ++i) {
@@ -165,6 +180,71 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
+    // N:X[:Y] with N in 1..6 and X, Y parsed by the caller's rule
+    auto drive_arg = [](const std::string& v, const char* opt, int& drive, std::vector<std::string>& rest) {
+        std::vector<std::string> parts;
+        std::stringstream ss(v);
+        for (std::string p; std::getline(ss, p, ':');) parts.push_back(p);
+        char* end = nullptr;
+        const long n = parts.empty() ? 0 : std::strtol(parts[0].c_str(), &end, 10);
+        if (parts.size() < 2 || !end || *end || n < 1 || n > 6) {
+            std::fprintf(stderr, "camtrack-bus-sim: %s needs N:... with N in 1..6, got '%s'\n", opt, v.c_str());
+            return false;
+        }
+        drive = static_cast<int>(n) - 1;
+        rest.assign(parts.begin() + 1, parts.end());
+        return true;
+    };
+    auto time_arg = [](const std::string& v, const char* opt, double& out) {
+        char* end = nullptr;
+        out = std::strtod(v.c_str(), &end);
+        if (v.empty() || !end || *end || !(out >= 0) || !std::isfinite(out)) {
+            std::fprintf(stderr, "camtrack-bus-sim: %s: '%s' is not a time in seconds\n", opt, v.c_str());
+            return false;
+        }
+        return true;
+    };
+    auto hex_arg = [](const std::string& v, const char* opt, std::uint32_t& out) {
+        char* end = nullptr;
+        const unsigned long x = std::strtoul(v.c_str(), &end, 16);
+        if (v.empty() || !end || *end || x > 0xFFFFFFFFul) {
+            std::fprintf(stderr, "camtrack-bus-sim: %s: '%s' is not a hexadecimal number\n", opt, v.c_str());
+            return false;
+        }
+        out = static_cast<std::uint32_t>(x);
+        return true;
+    };
+    {
+        std::vector<std::string> rest;
+        std::uint32_t x = 0;
+        if (!emcy_drive.empty()) {
+            if (!drive_arg(emcy_drive, "--emcy-drive", cf.emcy_drive, rest) || rest.size() > 2 ||
+                !time_arg(rest[0], "--emcy-drive", cf.emcy_at_s))
+                return 2;
+            if (rest.size() == 2) {
+                if (!hex_arg(rest[1], "--emcy-drive", x) || x == 0 || x > 0xFFFF) return 2;
+                cf.emcy_code = static_cast<std::uint16_t>(x);
+            }
+        }
+        if (!hb_stop.empty() && (!drive_arg(hb_stop, "--heartbeat-stop", cf.heartbeat_stop_drive, rest) ||
+                                 rest.size() != 1 || !time_arg(rest[0], "--heartbeat-stop", cf.heartbeat_stop_at_s)))
+            return 2;
+        if (!reboot_drive.empty() && (!drive_arg(reboot_drive, "--reboot-drive", cf.reboot_drive, rest) ||
+                                      rest.size() != 1 || !time_arg(rest[0], "--reboot-drive", cf.reboot_at_s)))
+            return 2;
+        if (!sdo_abort.empty()) {
+            if (!drive_arg(sdo_abort, "--sdo-abort", cf.sdo_abort_drive, rest) || rest.size() > 2 ||
+                !hex_arg(rest[0], "--sdo-abort", x) || x > 0xFFFF)
+                return 2;
+            cf.sdo_abort_index = static_cast<std::uint16_t>(x);
+            if (rest.size() == 2) {
+                if (!hex_arg(rest[1], "--sdo-abort", x)) return 2;
+                cf.sdo_abort_code = x;
+            }
+        }
+        cf.stuck_drive = stuck_drive - 1;
+        cf.silent_drive = silent_node - 1;
+    }
     const sim::Scenario* sc = sim::find_scenario(scenario);
     if (!sc) {
         std::fprintf(stderr, "camtrack-bus-sim: unknown scenario '%s' (see --list)\n", scenario.c_str());
@@ -179,6 +259,18 @@ int main(int argc, char** argv) {
         }
     }
     if (!iface.empty()) cfg.can_interface = iface;
+    if (profile_opt == "cia402" && cfg.follower.profile != BusProfile::Cia402) {
+        cfg.follower.profile = BusProfile::Cia402;
+        if (!cfg.ids_given) cfg.follower.ids = cia402_default_ids();
+    } else if (profile_opt == "camtrack-v1" && cfg.follower.profile != BusProfile::CamtrackV1) {
+        cfg.follower.profile = BusProfile::CamtrackV1;
+        if (!cfg.ids_given) cfg.follower.ids = proto::Ids{};
+    }
+    const bool cia402 = cfg.follower.profile == BusProfile::Cia402;
+    if (!cia402 && cf.any()) {
+        std::fprintf(stderr, "camtrack-bus-sim: the cia402 fault options need --profile cia402\n");
+        return 2;
+    }
     sim::PeerOptions po;
     po.scenario = *sc;
     if (build_model(cfg.robot, po.model) != ModelError::Ok) {
@@ -193,6 +285,23 @@ int main(int argc, char** argv) {
     po.ids = cfg.follower.ids;
     po.faults = fp;
     po.publish_leader = !no_leader;
+    po.profile = cfg.follower.profile;
+    po.cia402 = cf;
+    for (int i = 0; i < kJoints; ++i) {
+        po.node[i] = cfg.follower.canopen.drives[i].node;
+        po.scaling[i] = cfg.follower.canopen.drives[i].scaling;
+    }
+    if (cia402) {
+        // the emulated drives: positions in counts must fit their scaling
+        double range = 0;
+        for (int i = 0; i < kJoints; ++i)
+            range = std::max({range, std::abs(po.model.limits.q_min[i]), std::abs(po.model.limits.q_max[i])});
+        if (canopen::check(cfg.follower.canopen, range) != canopen::MasterConfigError::Ok) {
+            std::fprintf(stderr, "camtrack-bus-sim: bus.cia402 refused: %s\n",
+                         canopen::to_string(canopen::check(cfg.follower.canopen, range)));
+            return 2;
+        }
+    }
     if (duration <= 0) duration = sc->duration_s;
     sim::BusPeers peers(po);
     // one sample per SYNC for the whole run (and a margin): nothing allocates
@@ -200,10 +309,23 @@ int main(int argc, char** argv) {
     // 1.4 ms at each doubling of its storage)
     peers.reserve_samples(static_cast<std::size_t>(duration / po.cycle_s * 1.1) + 1000);
 
-    const platform::CanFilter filters[] = {{po.ids.sync, 0x7FF}, {po.ids.cmd_a, 0x7FF}, {po.ids.cmd_b, 0x7FF}};
+    // kernel filters: the frames the drives take (the follower's), and its CTRL_STATUS for the state
+    std::vector<platform::CanFilter> filters;
+    if (cia402) {
+        filters.push_back({canopen::kIdNmt, 0x7FF});
+        filters.push_back({canopen::kIdSync, 0x7FF});
+        filters.push_back({canopen::kIdHeartbeat + cfg.follower.canopen.master_node, 0x7FF});
+        for (int i = 0; i < kJoints; ++i) {
+            filters.push_back({canopen::kIdRpdo1 + po.node[i], 0x7FF});
+            filters.push_back({canopen::kIdSdoRx + po.node[i], 0x7FF});
+        }
+        filters.push_back({po.ids.ctrl_status, 0x7FF});
+    } else {
+        filters = {{po.ids.sync, 0x7FF}, {po.ids.cmd_a, 0x7FF}, {po.ids.cmd_b, 0x7FF}};
+    }
     platform::SocketCanBus bus;
     std::string err;
-    if (platform::SocketCanBus::open(cfg.can_interface.c_str(), filters, 3, bus, err) != 0) {
+    if (platform::SocketCanBus::open(cfg.can_interface.c_str(), filters.data(), filters.size(), bus, err) != 0) {
         std::fprintf(stderr, "camtrack-bus-sim: %s\n", err.c_str());
         return 1;
     }
@@ -242,7 +364,9 @@ int main(int argc, char** argv) {
                 bus_error = r != hal::IoResult::WouldBlock;
                 break;
             }
-            if (!started && f.id == po.ids.sync) {
+            // scenario time zero: the follower's first SYNC (v1), or its first
+            // frame, the NMT reset communication (cia402: the drives power on then)
+            if (!started && (cia402 || f.id == po.ids.sync)) {
                 started = true;
                 t0 = f.timestamp_ns ? f.timestamp_ns : now;
             }
@@ -308,8 +432,35 @@ int main(int argc, char** argv) {
         {"cycles_stopping", u(ps.state_cycles[3])},
         {"cycles_fault", u(ps.state_cycles[4])},
         {"version", sim::json_string(CAMTRACK_VERSION)},
+        {"profile", sim::json_string(to_string(po.profile))},
     };
-    if (!sim::Recorder::write_json(json, s, extra)) {
+    std::vector<std::pair<std::string, std::string>> all = extra;
+    if (const sim::Cia402Drives* d = peers.cia402()) {
+        const sim::Cia402Stats& cs = d->stats();
+        const std::vector<std::pair<std::string, std::string>> c = {
+            {"cia402_all_enabled_s", sim::json_number(d->all_enabled_s())},
+            {"cia402_syncs", u(cs.syncs)},
+            {"cia402_sdo_requests", u(cs.sdo_requests)},
+            {"cia402_sdo_aborts", u(cs.sdo_aborts)},
+            {"cia402_boot_ups", u(cs.boot_ups)},
+            {"cia402_heartbeats", u(cs.heartbeats)},
+            {"cia402_emcy", u(cs.emcy)},
+            {"cia402_nmt_commands", u(cs.nmt_commands)},
+            {"cia402_rpdos", u(cs.rpdos)},
+            {"cia402_tpdos", u(cs.tpdos)},
+            {"cia402_refused_targets", u(cs.refused_targets)},
+            {"cia402_sync_watchdog_stops", u(cs.sync_watchdog_stops)},
+            {"cia402_master_lost_stops", u(cs.master_lost_stops)},
+            {"cia402_fault_resets", u(cs.fault_resets)},
+            {"cia402_rejected_frames", u(cs.rejected_frames)},
+            {"cia402_injected", u(cs.injected)},
+            {"cia402_events", sim::json_string(d->events())},
+        };
+        all.insert(all.end(), c.begin(), c.end());
+        for (int i = 0; i < kJoints; ++i)
+            all.push_back({"cia402_power_" + std::to_string(i + 1), sim::json_string(canopen::to_string(d->power(i)))});
+    }
+    if (!sim::Recorder::write_json(json, s, all)) {
         std::perror(("camtrack-bus-sim: cannot write " + json).c_str());
         return 1;
     }

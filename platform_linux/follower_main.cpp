@@ -38,6 +38,10 @@ int main(int argc, char** argv) {
     app.add_option("--cpu", cpu, "pin the control thread to this CPU (-1 = no pinning)")->check(CLI::Range(-1, 1023));
     app.add_flag("--no-mlock", no_mlock, "do not lock memory");
     app.add_flag("--no-feedforward", no_ff, "the paper's variant: no leader velocity feedforward");
+    std::string profile_opt;
+    app.add_option("--profile", profile_opt,
+                   "drive bus protocol: camtrack-v1 or cia402 (default: bus.profile from the configuration, else camtrack-v1)")
+        ->check(CLI::IsMember({"camtrack-v1", "cia402"}));
     CLI11_PARSE(app, argc, argv);
 
     config::AppConfig cfg;
@@ -53,6 +57,13 @@ int main(int argc, char** argv) {
     if (cpu >= -1) cfg.cpu = cpu;
     if (no_mlock) cfg.lock_memory = false;
     if (no_ff) cfg.follower.estimator.feedforward = false;
+    if (profile_opt == "cia402" && cfg.follower.profile != BusProfile::Cia402) {
+        cfg.follower.profile = BusProfile::Cia402;
+        if (!cfg.ids_given) cfg.follower.ids = cia402_default_ids();
+    } else if (profile_opt == "camtrack-v1" && cfg.follower.profile != BusProfile::CamtrackV1) {
+        cfg.follower.profile = BusProfile::CamtrackV1;
+        if (!cfg.ids_given) cfg.follower.ids = proto::Ids{};
+    }
 
     RobotModel model;
     int bad = -1;
@@ -64,11 +75,20 @@ int main(int argc, char** argv) {
     Follower follower;
     const ConfigError ce = follower.configure(model, cfg.follower);
     if (ce != ConfigError::Ok) {
-        std::fprintf(stderr, "camtrack-follower: configuration refused: %s%s%s\n", to_string(ce),
-                     ce == ConfigError::Controller ? ": " : "",
-                     ce == ConfigError::Controller ? to_string(follower.controller_error()) : "");
+        std::string why;
+        if (ce == ConfigError::Controller) why = std::string(": ") + to_string(follower.controller_error());
+        if (ce == ConfigError::Canopen) why = std::string(": ") + canopen::to_string(follower.canopen_error());
+        if (ce == ConfigError::IdCollision) {
+            const IdCollision& k = follower.collision();
+            char b[160];
+            std::snprintf(b, sizeof b, ": %s 0x%03X is %s of node %u", k.frame, k.id, canopen::to_string(k.use),
+                          static_cast<unsigned>(k.node));
+            why = b;
+        }
+        std::fprintf(stderr, "camtrack-follower: configuration refused: %s%s\n", to_string(ce), why.c_str());
         return 2;
     }
+    const bool cia402 = cfg.follower.profile == BusProfile::Cia402;
 
     // kernel filters: exactly the frames the follower takes (docs/protocol.md)
     const proto::Ids& ids = cfg.follower.ids;
@@ -78,7 +98,12 @@ int main(int argc, char** argv) {
         fb_hi = std::max(fb_hi, id);
     }
     std::vector<platform::CanFilter> filters;
-    if ((fb_lo & ~0x7u) == (fb_hi & ~0x7u)) {
+    if (cia402) {
+        // every drive's EMCY, TPDO1, SDO answers and heartbeat / boot-up
+        for (const canopen::DriveNode& d : cfg.follower.canopen.drives)
+            for (std::uint32_t base : {canopen::kIdEmcyBase, canopen::kIdTpdo1, canopen::kIdSdoTx, canopen::kIdHeartbeat})
+                filters.push_back({base + d.node, 0x7FF});
+    } else if ((fb_lo & ~0x7u) == (fb_hi & ~0x7u)) {
         filters.push_back({fb_lo & ~0x7u, 0x7F8});  // the feedback window: unused ids in it reach us as "unknown"
     } else {
         for (std::uint32_t id : ids.drive_fb) filters.push_back({id, 0x7FF});
@@ -123,7 +148,9 @@ int main(int argc, char** argv) {
     info.iface = cfg.can_interface;
     info.rt_fifo = rs.fifo;
     info.rt_locked = rs.memory_locked;
-    std::fprintf(stderr, "camtrack-follower: running on %s, cycle %.3f ms\n", cfg.can_interface.c_str(), period * 1e-6);
+    std::fprintf(stderr, "camtrack-follower: running on %s, cycle %.3f ms, bus profile %s\n", cfg.can_interface.c_str(),
+                 period * 1e-6, to_string(cfg.follower.profile));
+    int startup_failed_cycles = -1;  // cia402: bring-up failed; quick stop for a few cycles, then exit
     if (cfg.follower.watchdog.auto_recovery)
         std::fprintf(stderr, "camtrack-follower: AUTOMATIC FAULT RECOVERY IS ON (watchdog.auto_recovery): after %d "
                              "healthy cycles a fault restarts by itself, drive faults are reset without an "
@@ -141,6 +168,11 @@ int main(int argc, char** argv) {
         follower.cycle(deadline, bus, clock);
         log.push(follower.last_record());
         if (follower.finished() || (stop_deadline && deadline >= stop_deadline)) break;
+        // the first bring-up failed (no drive ever followed): refuse to start
+        if (cia402 && startup_failed_cycles < 0 && follower.fault() == FaultCode::DriveStartup &&
+            follower.acknowledges() == 0)
+            startup_failed_cycles = 0;
+        if (startup_failed_cycles >= 0 && ++startup_failed_cycles > 5) break;
         deadline += period;
         const std::uint64_t now = clock.now_ns();
         if (now > deadline + period) {  // fell behind by whole periods: skip them, count them
@@ -156,6 +188,12 @@ int main(int argc, char** argv) {
     if (!summary_path.empty() && !write_follower_json(summary_path, follower, bus, info)) {
         std::perror(("camtrack-follower: cannot write " + summary_path).c_str());
         return 1;
+    }
+    if (startup_failed_cycles >= 0) {
+        char b[256];
+        canopen::describe(follower.master().fault(), b, sizeof b);
+        std::fprintf(stderr, "camtrack-follower: drive bring-up failed, not starting: %s\n", b);
+        return 4;
     }
     return follower.finished() ? 0 : 3;
 }

@@ -74,6 +74,18 @@ void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus&
         std::fprintf(f, "%s %s=%llu", (n++ % 4 == 0) ? "\n   " : "", k, static_cast<unsigned long long>(v));
     });
     std::fprintf(f, "\n  log records dropped %llu\n", static_cast<unsigned long long>(info.log_dropped));
+    if (fw.cia402()) {
+        const canopen::Master& m = fw.master();
+        char d[256];
+        canopen::describe(m.fault(), d, sizeof d);
+        std::fprintf(f, "  cia402: %s, bring-up %.3f s, CANopen fault: %s\n", to_string(m.phase()),
+                     static_cast<double>(m.bringup_ns()) * 1e-9, d);
+        std::fprintf(f, "  cia402: SDO transfers %u, retries %u, EMCY %u (last: node %u, code 0x%04X, register 0x%02X), "
+                        "heartbeats %u, bring-ups %u\n",
+                     m.counters().sdo_transfers, m.counters().sdo_retries, m.counters().emcy,
+                     static_cast<unsigned>(m.last_emcy().node), m.last_emcy().error_code, m.last_emcy().error_register,
+                     m.counters().heartbeats, m.counters().bringups);
+    }
 }
 
 bool write_follower_json(const std::string& path, const Follower& fw, const hal::CanBus& bus,
@@ -113,6 +125,23 @@ bool write_follower_json(const std::string& path, const Follower& fw, const hal:
     each_counter(fw, bus, [&](const char* k, std::uint64_t v) {
         std::fprintf(f, ",\n  \"%s\": %llu", k, static_cast<unsigned long long>(v));
     });
+    std::fprintf(f, ",\n  \"profile\": \"%s\"", to_string(fw.config_profile()));
+    if (fw.cia402()) {
+        const canopen::Master& m = fw.master();
+        char d[256];
+        canopen::describe(m.fault(), d, sizeof d);  // (no quotes or backslashes: node, object, names)
+        std::fprintf(f, ",\n  \"cia402_phase\": \"%s\",\n  \"cia402_bringup_s\": %.6f,\n  \"cia402_fault\": \"%s\"",
+                     to_string(m.phase()), static_cast<double>(m.bringup_ns()) * 1e-9, d);
+        std::fprintf(f, ",\n  \"cia402_fault_kind\": \"%s\",\n  \"cia402_fault_node\": %u",
+                     to_string(m.fault().kind), static_cast<unsigned>(m.fault().node));
+        std::fprintf(f, ",\n  \"cia402_sdo_transfers\": %u,\n  \"cia402_sdo_retries\": %u,\n  \"cia402_emcy\": %u"
+                        ",\n  \"cia402_last_emcy_node\": %u,\n  \"cia402_last_emcy_code\": %u,\n"
+                        "  \"cia402_last_emcy_register\": %u,\n  \"cia402_heartbeats\": %u,\n  \"cia402_bringups\": %u"
+                        ",\n  \"cia402_own_frames\": %u,\n  \"cia402_tx_failed\": %u",
+                     m.counters().sdo_transfers, m.counters().sdo_retries, m.counters().emcy,
+                     static_cast<unsigned>(m.last_emcy().node), m.last_emcy().error_code, m.last_emcy().error_register,
+                     m.counters().heartbeats, m.counters().bringups, m.counters().own_frames, m.counters().tx_failed);
+    }
     std::fprintf(f, "\n}\n");
     return std::fclose(f) == 0;
 }

@@ -66,8 +66,19 @@ std::string json_number(double v) {
 std::string json_string(const std::string& s) {
     std::string o = "\"";
     for (char c : s) {
-        if (c == '"' || c == '\\') o += '\\';
-        o += c;
+        const auto u = static_cast<unsigned char>(c);
+        if (c == '"' || c == '\\') {
+            o += '\\';
+            o += c;
+        } else if (c == '\n') {
+            o += "\\n";
+        } else if (u < 0x20) {  // other control characters: \u00XX (RFC 8259)
+            char b[8];
+            std::snprintf(b, sizeof b, "\\u%04x", u);
+            o += b;
+        } else {
+            o += c;
+        }
     }
     return o + "\"";
 }

@@ -239,6 +239,7 @@ public:
     /// cia402: the CANopen master (bring-up phase, faults with their details, counters).
     const canopen::Master& master() const { return master_; }
     bool cia402() const { return config_.profile == BusProfile::Cia402; }
+    BusProfile config_profile() const { return config_.profile; }
 
     /// One control cycle whose nominal start is `t_ns` (Clock time base).
     /// Reads `clock` only to measure its own execution time.  Allocation-free.
