@@ -341,3 +341,16 @@ TEST_CASE("cia402: configure() refuses camtrack identifiers in a node's predefin
     CHECK(f.configure(m, c) == ConfigError::Canopen);
     CHECK(f.canopen_error() == canopen::MasterConfigError::NodeId);
 }
+
+TEST_CASE("cia402: a stop request ramps to rest and the targets stay continuous (no step back to the lagging actual)",
+          "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    r.run(1000);
+    REQUIRE(r.follower.state() == ControllerState::Tracking);
+    r.follower.request_stop();
+    r.run(300);
+    CHECK(r.follower.finished());
+    CHECK(r.peers.stats().invariant_violations == 0u);
+    CHECK(r.peers.cia402()->stats().refused_targets == 0u);
+    for (const std::string& n : r.peers.violation_notes()) std::printf("violation: %s\n", n.c_str());
+}

@@ -4,13 +4,14 @@
 # on vcan0 — on this host if it has vcan0, else on the emulated arm64
 # PREEMPT_RT board with the cross-compiled programs — and the results (CSV,
 # JSON summary, follower summary, candump log, PNG plots) land in a folder.
-#   bash toolchain/run-main.sh [--scenario NAME] [--out DIR] [--no-feedforward] [--config FILE]
+#   bash toolchain/run-main.sh [--scenario NAME] [--out DIR] [--no-feedforward] [--config FILE] [--profile P]
 # The built-in defaults (4 ms cycle) apply unless --config FILE is given. The
-# emulated board runs on its instruction clock (tests/board/run_closed_loop.sh).
+# drive bus speaks --profile camtrack-v1 (default) or cia402 (CANopen CiA 402
+# drives, docs/cia402.md). The emulated board runs on its instruction clock.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
-SCEN=tracking OUT="" FOL_ARGS=() CONFIG=""
+SCEN=tracking OUT="" FOL_ARGS=() CONFIG="" BUS_ARGS=()
 while (($#)); do
   case "$1" in
     -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
@@ -18,6 +19,9 @@ while (($#)); do
     --out) (($# >= 2)) || { echo "run-main: --out needs a directory" >&2; exit 2; }
       case $2 in /*) OUT=$2 ;; *) OUT=$OLDPWD/$2 ;; esac; shift 2 ;;
     --no-feedforward) FOL_ARGS+=(--no-feedforward); shift ;;
+    --profile) (($# >= 2)) || { echo "run-main: --profile needs camtrack-v1 or cia402" >&2; exit 2; }
+      case $2 in camtrack-v1|cia402) ;; *) echo "run-main: --profile must be camtrack-v1 or cia402, got '$2'" >&2; exit 2 ;; esac
+      FOL_ARGS+=(--profile "$2"); BUS_ARGS+=(--profile "$2"); shift 2 ;;
     --config) (($# >= 2)) || { echo "run-main: --config needs a file" >&2; exit 2; }
       case $2 in /*) CONFIG=$2 ;; *) CONFIG=$OLDPWD/$2 ;; esac; shift 2 ;;
     *) echo "run-main: unknown option $1 (see --help)" >&2; exit 2 ;;
@@ -46,7 +50,7 @@ fi
 mkdir -p "$(dirname "$OUT")"
 echo "== closed loop: $SCEN for $DUR s"
 bash tests/board/run_closed_loop.sh --out "$OUT" "${BOARD_ARGS[@]}" --host-bin "$BUILD/host-main/platform_linux" \
-  "$SCEN" "$DUR" ${FOL_ARGS:+-- "${FOL_ARGS[@]}"} >"$OUT.log" 2>&1 || { cat "$OUT.log"; echo "run-main: the closed loop failed (log: $OUT.log)" >&2; exit 1; }
+  "$SCEN" "$DUR" "${BUS_ARGS[@]}" ${FOL_ARGS:+-- "${FOL_ARGS[@]}"} >"$OUT.log" 2>&1 || { cat "$OUT.log"; echo "run-main: the closed loop failed (log: $OUT.log)" >&2; exit 1; }
 mv "$OUT.log" "$OUT/run.log"
 platform_linux/tools/camtrack-plot --out "$OUT" --title "$SCEN over SocketCAN" "$OUT/$SCEN.csv" >/dev/null
 grep -E "^(camtrack-follower summary|  )" "$OUT/follower.log" | sed -n '1,20p' || true

@@ -469,7 +469,7 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
                     return;
                 }
             }
-            q_cmd_ = q_fb_;
+            if (!cia402()) q_cmd_ = q_fb_;  // (cia402: q_cmd_ is the target the enabled drives hold)
             dq_prev_ = VecJ::Zero();
             enter(ControllerState::Tracking);
             return;
@@ -569,7 +569,15 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
     const std::uint64_t s0 = clock.now_ns();
     switch (state_) {
         case ControllerState::Startup:
-            q_cmd_ = q_fb_;
+            if (cia402()) {
+                // absolute targets: a drive that follows holds the last target it
+                // was sent (its actual lags it by the servo lag after motion);
+                // only a drive that does not follow takes its actual position
+                for (int i = 0; i < kJoints; ++i)
+                    if (drive_status_[i] != proto::DriveStatus::Enabled || !fb_seen_[i]) q_cmd_[i] = q_fb_[i];
+            } else {
+                q_cmd_ = q_fb_;
+            }
             dq_prev_ = VecJ::Zero();
             enable_ = !stop_requested_;
             break;

@@ -33,7 +33,7 @@ std::uint16_t base_statusword(PowerState s) {
 }
 
 void put_le(std::uint8_t* p, std::uint32_t v, int bytes) {
-    for (int b = 0; b < bytes; ++b) p[b] = static_cast<std::uint8_t>((v >> (8 * b)) & 0xFFu);
+    for (int b = 0; b < bytes && b < 4; ++b) p[b] = static_cast<std::uint8_t>((v >> (8 * b)) & 0xFFu);
 }
 std::uint32_t get_le(const std::uint8_t* p, int bytes) {
     std::uint32_t v = 0;
@@ -438,6 +438,7 @@ void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
             std::uint8_t size = 0;
             read(i, static_cast<std::uint16_t>(e >> 16), static_cast<std::uint8_t>((e >> 8) & 0xFFu), v, size);
             const int bytes = static_cast<int>((e & 0xFFu) / 8);
+            if (bytes < 1 || bytes > 4 || at + static_cast<unsigned>(bytes) > 8) break;  // (sub 0 checked <= 64 bits)
             put_le(f.data + at, v, bytes);
             at += static_cast<unsigned>(bytes);
         }
@@ -504,6 +505,7 @@ bool Cia402Drives::on_frame(const hal::CanFrame& f, double now_s, hal::CanBus& b
         for (int k = 0; k < rpdo_n_[i]; ++k) {
             const std::uint32_t e = rpdo_map_[i][k];
             const int bytes = static_cast<int>((e & 0xFFu) / 8);
+            if (bytes < 1 || bytes > 4 || at + static_cast<unsigned>(bytes) > 8) break;
             const std::uint32_t v = get_le(f.data + at, bytes);
             at += static_cast<unsigned>(bytes);
             switch (e >> 16) {

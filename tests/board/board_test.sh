@@ -2,7 +2,7 @@
 # The closed-loop tests over SocketCAN (vcan0 on the emulated arm64 board, or
 # on this host where vcan0 exists), as CTest runs them:
 #   board_test.sh BOARD_BUILD_DIR HOST_BUILD_DIR WORK_DIR TEST
-# TEST: approach | tracking | inject | faults | jitter | replay | example-config | endurance
+# TEST: approach | tracking | inject | faults | jitter | replay | example-config | cia402 | cia402-faults | endurance
 # (endurance: CAMTRACK_ENDURANCE_S seconds of tracking, 600 by default; not in
 # the CTest list: about 3.5 s of wall time per second of guest time)
 # Results stay in WORK_DIR/TEST; the checks print 'N passed, M failed'.
@@ -81,6 +81,17 @@ case "$TEST" in
     SECS=${CAMTRACK_ENDURANCE_S:-600}
     CAMTRACK_BOARD_TIMEOUT=$((SECS * 6 + 600)) CAMTRACK_BOARD_MEMORY=1536 run "$D/run" endurance "$SECS"
     "$PY" "$HERE/check_closed_loop.py" endurance --dir "$D/run" --seconds "$SECS" ${CONFIG:+--config "$CONFIG"}
+    ;;
+  cia402)
+    # the CiA 402 profile: bring-up, then tracking with feedforward, against
+    # protocol v1 from the same build over the same leader path
+    run "$D/v1" tracking 20
+    run "$D/cia402" tracking 20 --profile cia402 -- --profile cia402
+    "$PY" "$HERE/check_cia402.py" tracking --v1 "$D/v1" --cia402 "$D/cia402"
+    ;;
+  cia402-faults)
+    "$PY" "$HERE/check_cia402.py" faults --run "$HERE/run_closed_loop.sh" \
+      --board-bin "$BOARD_BUILD" --host-bin "$HOST_BUILD/platform_linux" --work "$D"
     ;;
   faults)
     "$PY" "$HERE/check_faults.py" --run "$HERE/run_closed_loop.sh" ${CONFIG:+--config "$CONFIG"} \
