@@ -37,6 +37,7 @@ import candump_decode  # noqa: E402
 import check_tshark  # noqa: E402
 
 results = []
+figures = {}  # written to the work folder's summary.json (docs/results/board/cia402.json archives one)
 CAMTRACK_IDS = set(range(0x1E0, 0x1E5))
 NODES = [1, 2, 3, 4, 5, 6]
 MASTER = 0x7F
@@ -227,12 +228,16 @@ def tracking(a):
     print("INFO figures: bring-up %.3f s (drives' power-on to all enabled), master %.3f s; max error cia402 %.4f deg, "
           "v1 %.4f deg; SYNC-to-TPDO frames %d" % (bring, f["cia402_bringup_s"], r["max_error_deg"], v1["max_error_deg"],
                                                    r["cia402_tpdos"]))
-    summary = {"bringup_s": bring, "master_bringup_s": f["cia402_bringup_s"], "max_error_deg_cia402": r["max_error_deg"],
-               "max_error_deg_v1": v1["max_error_deg"], "rms_error_deg_cia402": r["rms_error_deg"],
-               "rms_error_deg_v1": v1["rms_error_deg"], "deadline_overruns": f["deadline_overruns"],
-               "step_ns_max": f["step_ns_max"], "cycle_ns_max": f["cycle_ns_max"]}
-    with open(os.path.join(a.cia402, "cia402-summary.json"), "w") as out:
-        json.dump(summary, out, indent=1)
+    load_m = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "tools", "can_bus_load.py"), "measure",
+                             os.path.join(a.cia402, "candump.log")], capture_output=True, text=True)
+    n, bad, notes, ms = csp_invariants(a.cia402, URDF)
+    figures.update({"bringup_s": bring, "master_bringup_s": f["cia402_bringup_s"],
+                    "sdo_transfers": f["cia402_sdo_transfers"], "max_error_deg_cia402": r["max_error_deg"],
+                    "max_error_deg_v1": v1["max_error_deg"], "rms_error_deg_cia402": r["rms_error_deg"],
+                    "rms_error_deg_v1": v1["rms_error_deg"], "deadline_overruns_cia402": f["deadline_overruns"],
+                    "deadline_overruns_v1": fv1["deadline_overruns"], "target_steps_checked": n,
+                    "target_invariant_violations": bad, "cycles": f["cycles"],
+                    "bus_load_measured": json.loads(load_m.stdout) if load_m.returncode == 0 else None})
 
 
 class Runner:
@@ -279,7 +284,7 @@ def faults(a):
           len(emcy_t) == 1 and len(ack_t) >= 1 and reset_t and emcy_t[0] < ack_t[0] < reset_t[0],
           "EMCY %s, acknowledge %s, first reset %s" % (emcy_t[:1], ack_t[:1], reset_t[:1]))
     check("emcy: one fault reset only, and tracking again after it",
-          bus["cia402_fault_resets"] == 1 and f["acknowledges"] == 1 and f["final_state"] in ("startup", "tracking"),
+          bus["cia402_fault_resets"] == 1 and f["acknowledges"] == 1 and tracked_after_fault(d),
           "resets %d, acknowledges %d, final %s" % (bus["cia402_fault_resets"], f["acknowledges"], f["final_state"]))
     # 2. drive 1's heartbeat stops at 3 s (its PDOs go on)
     d, _ = r.run("heartbeat-lost", 6, ["--heartbeat-stop", "1:3"], expect_ok=False)
@@ -299,6 +304,7 @@ def faults(a):
         delay = t_first_frame + t_fault - last_hb
         check("heartbeat-lost: fault within 60 ms (+ 2 cycles) of the drive's last heartbeat", 0.040 <= delay <= 0.060 + 2 * T + 0.002,
               "%.1f ms" % (delay * 1e3))
+        figures["heartbeat_lost_fault_ms"] = round(delay * 1e3, 1)
     else:
         check("heartbeat-lost: the fault and the last heartbeat are in the logs", False, "%s %s" % (last_hb, t_fault))
     del t_first_sync
@@ -317,9 +323,11 @@ def faults(a):
     check("master-lost: on the bus, every drive's EMCY 0x8130 (heartbeat error) 60 ms after the master's last heartbeat",
           sorted(hb_emcy) == NODES and not late,
           "EMCY from nodes %s at +%s ms" % (sorted(hb_emcy), [round((hb_emcy[k] - last_mhb) * 1e3, 1) for k in sorted(hb_emcy)]))
-    check("master-lost: no PDO and no SYNC after the master's end",
-          not [1 for t, i, data in fr if t > last_sync and (0x201 <= i <= 0x206 or 0x181 <= i <= 0x186)],
-          "last SYNC at %.3f" % last_sync)
+    figures["master_lost_emcy_ms"] = [round((hb_emcy[k] - last_mhb) * 1e3, 1) for k in sorted(hb_emcy)]
+    rpdo_after = [1 for t, i, data in fr if t > last_sync and 0x201 <= i <= 0x206]
+    tpdo_after = [1 for t, i, data in fr if t > last_sync and 0x181 <= i <= 0x186]
+    check("master-lost: after the master's last SYNC no RPDO, and only the six TPDOs answering it",
+          not rpdo_after and len(tpdo_after) <= 6, "%d RPDOs, %d TPDOs after it" % (len(rpdo_after), len(tpdo_after)))
     tshark_check("master-lost", d)
     # 4. an SDO abort at configuration: node 3 refuses 0x60C2
     d, rc = r.run("sdo-abort", 4, ["--sdo-abort", "3:60C2"], expect_ok=False)
@@ -341,6 +349,7 @@ def faults(a):
     t_fault = first_fault_time(d, 11)
     check("stuck: within the enable bound (bring-up + 0.5 s)", t_fault is not None and t_fault <= 1.5,
           "%s s" % t_fault)
+    figures["stuck_fault_s"] = round(t_fault, 3) if t_fault is not None else None
     tshark_check("stuck", d)
     # 6. drive 6 power-cycles at 3 s; the acknowledge at about 5 s brings the bus up again
     d, _ = r.run("reboot", 9, ["--reboot-drive", "6:3"], inject="sleep 2; " + ACK, inject_after=3)
@@ -352,10 +361,18 @@ def faults(a):
           len(boots) >= 3 and len(resets) == 2 and boots[1] < resets[1],
           "boot-ups of node 6 at %s, resets at %s" % (boots, resets))
     check("reboot: the follower stopped, then brought the bus up again and tracked",
-          f["fault_count"] == 1 and f["acknowledges"] == 1 and f["cia402_bringups"] == 2 and
-          f["final_state"] in ("startup", "tracking"),
+          f["fault_count"] == 1 and f["acknowledges"] == 1 and f["cia402_bringups"] == 2 and tracked_after_fault(d),
           "faults %d (%s), acknowledges %d, bring-ups %d, final %s" % (
               f["fault_count"], f["last_fault"], f["acknowledges"], f["cia402_bringups"], f["final_state"]))
+
+
+def tracked_after_fault(d):
+    """True if the follower tracked again after its last cycle in fault (follower-cycles.csv)."""
+    import csv
+    with open(os.path.join(d, "follower-cycles.csv")) as f:
+        states = [int(r["state"]) for r in csv.DictReader(f) if not r["cycle"].startswith("#")]
+    last_fault = max((i for i, st in enumerate(states) if st == 4), default=None)
+    return last_fault is not None and 1 in states[last_fault:]
 
 
 def first_fault_time(d, code):
@@ -385,7 +402,11 @@ def main():
     else:
         faults(a)
     failed = results.count(False)
-    print("%d passed, %d failed" % (len(results) - failed, failed))
+    checks = "%d passed, %d failed" % (len(results) - failed, failed)
+    print(checks)
+    work = a.work if a.mode == "faults" else os.path.dirname(os.path.abspath(a.cia402))
+    with open(os.path.join(work, "summary.json"), "w") as out:
+        json.dump({"mode": a.mode, "checks": checks, "figures": figures}, out, indent=1)
     return 1 if failed or not results else 0
 
 

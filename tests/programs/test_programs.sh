@@ -134,6 +134,24 @@ for sim in camtrack-simulate camtrack-bus-sim; do
       eval '((RC == 2)) && has nosuch "$ERR" && has scenario "$ERR" && empty "$OUT"'
   fi
 done
+if [ -x "$BIN/camtrack-bus-sim" ]; then
+  run "$BIN/camtrack-bus-sim" --emcy-drive 4:3
+  check "camtrack-bus-sim --emcy-drive without --profile cia402: exit 2, message naming the profile" \
+    eval '((RC == 2)) && has "--profile cia402" "$ERR" && empty "$OUT"'
+  printf '# a cia402 fault plan\nemcy-drive = 9:3\n' >"$SCRATCH/plan.txt"
+  run "$BIN/camtrack-bus-sim" --profile cia402 --faults "$SCRATCH/plan.txt"
+  check "camtrack-bus-sim --faults FILE with emcy-drive = 9:3: exit 2, message naming --emcy-drive and 1..6" \
+    eval '((RC == 2)) && has "--emcy-drive" "$ERR" && has "1..6" "$ERR" && empty "$OUT"'
+  run "$BIN/camtrack-bus-sim" --profile canopen
+  check "camtrack-bus-sim --profile canopen: refused, message naming --profile" \
+    eval 'refused && has "--profile" "$ERR" && empty "$OUT"'
+fi
+if [ -x "$BIN/camtrack-follower" ]; then
+  printf 'can:\n  ids:\n    leader_b: 0x203\n' >"$SCRATCH/collide.yaml"
+  run "$BIN/camtrack-follower" --profile cia402 --config "$SCRATCH/collide.yaml" --duration 1
+  check "camtrack-follower --profile cia402 with LEADER_B on node 3's RPDO1: exit 2, naming both" \
+    eval '((RC == 2)) && has "LEADER_B 0x203 is RPDO1 of node 3" "$ERR" && empty "$OUT"'
+fi
 if [ -x "$BIN/camtrack-simulate" ]; then
   run "$BIN/camtrack-simulate" --list
   check "camtrack-simulate --list: exit 0, lists the tracking scenario" eval '((RC == 0)) && has tracking "$OUT"'
