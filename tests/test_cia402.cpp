@@ -354,3 +354,128 @@ TEST_CASE("cia402: a stop request ramps to rest and the targets stay continuous 
     CHECK(r.peers.cia402()->stats().refused_targets == 0u);
     for (const std::string& n : r.peers.violation_notes()) std::printf("violation: %s\n", n.c_str());
 }
+
+TEST_CASE("cia402: statusword bit 13 (the drive's own following error window) stops the arm", "[cia402]") {
+    FollowerConfig c = cia402_config();
+    c.canopen.following_error_window_rad = 0.0005;  // tighter than the servo lag while tracking
+    c.watchdog.following_error_rad = 1.0;           // the follower's own comparison out of the way
+    Rig r(cia402_peers("tracking"), c);
+    FaultWatch w;
+    w.attach(r, FaultCode::FollowingError);
+    r.run(1500);
+    CHECK(r.follower.fault() == FaultCode::FollowingError);
+    CHECK(w.at > 0);
+    CHECK(r.peers.stats().invariant_violations == 0u);
+    // and with the default window (0.1 rad) no drive raises it (the tracking test: no fault in 30 s)
+}
+
+namespace {
+
+/// One emulated drive set on a loopback bus, talked to directly.
+struct Bench {
+    hal::ManualClock clock;
+    hal::LoopbackBus us{&clock}, drives{&clock};
+    sim::Cia402Drives d;
+    double t = 0;
+    static sim::Cia402Options options() {
+        sim::Cia402Options o;
+        REQUIRE(build_model(kr16_spec(), o.model) == ModelError::Ok);
+        return o;
+    }
+    Bench() : d(options()) {
+        REQUIRE(us.connect(drives));
+        step(0.05);  // power-on: boot-up messages
+    }
+    void step(double dt) {
+        t += dt;
+        d.poll(t, drives);
+        hal::CanFrame f;
+        while (drives.receive(f) == hal::IoResult::Ok) d.on_frame(f, t, drives);
+    }
+    void send(const hal::CanFrame& f) {
+        REQUIRE(us.send(f) == hal::IoResult::Ok);
+        step(0.001);
+    }
+    /// The SDO reply to a request, decoded by the master's codec.
+    canopen::SdoReply sdo(const hal::CanFrame& req) {
+        send(req);
+        hal::CanFrame f;
+        canopen::SdoReply r;
+        bool got = false;
+        while (us.receive(f) == hal::IoResult::Ok)
+            if (f.id == 0x581u) got = canopen::decode_sdo_reply(f, r);
+        REQUIRE(got);
+        return r;
+    }
+    int count(std::uint32_t id) {
+        hal::CanFrame f;
+        int n = 0;
+        while (us.receive(f) == hal::IoResult::Ok) n += f.id == id;
+        return n;
+    }
+};
+
+}  // namespace
+
+TEST_CASE("cia402 emulator: the SDO server's abort codes, identity, and PDOs only when operational", "[cia402]") {
+    Bench b;
+    CHECK(b.count(0x701) == 1);  // node 1's boot-up message after power-on
+    hal::CanFrame f;
+    auto upload = [&](std::uint16_t index, std::uint8_t sub) {
+        REQUIRE(canopen::encode_sdo_upload(1, index, sub, f));
+        return b.sdo(f);
+    };
+    auto download = [&](std::uint16_t index, std::uint8_t sub, std::uint32_t v, std::uint8_t size) {
+        REQUIRE(canopen::encode_sdo_download(1, index, sub, v, size, f));
+        return b.sdo(f);
+    };
+    canopen::SdoReply r = upload(0x1000, 0);
+    CHECK(r.kind == canopen::SdoReplyKind::UploadDone);
+    CHECK((r.value & 0xFFFFu) == 402u);
+    r = upload(0x1018, 0);
+    CHECK(r.value == 4u);  // identity: vendor, product, revision, serial
+    for (std::uint8_t s = 1; s <= 4; ++s) CHECK(upload(0x1018, s).kind == canopen::SdoReplyKind::UploadDone);
+    CHECK(upload(0x1018, 5).abort_code == canopen::abort_code::kNoSubIndex);
+    CHECK(upload(0x2000, 0).abort_code == canopen::abort_code::kNoObject);
+    CHECK(download(0x6041, 0, 0x0F, 2).abort_code == canopen::abort_code::kReadOnly);
+    CHECK(download(0x6060, 0, 8, 2).abort_code == canopen::abort_code::kLengthMismatch);
+    CHECK(download(0x6060, 0, 99, 1).abort_code == canopen::abort_code::kValueRange);
+    CHECK(download(0x6060, 0, 8, 1).kind == canopen::SdoReplyKind::DownloadDone);
+    CHECK(upload(0x6060, 0).value == 8u);
+    // mapping while the PDO is valid is refused; an object that cannot be mapped too
+    CHECK(download(0x1600, 1, 0x60400010, 4).abort_code == canopen::abort_code::kDeviceState);
+    CHECK(download(0x1400, 1, 0x80000201, 4).kind == canopen::SdoReplyKind::DownloadDone);
+    CHECK(download(0x1600, 1, 0x60410010, 4).abort_code == canopen::abort_code::kCannotMap);  // statusword in an RPDO
+    // PDOs only when operational: pre-operational, a SYNC brings no TPDO
+    CHECK(b.d.nmt(0) == canopen::NmtState::PreOperational);
+    canopen::encode_sync(f);
+    b.send(f);
+    CHECK(b.count(0x181) == 0);
+    REQUIRE(download(0x1A00, 0, 0, 1).abort_code == canopen::abort_code::kDeviceState);  // TPDO still valid
+    REQUIRE(download(0x1800, 1, 0x80000181, 4).kind == canopen::SdoReplyKind::DownloadDone);
+    REQUIRE(download(0x1A00, 0, 0, 1).kind == canopen::SdoReplyKind::DownloadDone);
+    REQUIRE(download(0x1A00, 1, 0x60410010, 4).kind == canopen::SdoReplyKind::DownloadDone);
+    REQUIRE(download(0x1A00, 0, 1, 1).kind == canopen::SdoReplyKind::DownloadDone);
+    REQUIRE(download(0x1800, 2, 1, 1).kind == canopen::SdoReplyKind::DownloadDone);
+    REQUIRE(download(0x1800, 1, 0x181, 4).kind == canopen::SdoReplyKind::DownloadDone);
+    canopen::encode_sync(f);
+    b.send(f);
+    CHECK(b.count(0x181) == 0);  // still pre-operational
+    REQUIRE(canopen::encode_nmt(canopen::NmtCommand::Start, 1, f));
+    b.send(f);
+    CHECK(b.d.nmt(0) == canopen::NmtState::Operational);
+    canopen::encode_sync(f);
+    b.send(f);
+    CHECK(b.count(0x181) == 1);  // operational: one TPDO per SYNC, mapped as written (the statusword)
+    REQUIRE(canopen::encode_nmt(canopen::NmtCommand::Stop, 0, f));
+    b.send(f);
+    canopen::encode_sync(f);
+    b.send(f);
+    CHECK(b.count(0x181) == 0);  // stopped
+    // reset communication: boot-up again, the communication objects back to their defaults
+    REQUIRE(canopen::encode_nmt(canopen::NmtCommand::ResetCommunication, 0, f));
+    b.send(f);
+    CHECK(b.count(0x701) == 1);
+    CHECK(upload(0x1A00, 0).value == 0u);
+    CHECK(upload(0x6060, 0).value == 8u);  // an application object keeps its value
+}
