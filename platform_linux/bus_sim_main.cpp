@@ -314,10 +314,10 @@ int main(int argc, char** argv) {
     if (cia402) {
         filters.push_back({canopen::kIdNmt, 0x7FF});
         filters.push_back({canopen::kIdSync, 0x7FF});
-        filters.push_back({canopen::kIdHeartbeat + cfg.follower.canopen.master_node, 0x7FF});
+        filters.push_back({static_cast<std::uint32_t>(canopen::kIdHeartbeat + cfg.follower.canopen.master_node), 0x7FF});
         for (int i = 0; i < kJoints; ++i) {
-            filters.push_back({canopen::kIdRpdo1 + po.node[i], 0x7FF});
-            filters.push_back({canopen::kIdSdoRx + po.node[i], 0x7FF});
+            filters.push_back({static_cast<std::uint32_t>(canopen::kIdRpdo1 + po.node[i]), 0x7FF});
+            filters.push_back({static_cast<std::uint32_t>(canopen::kIdSdoRx + po.node[i]), 0x7FF});
         }
         filters.push_back({po.ids.ctrl_status, 0x7FF});
     } else {

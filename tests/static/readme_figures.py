@@ -5,8 +5,9 @@
   readme_figures.py SOURCE_DIR
 
 Checked: the simulation table (docs/results/{ff,paper,compared,stereographic}),
-the board fault table and its number of checks (docs/results/board/faults.json)
-and the endurance row (docs/results/board/endurance.json).  Each figure is
+the board fault table and its number of checks (docs/results/board/faults.json),
+the endurance row (docs/results/board/endurance.json) and the two CiA 402 rows
+(docs/results/board/cia402.json).  Each figure is
 formatted from the JSON as the README prints it and must appear in its row.
 Prints 'N passed, M failed'.
 """
@@ -85,6 +86,28 @@ def main():
                  "%d drive-timeout cycles" % e["drive_timeout_cycles"],
                  "median %.0f us" % e["sync_to_feedback_us"]["median"], "max %.0f us" % e["sync_to_feedback_us"]["max"]):
         check("README 'endurance': %s" % text, r is not None and text in r, "row %r" % r)
+    co = load("board/cia402.json")
+    tf, ff = co["tracking"]["figures"], co["faults"]["figures"]
+    for what, text in (("bring-up", "bring-up %.3f s" % tf["bringup_s"]),
+                       ("SDO transfers", "{:,} SDO transfers".format(tf["sdo_transfers"])),
+                       ("max error", "max view error %.4f deg" % tf["max_error_deg_cia402"]),
+                       ("v1 max error", "v1 from the same build: %.4f deg" % tf["max_error_deg_v1"]),
+                       ("overruns", "%d deadline overruns" % tf["deadline_overruns_cia402"]),
+                       ("steps checked", "{:,} target steps".format(tf["target_steps_checked"])),
+                       ("violations", "%d violations" % tf["target_invariant_violations"]),
+                       ("bus load max", "max %.1f %%" % (100 * tf["bus_load_measured"]["load_max"])),
+                       ("bus load median", "median %.1f %%" % (
+                           100 * tf["bus_load_measured"]["bits_per_cycle_median"] / 4000.0))):
+        figure(what, "CiA 402 profile, bring-up", text)
+    check("docs/results/board/cia402.json: every check passed",
+          co["tracking"]["checks"].endswith(", 0 failed") and co["faults"]["checks"].endswith(", 0 failed"),
+          "%s / %s" % (co["tracking"]["checks"], co["faults"]["checks"]))
+    for what, text in (("checks", "%s checks" % co["faults"]["checks"].split()[0]),
+                       ("heartbeat bound", "fault %.1f ms after" % ff["heartbeat_lost_fault_ms"]),
+                       ("EMCY 0x8130", "0x8130 %.1f to %.1f ms after" % (min(ff["master_lost_emcy_ms"]),
+                                                                        max(ff["master_lost_emcy_ms"]))),
+                       ("stuck", "Stuck drive refused after %.2f s" % ff["stuck_fault_s"])):
+        figure(what, "CiA 402 faults", text)
     failed = results.count(False)
     print("%d passed, %d failed" % (len(results) - failed, failed))
     return 1 if failed else 0
