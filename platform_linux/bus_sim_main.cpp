@@ -121,6 +121,8 @@ int main(int argc, char** argv) {
     gc->add_option("--stuck-drive", stuck_drive, "N: drive N stays in switch on disabled (remote bit clear)")->check(CLI::Range(1, 6));
     gc->add_option("--reboot-drive", reboot_drive, "N:AT: drive N power-cycles at AT s");
     gc->add_option("--silent-node", silent_node, "N: drive N never boots and never answers")->check(CLI::Range(1, 6));
+    std::string tpdo_stop;
+    gc->add_option("--tpdo-stop", tpdo_stop, "N:AT: drive N's TPDO stops at AT s (its heartbeat goes on)");
     // a fault plan file contributes its lines as options, parsed together with the command line
     std::vector<std::string> args(argv + 1, argv + argc);
     for (std::size_t i = 0; i + 1 < args.size(); ++i) {
@@ -242,6 +244,9 @@ int main(int argc, char** argv) {
                 cf.sdo_abort_code = x;
             }
         }
+        if (!tpdo_stop.empty() && (!drive_arg(tpdo_stop, "--tpdo-stop", cf.tpdo_stop_drive, rest) ||
+                                   rest.size() != 1 || !time_arg(rest[0], "--tpdo-stop", cf.tpdo_stop_at_s)))
+            return 2;
         cf.stuck_drive = stuck_drive - 1;
         cf.silent_drive = silent_node - 1;
     }
@@ -452,6 +457,7 @@ int main(int argc, char** argv) {
             {"cia402_sync_watchdog_stops", u(cs.sync_watchdog_stops)},
             {"cia402_master_lost_stops", u(cs.master_lost_stops)},
             {"cia402_fault_resets", u(cs.fault_resets)},
+            {"cia402_quick_stop_resumed", u(cs.quick_stop_resumed)},
             {"cia402_rejected_frames", u(cs.rejected_frames)},
             {"cia402_injected", u(cs.injected)},
             {"cia402_events", sim::json_string(d->events())},

@@ -65,7 +65,7 @@ TEST_CASE("cia402: bring-up from power-on to operation enabled on all six in und
                 "%.3f s from reset communication\n",
                 d.all_enabled_s(), m.counters().sdo_transfers, static_cast<double>(m.bringup_ns()) * 1e-9);
     CHECK(d.all_enabled_s() < 1.0);
-    CHECK(m.counters().sdo_transfers == 6u * 37u);  // 20 writes + 16 read-backs + the device type, per drive
+    CHECK(m.counters().sdo_transfers == 6u * 40u);  // 21 writes + 18 read-backs + the device type, per drive
     CHECK(m.counters().sdo_retries == 0u);
     for (int i = 0; i < kJoints; ++i) {
         CHECK(d.power(i) == canopen::PowerState::OperationEnabled);
@@ -235,6 +235,8 @@ TEST_CASE("cia402: an EMCY from a drive stops the arm and is latched, only the a
     CHECK(r.peers.cia402()->stats().fault_resets == 1u);
     CHECK(r.follower.state() == ControllerState::Tracking);
     CHECK(r.follower.acknowledges() == 1u);
+    CHECK(r.peers.stats().invariant_violations == 0u);  // re-enabled without a jump
+    CHECK(r.peers.cia402()->stats().refused_targets == 0u);
 }
 
 TEST_CASE("cia402: a drive's heartbeat lost is a fault within its bound", "[cia402]") {
@@ -281,7 +283,8 @@ TEST_CASE("cia402: the controller dies: the drives stop on their SYNC watchdog, 
     r.stall(100);  // no cycle runs: no SYNC, no PDO, no heartbeat
     const sim::Cia402Drives& d = *r.peers.cia402();
     CHECK(d.stats().sync_watchdog_stops == 6u);
-    for (int i = 0; i < kJoints; ++i) CHECK(d.power(i) == canopen::PowerState::QuickStopActive);
+    // quick stop option 2 (written at bring-up): stopped, then switch on disabled
+    for (int i = 0; i < kJoints; ++i) CHECK(d.power(i) == canopen::PowerState::SwitchOnDisabled);
     CHECK(d.stats().emcy == 6u);  // the heartbeat consumer's 0x8130, once each
 }
 
@@ -304,9 +307,12 @@ TEST_CASE("cia402: a drive rebooting mid-run is a fault, the acknowledge brings 
     CHECK(r.peers.stats().invariant_violations == 0u);
     r.send_operator();
     r.run(500);
+    INFO("last fault " << to_string(r.follower.last_fault()) << ", " << master_text(r.follower));
     CHECK(r.follower.state() == ControllerState::Tracking);
     CHECK(r.follower.master().counters().bringups == 2u);
     CHECK(r.follower.fault_count() == 1u);
+    CHECK(r.peers.stats().invariant_violations == 0u);  // the second bring-up enabled without a jump
+    CHECK(r.peers.cia402()->stats().refused_targets == 0u);
 }
 
 TEST_CASE("cia402: configure() refuses camtrack identifiers in a node's predefined connection set, naming both",
@@ -478,4 +484,108 @@ TEST_CASE("cia402 emulator: the SDO server's abort codes, identity, and PDOs onl
     CHECK(b.count(0x701) == 1);
     CHECK(upload(0x1A00, 0).value == 0u);
     CHECK(upload(0x6060, 0).value == 8u);  // an application object keeps its value
+}
+
+TEST_CASE("cia402: after a stall the drives stay stopped: no enable from a stale statusword (transition 16)", "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    r.run(1000);
+    REQUIRE(r.follower.state() == ControllerState::Tracking);
+    r.stall(3);  // 12 ms: every drive quick-stops on its SYNC watchdog
+    r.run(200);
+    const sim::Cia402Drives& d = *r.peers.cia402();
+    CHECK(d.stats().sync_watchdog_stops == 6u);
+    CHECK(d.stats().quick_stop_resumed == 0u);
+    for (int i = 0; i < kJoints; ++i) CHECK(d.power(i) != canopen::PowerState::OperationEnabled);
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.follower.fault() == FaultCode::DriveDisabled);
+    CHECK(r.peers.stats().invariant_violations == 0u);
+    for (const std::string& n : r.peers.violation_notes()) std::printf("violation: %s\n", n.c_str());
+}
+
+TEST_CASE("cia402: bring-up sets quick stop option 2 on every drive (they power on with 6, which may resume)",
+          "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    for (int i = 0; i < kJoints; ++i) CHECK(r.peers.cia402()->quick_stop_option(i) == 6);
+    r.run(250);
+    REQUIRE(r.follower.master().running());
+    for (int i = 0; i < kJoints; ++i) CHECK(r.peers.cia402()->quick_stop_option(i) == 2);
+}
+
+TEST_CASE("cia402: a malformed EMCY is latched as an emergency", "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    r.before_cycle = [&](long k, std::uint64_t) {
+        if (k != 1000) return;
+        hal::CanFrame f;
+        f.id = 0x084;  // node 4's EMCY, 5 bytes
+        f.len = 5;
+        f.data[0] = 0x10;
+        f.data[1] = 0x23;
+        REQUIRE(r.pbus.send(f) == hal::IoResult::Ok);
+    };
+    r.run(1300);
+    CHECK(r.follower.fault() == FaultCode::DriveEmergency);
+    CHECK(r.follower.master().fault().emcy_malformed);
+    CHECK(master_text(r.follower).find("malformed") != std::string::npos);
+    CHECK(r.follower.state() == ControllerState::Fault);
+}
+
+TEST_CASE("cia402: watchdog.auto_recovery is refused with the cia402 profile", "[cia402]") {
+    RobotModel m;
+    REQUIRE(build_model(kr16_spec(), m) == ModelError::Ok);
+    Follower f;
+    FollowerConfig c = cia402_config();
+    c.watchdog.auto_recovery = true;
+    CHECK(f.configure(m, c) == ConfigError::AutoRecovery);
+}
+
+TEST_CASE("cia402: an acknowledge refused while another fault holds keeps the EMCY latched", "[cia402]") {
+    sim::Cia402Faults f;
+    f.emcy_drive = 3;
+    f.emcy_at_s = 4.0;
+    f.tpdo_stop_drive = 1;  // node 2's TPDO stops: a feedback timeout holds
+    f.tpdo_stop_at_s = 4.5;
+    Rig r(cia402_peers("tracking", f), cia402_config());
+    r.run(1500);
+    REQUIRE(r.follower.state() == ControllerState::Fault);
+    REQUIRE(r.follower.master().fault().kind == canopen::MasterFault::Emcy);
+    const auto refused = r.follower.rejects().operator_refused;
+    r.send_operator();
+    r.run(100);
+    CHECK(r.follower.rejects().operator_refused == refused + 1);
+    CHECK(r.follower.master().fault().kind == canopen::MasterFault::Emcy);  // still latched
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.peers.cia402()->stats().fault_resets == 0u);
+}
+
+TEST_CASE("cia402: a drive that stops by itself during start-up is a fault, not walked up again", "[cia402]") {
+    sim::PeerOptions po = cia402_peers("tracking");
+    po.faults.leader_stop_from_s = 0.0;  // no leader: the follower stays in start-up, drives enabled
+    po.faults.leader_stop_to_s = 100.0;
+    Rig r(po, cia402_config());
+    r.run(300);
+    REQUIRE(r.follower.state() == ControllerState::Startup);
+    REQUIRE(r.peers.cia402()->power(0) == canopen::PowerState::OperationEnabled);
+    r.stall(3);  // the drives stop on their SYNC watchdog
+    r.run(300);
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.follower.fault() == FaultCode::DriveDisabled);
+    for (int i = 0; i < kJoints; ++i) CHECK(r.peers.cia402()->power(i) != canopen::PowerState::OperationEnabled);
+}
+
+TEST_CASE("cia402: a drive that leaves NMT operational is a fault", "[cia402]") {
+    Rig r(cia402_peers("tracking"), cia402_config());
+    r.after_cycle = [&](long k) {
+        if (k != 1000) return;
+        hal::CanFrame f;  // another master's (or a tool's) NMT enter pre-operational to node 2
+        REQUIRE(canopen::encode_nmt(canopen::NmtCommand::EnterPreOperational, 2, f));
+        r.peers.on_frame(f, static_cast<double>(k) * r.T, r.pbus);
+    };
+    r.run(1200);
+    CHECK(r.follower.state() == ControllerState::Fault);
+    // its TPDO stops at once (feedback timeout, 2 cycles) and its heartbeat says
+    // pre-operational (within 20 ms): whichever the follower sees first
+    CHECK((r.follower.fault() == FaultCode::DriveTimeout || r.follower.fault() == FaultCode::DriveLost));
+    CHECK(r.follower.master().fault().kind == canopen::MasterFault::NmtState);
+    CHECK(r.follower.master().fault().node == 2);
+    CHECK(r.peers.stats().invariant_violations == 0u);
 }

@@ -174,6 +174,10 @@ void describe(const FaultInfo& f, char* out, unsigned n) {
             t.put(to_string(static_cast<NmtState>(f.nmt_state)));
             break;
         case MasterFault::Emcy:
+            if (f.emcy_malformed) {
+                t.put(" (malformed: not 8 bytes)");
+                break;
+            }
             t.put(", error code ");
             t.hex(f.emcy_code, 4);
             t.put(", error register ");
@@ -225,6 +229,10 @@ void Master::build_steps(int i) {
         {0x1A00, 0, 1, false, 2},
         {0x1800, 1, 4, false, tpdo},
         {0x6065, 0, 4, false, fe_window},
+        // quick stop option code 2: stop on the quick stop ramp, then switch on
+        // disabled; never 5..8, which keep the drive in quick stop active, from
+        // where an enable operation (transition 16) would start it again
+        {0x605A, 0, 2, false, 2},
         {0x6060, 0, 1, true, 8},
         {0x60C2, 1, 1, true, period},
         {0x60C2, 2, 1, true, static_cast<std::uint8_t>(exponent)},
@@ -241,6 +249,8 @@ void Master::build_steps(int i) {
         {0x1A00, 1, 4, true, 0x60410010},
         {0x1A00, 2, 4, true, 0x60640020},
         {0x6065, 0, 4, true, fe_window},
+        {0x605A, 0, 2, true, 2},
+        {0x6061, 0, 1, true, 8},  // modes of operation display: the drive is in CSP
     };
     constexpr int n = static_cast<int>(sizeof s / sizeof s[0]);
     static_assert(n <= kMaxSteps, "kMaxSteps too small");
@@ -259,6 +269,7 @@ void Master::start() {
     ++counters_.bringups;
     for (int i = 0; i < kJoints; ++i) {
         booted_[i] = false;
+        answered_[i] = false;
         reset_on_ack_[i] = false;
         client_[i] = Client{};
         view_[i] = DriveView{};
@@ -316,7 +327,15 @@ bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
         case kIdSdoRx: ++counters_.own_frames; return true;
         case kIdEmcyBase: {
             Emcy e;
-            if (!decode_emcy(f, e)) return true;  // a malformed EMCY of our node: not used
+            if (!decode_emcy(f, e)) {
+                // an EMCY of our node we cannot read is still an emergency: latched
+                ++counters_.emcy;
+                if (fault_.kind == MasterFault::None) {
+                    fail(MasterFault::Emcy, i);
+                    fault_.emcy_malformed = true;
+                }
+                return true;
+            }
             last_emcy_ = e;
             if (e.error_code == 0) {
                 ++counters_.emcy_reset;
@@ -342,6 +361,7 @@ bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
             }
             v.seen = true;
             v.fresh = true;
+            answered_[i] = true;
             v.statusword = w;
             v.actual = a;
             v.rx_ns = rx;
@@ -406,7 +426,11 @@ void Master::sdo_reply(int i, const SdoReply& r) {
     if (s.read) {
         const std::uint32_t mask = s.size >= 4 ? 0xFFFFFFFFu : (1u << (8 * s.size)) - 1u;
         const bool device_type = s.index == 0x1000;
-        const std::uint32_t got = device_type ? (r.value & 0xFFFFu) : (r.value & mask);
+        // a PDO COB-ID is compared on its valid bit and identifier (a drive may
+        // report bit 30, "no RTR allowed", or bit 29 set)
+        const bool cob_id = (s.index == 0x1400 || s.index == 0x1800) && s.sub == 1;
+        const std::uint32_t m = device_type ? 0xFFFFu : cob_id ? 0x800007FFu : mask;
+        const std::uint32_t got = r.value & m;
         if (got != s.value) {
             fail(device_type ? MasterFault::NotCia402 : MasterFault::SdoReadback, i);
             set_object();
@@ -504,7 +528,9 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
     hal::CanFrame f;
     for (int i = 0; i < kJoints; ++i) {
         const DriveView& v = view_[i];
-        const PowerState ps = v.seen ? power_state(v.statusword) : PowerState::Unknown;
+        // the statusword counts only if it answers the last SYNC: after a stall
+        // (or a lost TPDO) the drive may have stopped on its own meanwhile
+        const PowerState ps = v.seen && answered_[i] ? power_state(v.statusword) : PowerState::Unknown;
         const bool enabled = ps == PowerState::OperationEnabled;
         all_enabled = all_enabled && enabled;
         std::uint16_t cw = cw::kDisableVoltage;
@@ -530,9 +556,10 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
                 reset_on_ack_[i] = false;
             }
         }
-        // a drive that does not follow its target yet holds where it is
-        const std::int32_t target = enabled || !v.seen ? targets[i] : v.actual;
-        if (encode_rpdo_csp(c_.drives[i].node, cw, target, f)) send(bus, f);
+        // the target is the follower's (for a drive that does not follow, the
+        // last position the follower accepted from it), never a TPDO it refused
+        if (encode_rpdo_csp(c_.drives[i].node, cw, targets[i], f)) send(bus, f);
+        answered_[i] = false;  // this cycle's SYNC is next: it needs its own answer
     }
     if (all_enabled && enabled_ns_ == 0) enabled_ns_ = t_ns;  // (the first time in this bring-up)
     encode_sync(f);

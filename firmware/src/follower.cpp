@@ -54,6 +54,8 @@ const char* to_string(ConfigError e) {
         case ConfigError::Quantum: return "increment quantum must equal the protocol's 2e-6 rad";
         case ConfigError::Canopen: return "CANopen configuration refused";
         case ConfigError::IdCollision: return "a camtrack frame's identifier collides with a CANopen node's";
+        case ConfigError::AutoRecovery:
+            return "watchdog.auto_recovery is not available with the cia402 profile: its faults need the operator's acknowledge";
     }
     return "unknown";
 }
@@ -140,6 +142,7 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
         }
         collision_ = IdCollision{};
         if (find_collision(c.ids, c.canopen, collision_)) return ConfigError::IdCollision;
+        if (c.watchdog.auto_recovery) return ConfigError::AutoRecovery;  // CANopen faults need the operator
     } else if (c.profile != BusProfile::CamtrackV1) {
         return ConfigError::Ids;
     }
@@ -187,7 +190,10 @@ void Follower::raise_fault(FaultCode f) {
 void Follower::enter(ControllerState s, FaultCode f) {
     if (s != state_) ++state_changes_;
     state_ = s;
-    if (s == ControllerState::Startup) fault_ = FaultCode::None;
+    if (s == ControllerState::Startup) {
+        fault_ = FaultCode::None;
+        for (bool& e : enabled_in_startup_) e = false;
+    }
     else if (f != FaultCode::None) raise_fault(f);
     healthy_cycles_ = 0;
     ack_wait_ = 0;
@@ -412,7 +418,7 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     // the operator's commands of this cycle: taken now, so that none is left over
     // to act later (e.g. after a bus-off)
     const bool op_stop = op_stop_received_;
-    const bool ack = ack_received_;
+    bool ack = ack_received_;
     op_stop_received_ = ack_received_ = false;
     fault_reset_ = false;
     if (ack && (state_ != ControllerState::Fault || off || down)) ++rejects_.operator_ignored;
@@ -426,13 +432,23 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
         healthy_cycles_ = 0;
         return;
     }
-    // cia402: a latched CANopen fault is cleared by the acknowledge; one that
-    // left the drives unconfigured (reboot, lost, bring-up) restarts bring-up
+    // cia402: a latched CANopen fault is cleared only by an acknowledge the
+    // follower accepts.  One that left the drives unconfigured or unaccounted
+    // for (reboot, lost, bring-up) restarts the whole bring-up, which is then
+    // its health check (a drive still missing fails it, named); an EMCY is
+    // cleared only when nothing else holds but the drive's own fault (reset next)
     if (cia402() && ack && state_ == ControllerState::Fault && master_fault() != FaultCode::None) {
-        if (master_.acknowledge()) {
+        const bool emcy = master_.fault().kind == canopen::MasterFault::Emcy;
+        if (overrun || (emcy && (timeout || following))) {
+            ++rejects_.operator_refused;  // another fault condition still holds: the latch stays
+            ack = false;
+        } else if (master_.acknowledge()) {
             ++acknowledges_;
             estimator_.reset();
-            for (int i = 0; i < kJoints; ++i) fb_seen_[i] = false;
+            for (int i = 0; i < kJoints; ++i) {
+                fb_seen_[i] = false;  // the bring-up starts afresh: no status or position from before it
+                drive_status_[i] = proto::DriveStatus::Disabled;
+            }
             enter(ControllerState::Startup);
             return;
         }
@@ -458,6 +474,18 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
                 mcode != FaultCode::None) {
                 enter(ControllerState::Fault, drive_code);
                 return;
+            }
+            if (cia402()) {
+                // a drive that was enabled in this start-up and left it (stopped by
+                // itself) is not walked up again without the operator
+                for (int i = 0; i < kJoints; ++i) {
+                    if (!fb_seen_[i] || fb_missing_[i] != 0) continue;  // only a status that answers this cycle
+                    if (drive_status_[i] == proto::DriveStatus::Enabled) enabled_in_startup_[i] = true;
+                    else if (enabled_in_startup_[i]) {
+                        enter(ControllerState::Fault, FaultCode::DriveDisabled);
+                        return;
+                    }
+                }
             }
             bool ready = !leader_stale && estimator_.count() > 0 && drives_expected;
             for (int i = 0; i < kJoints; ++i)

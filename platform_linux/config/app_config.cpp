@@ -795,6 +795,7 @@ void validate(Ctx& c, const AppConfig& cfg, bool accel_given) {
             case ConfigError::IncrementRange: key = "control.cycle_s"; break;
             case ConfigError::Canopen: key = "bus.cia402"; break;
             case ConfigError::IdCollision: key = "can.ids"; break;
+            case ConfigError::AutoRecovery: key = "watchdog.auto_recovery"; break;
             default: break;  // Controller: checked above; Quantum: not configurable
         }
         std::string why = to_string(fe);

@@ -245,6 +245,10 @@ void BusPeers::on_sync_cia402(double now_s) {
     const int st = reported_state_;
     if (st >= 0 && st < 5) ++stats_.state_cycles[st];
     const double T = o_.cycle_s;
+    // a SYNC gap beyond the drives' watchdog: they stopped, the next step is from rest
+    if (last_sync_s_ >= 0 && now_s - last_sync_s_ > 1.5 * T)
+        for (int i = 0; i < kJoints; ++i) prev_d_[i] = 0.0;
+    last_sync_s_ = now_s;
     VecJ dq = VecJ::Zero();
     const VecJ lo = o_.model.limits.q_min.array() + o_.limit_margin;
     const VecJ hi = o_.model.limits.q_max.array() - o_.limit_margin;
@@ -255,7 +259,19 @@ void BusPeers::on_sync_cia402(double now_s) {
         const double tol = 2.5 / canopen::counts_per_rad(o_.scaling[i]);
         if (!have_t_[i]) {
             if (cia_->following(i)) {
-                have_t_[i] = true;  // enabled from standstill: the next step is checked against rest
+                // enabled from standstill: its first target against where it stands,
+                // the next step against rest
+                const double vmax = o_.model.limits.v_max[i] * T;
+                if (!(std::abs(t - cia_->actual()[i]) <= vmax + tol)) {
+                    ++stats_.invariant_violations;
+                    if (notes_.size() < 5) {
+                        char b[200];
+                        std::snprintf(b, sizeof b, "t=%.3f joint %d: enabled with target %.7g, %.7g from its actual (max %.7g)",
+                                      now_s, i + 1, t, t - cia_->actual()[i], vmax);
+                        notes_.push_back(b);
+                    }
+                }
+                have_t_[i] = true;
                 prev_t_[i] = t;
                 prev_d_[i] = 0.0;
             }

@@ -53,7 +53,7 @@ bool mappable(std::uint32_t entry, bool receive) {
 
 bool Cia402Faults::any() const {
     return emcy_drive >= 0 || heartbeat_stop_drive >= 0 || sdo_abort_drive >= 0 || stuck_drive >= 0 ||
-           reboot_drive >= 0 || silent_drive >= 0;
+           reboot_drive >= 0 || silent_drive >= 0 || tpdo_stop_drive >= 0;
 }
 
 Cia402Drives::Cia402Drives(const Cia402Options& o) : o_(o), plant_(o.servo) {
@@ -85,6 +85,7 @@ void Cia402Drives::power_on(int i, double now_s) {
     error_register_[i] = 0;
     mode_[i] = 0;
     fe_window_[i] = 0xFFFFFFFFu;
+    qs_option_[i] = 6;  // a common factory default: stay in quick stop active (transition 16 possible)
     target_rx_[i] = target_latched_[i] = 0;
     have_target_[i] = false;
     reset_comm(i);
@@ -180,6 +181,7 @@ std::uint32_t Cia402Drives::read(int i, std::uint16_t index, std::uint8_t sub, s
             canopen::to_counts(o_.scaling[i], plant_.actual()[i], actual);
             return one(static_cast<std::uint32_t>(actual), 4);
         case 0x6065: return one(fe_window_[i], 4);
+        case 0x605A: return one(static_cast<std::uint16_t>(qs_option_[i]), 2);
         case 0x607A: return one(static_cast<std::uint32_t>(target_latched_[i]), 4);
         case 0x60C2:
             if (sub == 0) { v = 2; size = 1; return 0; }
@@ -203,7 +205,7 @@ std::uint32_t Cia402Drives::write(int i, std::uint16_t index, std::uint8_t sub, 
     if (r != 0) return r;
     const bool writable = (index == 0x1016 && sub == 1) || index == 0x1017 || ((index == 0x1400 || index == 0x1800) && sub >= 1) ||
                           index == 0x1600 || index == 0x1A00 || index == 0x6040 || index == 0x6060 ||
-                          index == 0x6065 || index == 0x607A || (index == 0x60C2 && sub >= 1);
+                          index == 0x6065 || index == 0x605A || index == 0x607A || (index == 0x60C2 && sub >= 1);
     if (!writable) return ac::kReadOnly;
     if (size != 0 && size != cur_size) return ac::kLengthMismatch;
     switch (index) {
@@ -259,6 +261,12 @@ std::uint32_t Cia402Drives::write(int i, std::uint16_t index, std::uint8_t sub, 
             return 0;
         }
         case 0x6065: fe_window_[i] = value; return 0;
+        case 0x605A: {
+            const auto o = static_cast<std::int16_t>(value & 0xFFFFu);
+            if (o < 0 || o > 8) return ac::kValueRange;
+            qs_option_[i] = o;
+            return 0;
+        }
         case 0x607A: target_rx_[i] = static_cast<std::int32_t>(value); return 0;
         case 0x60C2:
             if (sub == 1) {
@@ -332,7 +340,12 @@ void Cia402Drives::emcy(int i, std::uint16_t code, std::uint8_t reg, hal::CanBus
 }
 
 void Cia402Drives::quick_stop(int i) {
-    if (power_[i] == PowerState::OperationEnabled) power_[i] = PowerState::QuickStopActive;
+    if (power_[i] != PowerState::OperationEnabled) return;
+    // the emulated drive stops at once (its reference stops at the end of the
+    // increment); options 1..3 then leave quick stop active for switch on
+    // disabled (transition 12), options 5..8 stay in it
+    power_[i] = qs_option_[i] >= 1 && qs_option_[i] <= 3 ? PowerState::SwitchOnDisabled : PowerState::QuickStopActive;
+    have_target_[i] = false;
 }
 
 void Cia402Drives::apply_controlword(int i, std::uint16_t cw) {
@@ -371,12 +384,16 @@ void Cia402Drives::apply_controlword(int i, std::uint16_t cw) {
             break;
         case PowerState::OperationEnabled:
             if (disable_voltage) s = PowerState::SwitchOnDisabled;
-            else if (quick_stop_cmd) s = PowerState::QuickStopActive;
+            else if (quick_stop_cmd) quick_stop(i);
             else if (shutdown) s = PowerState::ReadyToSwitchOn;
             else if (switch_on) s = PowerState::SwitchedOn;
             break;
         case PowerState::QuickStopActive:
-            if (disable_voltage) s = PowerState::SwitchOnDisabled;  // quick stop option: stay until disabled
+            if (disable_voltage) s = PowerState::SwitchOnDisabled;
+            else if (enable && qs_option_[i] >= 5) {
+                s = PowerState::OperationEnabled;  // transition 16: running again, from where it stopped
+                ++stats_.quick_stop_resumed;
+            }
             break;
         default: break;
     }
@@ -403,7 +420,8 @@ void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
         }
         const double t = canopen::to_rad(o_.scaling[i], target_latched_[i]);
         if (!have_target_[i]) {
-            last_target_rad_[i] = plant_.reference()[i];  // enabling: from where the drive stands
+            // enabling: the first target is checked against where the drive stands
+            last_target_rad_[i] = plant_.actual()[i];
             have_target_[i] = true;
         }
         const double d = t - last_target_rad_[i];
@@ -428,6 +446,7 @@ void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
     // TPDO1 of every operational drive with a synchronous TPDO, per its mapping
     for (int i = 0; i < kJoints; ++i) {
         if (!powered_[i] || nmt_[i] != NmtState::Operational || i == o_.faults.silent_drive) continue;
+        if (i == o_.faults.tpdo_stop_drive && o_.faults.tpdo_stop_at_s >= 0 && now_s >= o_.faults.tpdo_stop_at_s) continue;
         if ((tpdo_cob_[i] & 0x80000000u) || !(tpdo_type_[i] >= 1 && tpdo_type_[i] <= 240)) continue;
         hal::CanFrame f;
         f.id = tpdo_cob_[i] & 0x7FFu;

@@ -3,8 +3,8 @@
 // tests put on the far side of the bus.  Written from CiA 301 / CiA 402, not
 // from camtrack's master: each drive has
 //   - an object dictionary (0x1000, 0x1001, 0x1016-0x1018, 0x1400/0x1600,
-//     0x1800/0x1A00, 0x6040, 0x6041, 0x6060, 0x6061, 0x6064, 0x6065, 0x607A,
-//     0x60C2) behind an expedited SDO server that answers with the standard
+//     0x1800/0x1A00, 0x6040, 0x6041, 0x605A, 0x6060, 0x6061, 0x6064, 0x6065,
+//     0x607A, 0x60C2) behind an expedited SDO server that answers with the standard
 //     abort codes (object / sub-index does not exist, length, read only, value
 //     range, PDO mapping);
 //   - the NMT slave: boot-up after power-on and after a reset, pre-operational
@@ -43,6 +43,8 @@ struct Cia402Faults {
     int reboot_drive = -1;            ///< this drive reboots (power cycle) ...
     double reboot_at_s = -1;          ///< ... at this time (once)
     int silent_drive = -1;            ///< this drive says nothing at all (no boot-up, no answers)
+    int tpdo_stop_drive = -1;         ///< this drive's TPDO stops (its heartbeat goes on) ...
+    double tpdo_stop_at_s = -1;       ///< ... from this time on
     bool any() const;
 };
 
@@ -66,6 +68,7 @@ struct Cia402Stats {
     std::uint64_t sync_watchdog_stops = 0;  ///< drives that quick-stopped on a SYNC gap
     std::uint64_t master_lost_stops = 0;    ///< drives that quick-stopped on the master's heartbeat
     std::uint64_t fault_resets = 0;         ///< fault -> switch on disabled on controlword bit 7
+    std::uint64_t quick_stop_resumed = 0;   ///< quick stop active -> operation enabled (transition 16)
     std::uint64_t rejected_frames = 0;      ///< frames for a drive it could not use (length, command)
     std::uint64_t injected = 0;             ///< injected faults that happened
 };
@@ -88,6 +91,7 @@ public:
     canopen::PowerState power(int i) const { return power_[i]; }
     canopen::NmtState nmt(int i) const { return nmt_[i]; }
     std::uint16_t statusword(int i) const;
+    int quick_stop_option(int i) const { return qs_option_[i]; }  ///< 0x605A
     const Cia402Stats& stats() const { return stats_; }
     /// Time the last drive reached operation enabled (first time), or -1.
     double all_enabled_s() const { return all_enabled_s_; }
@@ -136,6 +140,7 @@ private:
     std::uint32_t rpdo_map_[kJoints][8] = {}, tpdo_map_[kJoints][8] = {};
     std::int8_t mode_[kJoints] = {};
     std::uint32_t fe_window_[kJoints] = {};
+    std::int16_t qs_option_[kJoints] = {};  ///< 0x605A quick stop option code
     std::uint8_t ip_value_[kJoints] = {};
     std::int8_t ip_exp_[kJoints] = {};
     // bus-wide

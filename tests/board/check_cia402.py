@@ -155,20 +155,40 @@ def csp_invariants(d, urdf, margin=0.02, accel_factor=2.0):
     step <= a_max T^2 (a first step from rest), the target inside the soft
     limits; with the counts' rounding as tolerance."""
     q_min, q_max, v_max, a_max = candump_decode.urdf_limits(urdf, accel_factor)
+    last_sync = None
     latest = {}  # node -> (controlword, target) of the last RPDO1 before the SYNC
+    actual = {}  # node -> position actual of its last TPDO1
     prev_t, prev_d = [None] * 6, [0.0] * 6
     checked, bad, notes, max_speed = 0, 0, [], 0.0
     tol = 2.5 / COUNTS_PER_RAD
     for t, can_id, data in frames(d):
-        if 0x201 <= can_id <= 0x206 and len(data) == 6:
+        if 0x181 <= can_id <= 0x186 and len(data) == 6:
+            actual[can_id - 0x180] = int.from_bytes(data[2:6], "little", signed=True) / COUNTS_PER_RAD
+        elif 0x201 <= can_id <= 0x206 and len(data) == 6:
             latest[can_id - 0x200] = (data[0] | data[1] << 8, int.from_bytes(data[2:6], "little", signed=True))
         elif can_id == 0x080 and not data:
+            # a SYNC gap beyond the drives' watchdog (1.5 cycles): they stopped, the
+            # next step is from rest; within 0.5 ms of it (the log's clock is not the
+            # drives'), the change of step is not checked
+            gap = t - last_sync if last_sync is not None else 0.0
+            last_sync = t
+            ambiguous = abs(gap - 1.5 * T) <= 0.0005
+            if gap > 1.5 * T:
+                prev_d = [0.0] * 6
             for i in range(6):
                 cw_tgt = latest.get(i + 1)
                 if cw_tgt is None or cw_tgt[0] != 0x000F:
                     prev_t[i], prev_d[i] = None, 0.0
                     continue
                 q = cw_tgt[1] / COUNTS_PER_RAD
+                if prev_t[i] is None and (i + 1) in actual:
+                    # the first target of an enable operation, against where the drive reported itself
+                    checked += 1
+                    if abs(q - actual[i + 1]) > v_max[i] * T + tol:
+                        bad += 1
+                        if len(notes) < 4:
+                            notes.append("t=%.4f joint %d: enabled with target %.7g, %.7g from its actual" % (
+                                t, i + 1, q, q - actual[i + 1]))
                 if prev_t[i] is not None:
                     step = q - prev_t[i]
                     checked += 1
@@ -176,7 +196,7 @@ def csp_invariants(d, urdf, margin=0.02, accel_factor=2.0):
                     why = []
                     if abs(step) > v_max[i] * T + tol:
                         why.append("step %.7g > v_max T %.7g" % (step, v_max[i] * T))
-                    if abs(step - prev_d[i]) > a_max[i] * T * T + tol:
+                    if not ambiguous and abs(step - prev_d[i]) > a_max[i] * T * T + tol:
                         why.append("step change %.7g > a_max T^2 %.7g" % (step - prev_d[i], a_max[i] * T * T))
                     if step != 0 and not (q_min[i] + margin - tol <= q <= q_max[i] - margin + tol):
                         why.append("target %.7g outside the soft limits" % q)
@@ -214,7 +234,7 @@ def tracking(a):
     check("bring-up: all six drives in operation enabled within 1 s of their power-on", 0 < bring < 1.0,
           "%.3f s (the master: %.3f s from reset communication)" % (bring, f["cia402_bringup_s"]))
     check("bring-up: every object written and read back, no retry",
-          f["cia402_sdo_transfers"] == 6 * 37 and f["cia402_sdo_retries"] == 0,
+          f["cia402_sdo_transfers"] == 6 * 40 and f["cia402_sdo_retries"] == 0,
           "%d transfers, %d retries" % (f["cia402_sdo_transfers"], f["cia402_sdo_retries"]))
     check("tracking: max view error within 10 % of protocol v1's from the same build",
           r["max_error_deg"] <= 1.10 * v1["max_error_deg"],
@@ -237,6 +257,8 @@ def tracking(a):
                     "rms_error_deg_v1": v1["rms_error_deg"], "deadline_overruns_cia402": f["deadline_overruns"],
                     "deadline_overruns_v1": fv1["deadline_overruns"], "target_steps_checked": n,
                     "target_invariant_violations": bad, "cycles": f["cycles"],
+                    "cycle_ns_max_v1": fv1["cycle_ns_max"], "cycle_ns_p50_v1": fv1["cycle_ns_p50"],
+                    "cycle_ns_max_cia402": f["cycle_ns_max"], "cycle_ns_p50_cia402": f["cycle_ns_p50"],
                     "bus_load_measured": json.loads(load_m.stdout) if load_m.returncode == 0 else None})
 
 
@@ -315,8 +337,8 @@ def faults(a):
     last_sync = max(t for t, i, data in fr if i == 0x080)
     last_mhb = max(t for t, i, data in fr if i == 0x700 + MASTER)
     hb_emcy = {i - 0x80: t for t, i, data in fr if 0x081 <= i <= 0x086 and data[:2] == b"\x30\x81"}
-    check("master-lost: every drive stopped on its SYNC watchdog (camtrack-bus-sim)",
-          bus["cia402_sync_watchdog_stops"] == 6 and all(bus["cia402_power_%d" % k] == "quick stop active"
+    check("master-lost: every drive stopped on its SYNC watchdog and went to switch on disabled (0x605A = 2)",
+          bus["cia402_sync_watchdog_stops"] == 6 and all(bus["cia402_power_%d" % k] == "switch on disabled"
                                                          for k in range(1, 7)),
           "%d stops, states %s" % (bus["cia402_sync_watchdog_stops"], [bus["cia402_power_%d" % k] for k in range(1, 7)]))
     late = [k for k, t in hb_emcy.items() if not (last_mhb + 0.060 - 0.005 <= t <= last_mhb + 0.060 + 0.025)]

@@ -97,6 +97,7 @@ struct FaultInfo {
     std::uint8_t emcy_register = 0;
     std::uint16_t statusword = 0;  ///< EnableTimeout: the drive's last statusword
     std::uint8_t nmt_state = 0;    ///< NmtState: what the heartbeat said
+    bool emcy_malformed = false;   ///< Emcy: the frame was not 8 bytes (code and register unknown)
 };
 /// One line an integrator can act on: the node, the object, the abort code by
 /// its CiA 301 name, the state a drive is stuck in.  Writes at most n bytes.
@@ -153,8 +154,10 @@ public:
 
     /// Advance the services at `t_ns` and send this cycle's frames: bring-up
     /// requests, or (Running) the RPDOs with `targets` (counts) and `demand`, then
-    /// SYNC; and the master's heartbeat when due.  A drive not in operation
-    /// enabled gets its own position actual as target (no jump when it enables).
+    /// SYNC; and the master's heartbeat when due.  The caller gives a drive that
+    /// does not follow its accepted position actual as target (no jump when it
+    /// enables).  A statusword that does not answer the last SYNC is not used:
+    /// that drive is not taken as enabled (quick stop under Run).
     void cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus);
 
     MasterPhase phase() const { return phase_; }
@@ -202,7 +205,8 @@ private:
     MasterPhase phase_ = MasterPhase::Idle;
     FaultInfo fault_{};
     bool reset_pending_ = false;   ///< send NMT reset communication on the next cycle
-    bool reset_on_ack_[kJoints] = {};  ///< after acknowledge(): one fault reset for a drive still in fault
+    bool reset_on_ack_[kJoints] = {};
+    bool answered_[kJoints] = {};  ///< a TPDO arrived since the last SYNC sent (its statusword is current)  ///< after acknowledge(): one fault reset for a drive still in fault
     std::uint64_t start_ns_ = 0;   ///< time of the NMT reset communication
     bool have_start_ = false;
     std::uint64_t enabled_ns_ = 0;

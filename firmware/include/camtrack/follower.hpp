@@ -130,6 +130,7 @@ enum class ConfigError : std::uint8_t {
     Quantum,           ///< control.increment_quantum differs from the protocol's 2e-6 rad
     Canopen,           ///< cia402: canopen::check() refused (see Follower::canopen_error()) or cycle_us != cycle
     IdCollision,       ///< cia402: a camtrack frame's id is in a node's predefined connection set (Follower::collision())
+    AutoRecovery,      ///< cia402 with watchdog.auto_recovery: refused (CANopen faults latch until acknowledged)
 };
 const char* to_string(ConfigError e);
 
@@ -296,6 +297,7 @@ private:
     IdCollision collision_{};
     canopen::Master master_{};
     bool following_bit_[kJoints] = {};  ///< cia402: statusword bit 13 (following error) in the last TPDO
+    bool enabled_in_startup_[kJoints] = {};  ///< cia402: the drive reached operation enabled in this start-up
     LeaderEstimator estimator_{};
     proto::AliveCounterCheck alive_{};
     bool configured_ = false;
