@@ -254,8 +254,8 @@ TEST_CASE("cia402: a drive's heartbeat lost is a fault within its bound", "[cia4
     // the last heartbeat went out at most 20 ms before 4 s; lost after 60 ms without one
     const double t = static_cast<double>(w.at) * r.T;
     std::printf("heartbeat lost at 4.0 s: fault at %.3f s\n", t);
-    CHECK(t <= 4.0 + 0.060 + 2 * r.T);
-    CHECK(t >= 4.0 + 0.060 - 0.020 - r.T);
+    CHECK(t <= 4.0 + 0.060 + r.T);           // 60 ms after the last heartbeat (sent at most 20 ms before 4 s), + 1 cycle
+    CHECK(t >= 4.0 + 0.060 - 0.020);
     CHECK(r.follower.state() == ControllerState::Fault);
     CHECK(r.peers.stats().invariant_violations == 0u);
 }

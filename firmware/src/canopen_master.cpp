@@ -513,11 +513,16 @@ void Master::run_bringup(std::uint64_t t_ns, hal::CanBus& bus) {
     }
 }
 
-void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus) {
+void Master::supervise(std::uint64_t t_ns) {
+    if (phase_ != MasterPhase::Running) return;
     // heartbeat consumer: a drive lost, or one that never started its heartbeat
     for (int i = 0; i < kJoints; ++i) {
         if (t_ns > hb_rx_ns_[i] && t_ns - hb_rx_ns_[i] > ms(c_.drive_lost_ms)) fail(MasterFault::HeartbeatLost, i);
     }
+}
+
+void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus) {
+    supervise(t_ns);  // (the follower calls it earlier in the cycle too: the same bound, seen a cycle sooner)
     // the power state machine, and the enable bound
     bool all_enabled = true;
     if (demand == Demand::Enable && !enabling_) {

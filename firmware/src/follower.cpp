@@ -365,7 +365,10 @@ FaultCode Follower::master_fault() const {
 
 void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     const WatchdogParams& w = config_.watchdog;
-    if (cia402()) take_master_feedback();
+    if (cia402()) {
+        take_master_feedback();
+        master_.supervise(t_ns);  // heartbeat bounds due now: raised in this cycle
+    }
     // cia402: before the drives run (bring-up), no feedback is expected
     const bool drives_expected = !cia402() || master_.running();
     // drives

@@ -324,7 +324,7 @@ def faults(a):
     if last_hb is not None and t_fault is not None:
         # follower log time 0 = its first cycle = the first frame on the bus (NMT reset communication)
         delay = t_first_frame + t_fault - last_hb
-        check("heartbeat-lost: fault within 60 ms (+ 2 cycles) of the drive's last heartbeat", 0.040 <= delay <= 0.060 + 2 * T + 0.002,
+        check("heartbeat-lost: fault within 60 ms + 1 cycle of the drive's last heartbeat", 0.058 <= delay <= 0.060 + T + 0.002,
               "%.1f ms" % (delay * 1e3))
         figures["heartbeat_lost_fault_ms"] = round(delay * 1e3, 1)
     else:

@@ -152,6 +152,10 @@ public:
     /// master's own NMT/SYNC/RPDO/SDO/heartbeat ids, counted in own_frames).
     bool on_frame(const hal::CanFrame& f, std::uint64_t rx_ns);
 
+    /// The consumers' time bounds at `t_ns` (a drive's heartbeat lost), so that a
+    /// fault is seen in the cycle it falls due; cycle() runs it too.
+    void supervise(std::uint64_t t_ns);
+
     /// Advance the services at `t_ns` and send this cycle's frames: bring-up
     /// requests, or (Running) the RPDOs with `targets` (counts) and `demand`, then
     /// SYNC; and the master's heartbeat when due.  The caller gives a drive that
