@@ -1,4 +1,4 @@
-cmake_minimum_required(VERSION 3.22)
+cmake_minimum_required(VERSION 3.25)  # = CMakePresets.json's cmakeMinimumRequired (Debian 12: 3.25.1)
 project(camtrack VERSION 0.1.0 DESCRIPTION "Stereographic camera tracking for 6-DOF arms" LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)

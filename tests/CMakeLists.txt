@@ -10,8 +10,10 @@ option(CAMTRACK_REQUIRE_ALL_TESTS "Fail at configure time if an optional test de
 # one more test checks that the binary starts and lists them: a binary that
 # crashes while listing (it did under AddressSanitizer) yields no tests at all,
 # and CMake's discovery says nothing about it.
+# Labels (ctest -L LABEL): fast (every Catch2 test and the quick checks; the
+# "fast" test preset, under 30 s), slow, board, install, baremetal.
 function(camtrack_catch_tests target prefix)
-  catch_discover_tests(${target} TEST_PREFIX "${prefix}" EXTRA_ARGS --warn NoTests)
+  catch_discover_tests(${target} TEST_PREFIX "${prefix}" EXTRA_ARGS --warn NoTests PROPERTIES LABELS fast)
   add_test(NAME "${prefix}the test binary starts and lists its test cases"
     COMMAND sh -c "out=$(\"$1\" --list-test-names-only); rc=$?; n=$(printf '%s\\n' \"$out\" | grep -c .); echo \"$n test cases, exit $rc\"; [ $rc -lt 126 ] && [ $n -ge 1 ]"
       sh $<TARGET_FILE:${target}>)
@@ -166,6 +168,8 @@ if(NOT CMAKE_CROSSCOMPILING)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/baremetal/check_image_selftest.sh ${CMAKE_BINARY_DIR}/baremetal-selftest)
   add_test(NAME "static: no pipeline under pipefail ends in grep -q or head (and the check finds the old self-test)"
     COMMAND bash -c "python3 '${CMAKE_CURRENT_SOURCE_DIR}/static/pipe_readers.py' --self-test && python3 '${CMAKE_CURRENT_SOURCE_DIR}/static/pipe_readers.py' '${PROJECT_SOURCE_DIR}'")
+  add_test(NAME "static: CMakePresets.json and cmake_minimum_required ask for the same CMake"
+    COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/static/presets_version.py ${PROJECT_SOURCE_DIR})
   add_test(NAME "static: shellcheck is clean on every shell script"
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/shellcheck.sh ${PROJECT_SOURCE_DIR})
   add_test(NAME "static: cppcheck is clean on firmware/"
@@ -190,3 +194,24 @@ elseif(TARGET camtrack-bench)
       "Orocos KDL not found (Debian liborocos-kdl-dev)")
   endforeach()
 endif()
+
+# Labels of the tests added here by name (the Catch2 tests are labelled fast
+# when they are discovered, in camtrack_catch_tests)
+set(_camtrack_slow_tests
+  "python: candump decoder against the DBC"
+  "static: shellcheck is clean on every shell script")
+get_property(_all DIRECTORY PROPERTY TESTS)
+foreach(_t IN LISTS _all)
+  if(_t MATCHES "^board: ")
+    set(_label board)
+  elseif(_t MATCHES "^install: ")
+    set(_label install)
+  elseif(_t MATCHES "^baremetal: ")
+    set(_label baremetal)
+  elseif(_t IN_LIST _camtrack_slow_tests)
+    set(_label slow)
+  else()
+    set(_label fast)
+  endif()
+  set_tests_properties("${_t}" PROPERTIES LABELS ${_label})
+endforeach()
