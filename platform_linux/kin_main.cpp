@@ -1,6 +1,9 @@
 // camtrack-kin: one state in, the controller's view of it out (JSON).
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <regex>
 #include <sstream>
 
 #include "camtrack/controller.hpp"
@@ -13,22 +16,25 @@ using namespace camtrack;
 
 namespace {
 
+/// A plain decimal number (digits, an optional fraction and exponent), finite:
+/// no hexadecimal ("0x10" is not 16 rad), no inf or nan, nothing that overflows.
+bool plain_decimal(const std::string& t, double& out) {
+    static const std::regex re(R"(^[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?$)");
+    if (!std::regex_match(t, re)) return false;
+    char* end = nullptr;
+    out = std::strtod(t.c_str(), &end);
+    return end && *end == '\0' && std::isfinite(out);
+}
+
 bool parse_list(const std::string& s, double* out, int n) {
     std::stringstream ss(s);
     std::string item;
     int i = 0;
     while (std::getline(ss, item, ',')) {
-        if (i >= n) return false;
-        try {
-            std::size_t pos = 0;
-            out[i] = std::stod(item, &pos);
-            if (pos != item.size()) return false;
-        } catch (...) {
-            return false;
-        }
+        if (i >= n || !plain_decimal(item, out[i])) return false;
         ++i;
     }
-    return i == n;
+    return i == n && (s.empty() || s.back() != ',');
 }
 
 template <typename M>
@@ -80,11 +86,13 @@ int main(int argc, char** argv) {
 
     double qa[6], ta[3];
     if (!parse_list(qs, qa, 6)) {
-        std::fprintf(stderr, "camtrack-kin: --q needs 6 comma-separated numbers, got '%s'\n", qs.c_str());
+        std::fprintf(stderr, "camtrack-kin: --q needs 6 comma-separated plain decimal numbers (rad; no hex, inf or nan), "
+                             "got '%s'\n", qs.c_str());
         return 2;
     }
     if (!parse_list(ts, ta, 3)) {
-        std::fprintf(stderr, "camtrack-kin: --target needs 3 comma-separated numbers, got '%s'\n", ts.c_str());
+        std::fprintf(stderr, "camtrack-kin: --target needs 3 comma-separated plain decimal numbers (m; no hex, inf or nan), "
+                             "got '%s'\n", ts.c_str());
         return 2;
     }
     RobotSpec spec = kr16_spec();
@@ -126,6 +134,18 @@ int main(int argc, char** argv) {
     if (pe != ParamError::Ok) {
         std::fprintf(stderr, "camtrack-kin: %s: the controller refuses this robot with these parameters: %s\n",
                      source.c_str(), to_string(pe));
+        return 2;
+    }
+    // the joint range of whichever robot was loaded (built-in, --urdf, --config)
+    for (int i = 0; i < 6; ++i) {
+        if (!(qa[i] >= m.limits.q_min[i] && qa[i] <= m.limits.q_max[i])) {
+            std::fprintf(stderr, "camtrack-kin: --q joint %d = %.17g rad is outside its range [%.17g, %.17g] (%s)\n", i + 1,
+                         qa[i], m.limits.q_min[i], m.limits.q_max[i], source.c_str());
+            return 2;
+        }
+    }
+    if (!(std::abs(ta[0]) <= 1e3 && std::abs(ta[1]) <= 1e3 && std::abs(ta[2]) <= 1e3)) {
+        std::fprintf(stderr, "camtrack-kin: --target must be within 1000 m of the base in each axis, got '%s'\n", ts.c_str());
         return 2;
     }
     VecJ q;

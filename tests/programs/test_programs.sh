@@ -122,6 +122,13 @@ if [ -x "$BIN/camtrack-kin" ]; then
     check "camtrack-kin --q '$q' (malformed): exit 2, message naming --q on stderr, nothing on stdout" \
       eval '((RC == 2)) && has --q "$ERR" && empty "$OUT"'
   done
+  for bad in "nan,0,0,0,0,0" "inf,0,0,0,0,0" "0x10,0,0,0,0,0" "1e308,0,0,0,0,0" "0,0,0,0,0,0," "0,1e999,0,0,0,0"; do
+    run "$BIN/camtrack-kin" --q "$bad" --target 1.5,0.8,0.6
+    check "camtrack-kin --q $bad: exit 2, refused with a message naming --q, nothing on stdout" \
+      eval '((RC == 2)) && has "--q" "$ERR" && empty "$OUT"'
+  done
+  run "$BIN/camtrack-kin" --q 0,-1.2,1.5,0,0.8,0 --target nan,0.8,0.6
+  check "camtrack-kin --target nan,...: exit 2, message naming --target" eval '((RC == 2)) && has "--target" "$ERR" && empty "$OUT"'
   run "$BIN/camtrack-kin" --q 0,-1.2,1.5,0,0.8,0 --target 1.5,0.8,0.6
   check "camtrack-kin with a good --q and --target: exit 0, JSON with qdot on stdout" \
     eval '((RC == 0)) && has "\"qdot\"" "$OUT"'
