@@ -74,6 +74,18 @@ if(CAMTRACK_SYSTEM_PYTHON)
 else()
   camtrack_unavailable_test("python: candump decoder against the DBC" "no /usr/bin/python3 (Debian python3, python3-can)")
 endif()
+# docs/camtrack.dbc read by a second parser (Debian's python3-canmatrix)
+if(CAMTRACK_SYSTEM_PYTHON)
+  execute_process(COMMAND ${CAMTRACK_SYSTEM_PYTHON} -c "import canmatrix.formats" RESULT_VARIABLE _no_canmatrix
+    OUTPUT_QUIET ERROR_QUIET)
+endif()
+if(CAMTRACK_SYSTEM_PYTHON AND _no_canmatrix EQUAL 0)
+  add_test(NAME "python: canmatrix reads every message and signal of docs/camtrack.dbc as our decoder does"
+    COMMAND ${CAMTRACK_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_dbc_canmatrix.py ${PROJECT_SOURCE_DIR}/docs/camtrack.dbc)
+else()
+  camtrack_unavailable_test("python: canmatrix reads every message and signal of docs/camtrack.dbc as our decoder does"
+    "no python3-canmatrix (Debian python3-canmatrix)")
+endif()
 
 # The CANopen frames the firmware encodes, dissected by Wireshark's CANopen
 # dissector (Debian tshark): a decoder nobody here wrote.
