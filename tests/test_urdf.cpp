@@ -302,6 +302,24 @@ TEST_CASE("broken URDFs are refused with the file, the joint and the reason", "[
     expect_refused("broken_xacro.urdf", "base_link", "tool0", {"xacro"});
 }
 
+TEST_CASE("a file that is not exactly one URDF document is refused", "[urdf]") {
+    std::ifstream in(data("minimal_6r.urdf"));
+    std::stringstream ss;
+    ss << in.rdbuf();
+    const std::string one = ss.str();
+    RobotSpec s;
+    std::string err;
+    REQUIRE(load_urdf_string(one, "one.urdf", "base_link", "tool0", s, err));
+    // comments, an XML declaration and white space around the robot are fine
+    REQUIRE(load_urdf_string("<?xml version=\"1.0\"?>\n<!-- an arm -->\n" + one + "\n<!-- end -->\n\n", "c.urdf",
+                             "base_link", "tool0", s, err));
+    const std::string second = one + "\n<robot name=\"other\"><link name=\"base_link\"/></robot>\n";
+    CHECK_FALSE(load_urdf_string(second, "two.urdf", "base_link", "tool0", s, err));
+    CHECK_THAT(err, Catch::Contains("two.urdf") && Catch::Contains("2 top-level elements"));
+    CHECK_FALSE(load_urdf_string(one + "\ntrailing words\n", "text.urdf", "base_link", "tool0", s, err));
+    CHECK_THAT(err, Catch::Contains("text.urdf") && Catch::Contains("text after </robot>"));
+}
+
 TEST_CASE("links that are missing or not on one chain are refused", "[urdf]") {
     expect_refused("kuka_kr16_2.urdf", "base_link", "tool9", {"tip link 'tool9' not found", "'tool0'"});
     expect_refused("kuka_kr16_2.urdf", "base_lnk", "tool0", {"base link 'base_lnk' not found"});

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <fstream>
 #include <memory>
+#include <regex>
 #include <sstream>
 #include <vector>
 
@@ -134,6 +135,29 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
     const bool looks_xacro = xml.find("<xacro:") != std::string::npos;
     const char* xacro_hint = " (the file contains <xacro:...> elements: expand it with xacro first)";
 
+    // one well-formed document: urdfdom takes the first <robot> it finds and
+    // ignores a second one and any text after </robot>
+    {
+        TiXmlDocument doc;
+        doc.Parse(xml.c_str());
+        if (!doc.Error()) {
+            int roots = 0;
+            for (const TiXmlNode* n = doc.FirstChild(); n; n = n->NextSibling())
+                if (n->Type() == TiXmlNode::TINYXML_ELEMENT) ++roots;
+            if (roots != 1) {
+                errs.push_back("not one URDF document: " + std::to_string(roots) +
+                               " top-level elements (a URDF file holds exactly one <robot>)");
+                return fail();
+            }
+            // what is left without comments and processing instructions must end with the root
+            static const std::regex kMarkup(R"(<!--[\s\S]*?-->|<\?[\s\S]*?\?>)");
+            static const std::regex kEnd(R"([\s\S]*</robot\s*>\s*$)");
+            if (!std::regex_match(std::regex_replace(xml, kMarkup, ""), kEnd)) {
+                errs.push_back("not one URDF document: text after </robot> (or no </robot> at the end)");
+                return fail();
+            }
+        }
+    }
     urdf::ModelInterfaceSharedPtr model;
     std::vector<std::string> parser_log;
     {
