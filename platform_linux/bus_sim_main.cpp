@@ -14,6 +14,7 @@
 #include <sstream>
 #include <sys/stat.h>
 
+#include "cli_numbers.hpp"
 #include "config/app_config.hpp"
 #include "rt_runtime.hpp"
 #include "sim/bus_peers.hpp"
@@ -138,6 +139,7 @@ int main(int argc, char** argv) {
         }
     }
     std::reverse(args.begin(), args.end());
+    platform::strict_numbers(app);
     try {
         app.parse(args);
     } catch (const CLI::ParseError& e) {

@@ -4,6 +4,7 @@
 #include <csignal>
 #include <cstdio>
 
+#include "cli_numbers.hpp"
 #include "config/app_config.hpp"
 #include "cycle_log.hpp"
 #include "rt_runtime.hpp"
@@ -42,6 +43,7 @@ int main(int argc, char** argv) {
     app.add_option("--profile", profile_opt,
                    "drive bus protocol: camtrack-v1 or cia402 (default: bus.profile from the configuration, else camtrack-v1)")
         ->check(CLI::IsMember({"camtrack-v1", "cia402"}));
+    platform::strict_numbers(app);
     CLI11_PARSE(app, argc, argv);
 
     config::AppConfig cfg;

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <sys/stat.h>
 
+#include "cli_numbers.hpp"
 #include "config/app_config.hpp"
 #include "sim/simulation.hpp"
 
@@ -28,6 +29,7 @@ int main(int argc, char** argv) {
     app.add_option("--servo-tau", servo_tau, "drive servo lag time constant, s (default 0.006)");
     app.add_option("--delay", delay, "override the leader measurement delay, s");
     app.add_option("--kp", kp, "override the task gain K_p, 1/s");
+    platform::strict_numbers(app);
     CLI11_PARSE(app, argc, argv);
 
     if (list) {

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "camtrack/protocol.hpp"
+#include "cli_numbers.hpp"
 #include "socketcan.hpp"
 
 using namespace camtrack;
@@ -32,6 +33,7 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(0u, 0x7FFu))
         ->capture_default_str();
     app.set_version_flag("--version", std::string("camtrack-ack ") + CAMTRACK_VERSION);
+    platform::strict_numbers(app, {"--id"});  // (a CAN id may be written in hex)
     CLI11_PARSE(app, argc, argv);
 
     proto::Ids ids;

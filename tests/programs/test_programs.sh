@@ -159,6 +159,23 @@ if [ -x "$BIN/camtrack-follower" ]; then
   check "camtrack-follower --profile cia402 with LEADER_B on node 3's RPDO1: exit 2, naming both" \
     eval '((RC == 2)) && has "LEADER_B 0x203 is RPDO1 of node 3" "$ERR" && empty "$OUT"'
 fi
+# numeric options take plain decimal numbers: no hex, inf, nan or overflow (what strtod would take);
+# an option with a range check of its own may refuse with that check's message first
+strict() {  # strict PROGRAM OPTION VALUE
+  run "$BIN/$1" "$2" "$3"
+  check "$1 $2 $3: refused before anything runs, message naming $2, nothing on stdout" \
+    eval "refused && has '$2' \"\$ERR\" && grep -qiE 'plain decimal|not in range' \"\$ERR\" && empty \"\$OUT\""
+}
+[ -x "$BIN/camtrack-follower" ] && { strict camtrack-follower --duration nan; strict camtrack-follower --priority 0x10; strict camtrack-follower --duration 1e999; }
+[ -x "$BIN/camtrack-bus-sim" ] && { strict camtrack-bus-sim --servo-tau 0x10; strict camtrack-bus-sim --drop-feedback inf; }
+[ -x "$BIN/camtrack-simulate" ] && strict camtrack-simulate --kp inf
+[ -x "$BIN/camtrack-ack" ] && strict camtrack-ack --counter 0x3
+if [ -x "$BIN/camtrack-bus-sim" ]; then
+  printf 'drop-leader = nan\n' >"$SCRATCH/nanplan.txt"
+  run "$BIN/camtrack-bus-sim" --faults "$SCRATCH/nanplan.txt"
+  check "camtrack-bus-sim --faults FILE with drop-leader = nan: refused, message naming --drop-leader" \
+    eval 'refused && has "--drop-leader" "$ERR" && has "plain decimal" "$ERR" && empty "$OUT"'
+fi
 if [ -x "$BIN/camtrack-simulate" ]; then
   run "$BIN/camtrack-simulate" --list
   check "camtrack-simulate --list: exit 0, lists the tracking scenario" eval '((RC == 0)) && has tracking "$OUT"'
