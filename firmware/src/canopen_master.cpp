@@ -555,7 +555,7 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
         }
         if (reset_on_ack_[i] && demand == Demand::Enable) {
             // after an acknowledged restart: a drive still in fault gets its one reset
-            if (!v.seen) cw = cw::kDisableVoltage;
+            if (!v.seen || !answered_[i]) cw = cw::kDisableVoltage;  // (its state not known this cycle)
             else {
                 if (ps == PowerState::Fault) cw = cw::kFaultReset;
                 reset_on_ack_[i] = false;
