@@ -3,10 +3,10 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <regex>
 #include <sstream>
 
 #include "camtrack/controller.hpp"
+#include "cli_numbers.hpp"
 #ifdef CAMTRACK_HAVE_CONFIG  // set by platform_linux/config/config.cmake
 #include "config/app_config.hpp"
 #include "config/urdf_loader.hpp"
@@ -16,22 +16,12 @@ using namespace camtrack;
 
 namespace {
 
-/// A plain decimal number (digits, an optional fraction and exponent), finite:
-/// no hexadecimal ("0x10" is not 16 rad), no inf or nan, nothing that overflows.
-bool plain_decimal(const std::string& t, double& out) {
-    static const std::regex re(R"(^[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?$)");
-    if (!std::regex_match(t, re)) return false;
-    char* end = nullptr;
-    out = std::strtod(t.c_str(), &end);
-    return end && *end == '\0' && std::isfinite(out);
-}
-
 bool parse_list(const std::string& s, double* out, int n) {
     std::stringstream ss(s);
     std::string item;
     int i = 0;
     while (std::getline(ss, item, ',')) {
-        if (i >= n || !plain_decimal(item, out[i])) return false;
+        if (i >= n || !platform::plain_decimal(item, &out[i])) return false;
         ++i;
     }
     return i == n && (s.empty() || s.back() != ',');

@@ -7,7 +7,6 @@
 #include <cstring>
 #include <fstream>
 #include <memory>
-#include <regex>
 #include <sstream>
 #include <vector>
 
@@ -124,6 +123,34 @@ Vec3 rpy_from_matrix(const Mat3& R) {
 
 #ifdef CAMTRACK_HAVE_URDF
 
+/// True if `xml`, without its comments and processing instructions, ends with
+/// </robot> (white space allowed inside the tag and after it).  Scanned by hand:
+/// GCC 12's std::regex trips -Wmaybe-uninitialized in the sanitizer build.
+static bool ends_with_root(const std::string& xml) {
+    std::string rest;
+    rest.reserve(xml.size());
+    for (std::size_t i = 0; i < xml.size();) {
+        if (xml.compare(i, 4, "<!--") == 0) {
+            const std::size_t e = xml.find("-->", i + 4);
+            if (e == std::string::npos) return false;
+            i = e + 3;
+        } else if (xml.compare(i, 2, "<?") == 0) {
+            const std::size_t e = xml.find("?>", i + 2);
+            if (e == std::string::npos) return false;
+            i = e + 2;
+        } else {
+            rest += xml[i++];
+        }
+    }
+    const auto space = [](char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r'; };
+    std::size_t end = rest.size();
+    while (end > 0 && space(rest[end - 1])) --end;
+    if (end == 0 || rest[end - 1] != '>') return false;
+    std::size_t k = end - 1;
+    while (k > 0 && space(rest[k - 1])) --k;
+    return k >= 7 && rest.compare(k - 7, 7, "</robot") == 0;
+}
+
 bool load_urdf_string(const std::string& xml, const std::string& source_name, const std::string& base_link,
                       const std::string& tip_link, RobotSpec& out, std::string& error, JointNames* names) {
     std::vector<std::string> errs;
@@ -150,9 +177,7 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
                 return fail();
             }
             // what is left without comments and processing instructions must end with the root
-            static const std::regex kMarkup(R"(<!--[\s\S]*?-->|<\?[\s\S]*?\?>)");
-            static const std::regex kEnd(R"([\s\S]*</robot\s*>\s*$)");
-            if (!std::regex_match(std::regex_replace(xml, kMarkup, ""), kEnd)) {
+            if (!ends_with_root(xml)) {
                 errs.push_back("not one URDF document: text after </robot> (or no </robot> at the end)");
                 return fail();
             }
