@@ -266,13 +266,7 @@ int main(int argc, char** argv) {
         }
     }
     if (!iface.empty()) cfg.can_interface = iface;
-    if (profile_opt == "cia402" && cfg.follower.profile != BusProfile::Cia402) {
-        cfg.follower.profile = BusProfile::Cia402;
-        if (!cfg.ids_given) cfg.follower.ids = cia402_default_ids();
-    } else if (profile_opt == "camtrack-v1" && cfg.follower.profile != BusProfile::CamtrackV1) {
-        cfg.follower.profile = BusProfile::CamtrackV1;
-        if (!cfg.ids_given) cfg.follower.ids = proto::Ids{};
-    }
+    if (!profile_opt.empty()) config::select_profile(cfg, profile_opt == "cia402" ? BusProfile::Cia402 : BusProfile::CamtrackV1);
     const bool cia402 = cfg.follower.profile == BusProfile::Cia402;
     if (!cia402 && cf.any()) {
         std::fprintf(stderr, "camtrack-bus-sim: the cia402 fault options need --profile cia402\n");

@@ -59,13 +59,7 @@ int main(int argc, char** argv) {
     if (cpu >= -1) cfg.cpu = cpu;
     if (no_mlock) cfg.lock_memory = false;
     if (no_ff) cfg.follower.estimator.feedforward = false;
-    if (profile_opt == "cia402" && cfg.follower.profile != BusProfile::Cia402) {
-        cfg.follower.profile = BusProfile::Cia402;
-        if (!cfg.ids_given) cfg.follower.ids = cia402_default_ids();
-    } else if (profile_opt == "camtrack-v1" && cfg.follower.profile != BusProfile::CamtrackV1) {
-        cfg.follower.profile = BusProfile::CamtrackV1;
-        if (!cfg.ids_given) cfg.follower.ids = proto::Ids{};
-    }
+    if (!profile_opt.empty()) config::select_profile(cfg, profile_opt == "cia402" ? BusProfile::Cia402 : BusProfile::CamtrackV1);
 
     RobotModel model;
     int bad = -1;

@@ -838,7 +838,7 @@ bool load_impl(const YAML::Node& root, Ctx& c, const std::string& base_dir, AppC
                            "auto_recovery", "ack_timeout_cycles"}),
                   cfg.follower.watchdog);
     read_bus(Section(c, top.get("bus"), "bus", {"profile", "cia402"}), cfg);
-    if (cfg.follower.profile == BusProfile::Cia402) cfg.follower.ids = cia402_default_ids();
+    select_profile(cfg, cfg.follower.profile);  // (the defaults, before can.ids is read)
     const Section can(c, top.get("can"), "can", {"interface", "status_period_cycles", "ids"});
     cfg.ids_given = can.has("ids");
     read_can(can, cfg);
@@ -853,6 +853,11 @@ bool load_impl(const YAML::Node& root, Ctx& c, const std::string& base_dir, AppC
 }
 
 }  // namespace
+
+void select_profile(AppConfig& cfg, BusProfile profile) {
+    cfg.follower.profile = profile;
+    if (!cfg.ids_given) cfg.follower.ids = profile == BusProfile::Cia402 ? cia402_default_ids() : proto::Ids{};
+}
 
 bool load_config_string(const std::string& yaml, const std::string& source_name, const std::string& base_dir,
                         AppConfig& out, std::vector<std::string>& errors) {

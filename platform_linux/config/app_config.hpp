@@ -42,6 +42,10 @@ struct AppConfig {
     } simulator;
 };
 
+/// Switch the bus profile (e.g. from a program's --profile): unless can.ids was
+/// given, the camtrack frames take the profile's default ids.
+void select_profile(AppConfig& cfg, BusProfile profile);
+
 /// Load and check a configuration file.  Relative robot.urdf paths are taken
 /// relative to the configuration file's directory.  Returns true (and
 /// overwrites `out`) if there is no error; otherwise returns false, leaves
