@@ -4,6 +4,8 @@ project(camtrack VERSION 0.1.0 DESCRIPTION "Stereographic camera tracking for 6-
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
+# compile_commands.json: for clang-tidy (tests/static/clang_tidy.sh) and editors
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
 endif()
@@ -13,6 +15,7 @@ option(CAMTRACK_BUILD_TESTS "Build the tests" ON)
 option(CAMTRACK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer (float-cast-overflow included)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+include(cmake/camtrack-warnings.cmake)
 
 if(CAMTRACK_SANITIZE)
   # -fsanitize=undefined does not include float-cast-overflow (a double outside
@@ -30,6 +33,7 @@ if(CAMTRACK_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+camtrack_apply_warnings(${CMAKE_CURRENT_SOURCE_DIR})
 
 # cmake --install: headers, the firmware library, the programs and find_package(camtrack)
 include(cmake/camtrack-install.cmake)

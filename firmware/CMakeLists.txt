@@ -19,8 +19,7 @@ add_library(camtrack::firmware ALIAS camtrack_firmware)
 target_include_directories(camtrack_firmware PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(camtrack_firmware PUBLIC camtrack_hal Eigen3::Eigen)
-target_compile_options(camtrack_firmware PRIVATE
-  -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Werror
-  -fno-exceptions -fno-rtti -fno-math-errno)
+# (warnings: the project's one set, cmake/camtrack-warnings.cmake)
+target_compile_options(camtrack_firmware PRIVATE -fno-exceptions -fno-rtti -fno-math-errno)
 # Eigen must never reach for the heap or assert-print in the firmware.
 target_compile_definitions(camtrack_firmware PUBLIC EIGEN_NO_IO)

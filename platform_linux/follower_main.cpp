@@ -145,7 +145,7 @@ int main(int argc, char** argv) {
     info.rt_fifo = rs.fifo;
     info.rt_locked = rs.memory_locked;
     std::fprintf(stderr, "camtrack-follower: running on %s, cycle %.3f ms, bus profile %s\n", cfg.can_interface.c_str(),
-                 period * 1e-6, to_string(cfg.follower.profile));
+                 static_cast<double>(period) * 1e-6, to_string(cfg.follower.profile));
     int startup_failed_cycles = -1;  // cia402: bring-up failed; quick stop for a few cycles, then exit
     if (cfg.follower.watchdog.auto_recovery)
         std::fprintf(stderr, "camtrack-follower: AUTOMATIC FAULT RECOVERY IS ON (watchdog.auto_recovery): after %d "

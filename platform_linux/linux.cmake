@@ -16,10 +16,9 @@ include_guard(GLOBAL)
 set(_camtrack_linux_dir ${CMAKE_CURRENT_LIST_DIR})
 get_filename_component(_camtrack_linux_root ${CMAKE_CURRENT_LIST_DIR}/.. ABSOLUTE)
 
+find_package(CLI11 REQUIRED)  # camtrack-can-inject
 set(THREADS_PREFER_PTHREAD_FLAG ON)
 find_package(Threads REQUIRED)
-
-set(CAMTRACK_LINUX_WARNINGS -Wall -Wextra -Wshadow -Werror)
 
 add_library(camtrack_linux STATIC
   ${_camtrack_linux_dir}/socketcan.cpp
@@ -28,17 +27,16 @@ add_library(camtrack::linux ALIAS camtrack_linux)
 target_include_directories(camtrack_linux PUBLIC ${_camtrack_linux_dir})
 target_link_libraries(camtrack_linux PUBLIC camtrack_hal Threads::Threads)
 target_compile_features(camtrack_linux PUBLIC cxx_std_17)
-target_compile_options(camtrack_linux PRIVATE ${CAMTRACK_LINUX_WARNINGS})
 
 add_executable(camtrack-can-inject ${_camtrack_linux_dir}/tools/can_inject_error.cpp)
-target_compile_options(camtrack-can-inject PRIVATE ${CAMTRACK_LINUX_WARNINGS})
+target_include_directories(camtrack-can-inject PRIVATE ${_camtrack_linux_dir})
+target_link_libraries(camtrack-can-inject PRIVATE CLI11::CLI11)
 target_compile_features(camtrack-can-inject PRIVATE cxx_std_17)
 target_compile_definitions(camtrack-can-inject PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 
 add_executable(camtrack-socketcan-selftest ${_camtrack_linux_dir}/tools/socketcan_selftest.cpp)
 target_link_libraries(camtrack-socketcan-selftest PRIVATE camtrack_linux)
 target_compile_definitions(camtrack-socketcan-selftest PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
-target_compile_options(camtrack-socketcan-selftest PRIVATE ${CAMTRACK_LINUX_WARNINGS})
 
 set(CAMTRACK_LINUX_HOST_TESTS
   ${_camtrack_linux_root}/tests/test_socketcan_host.cpp

@@ -61,12 +61,12 @@ void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus&
     std::fprintf(f, "  cycles %llu, deadline overruns %u, missed periods %llu\n",
                  static_cast<unsigned long long>(t.cycles), t.overruns,
                  static_cast<unsigned long long>(info.missed_cycles));
-    std::fprintf(f, "  step execution time: max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n", t.step_ns_hwm * 1e-3,
+    std::fprintf(f, "  step execution time: max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n", static_cast<double>(t.step_ns_hwm) * 1e-3,
                  histogram_quantile_ns(t.step_hist, 0.5) * 1e-3, histogram_quantile_ns(t.step_hist, 0.999) * 1e-3);
-    std::fprintf(f, "  receive-to-send time: max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n", t.cycle_ns_hwm * 1e-3,
+    std::fprintf(f, "  receive-to-send time: max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n", static_cast<double>(t.cycle_ns_hwm) * 1e-3,
                  histogram_quantile_ns(t.cycle_hist, 0.5) * 1e-3, histogram_quantile_ns(t.cycle_hist, 0.999) * 1e-3);
     std::fprintf(f, "  wake-up latency (cycle jitter): max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n",
-                 t.wake_late_ns_hwm * 1e-3, histogram_quantile_ns(t.wake_hist, 0.5) * 1e-3,
+                 static_cast<double>(t.wake_late_ns_hwm) * 1e-3, histogram_quantile_ns(t.wake_hist, 0.5) * 1e-3,
                  histogram_quantile_ns(t.wake_hist, 0.999) * 1e-3);
     std::fprintf(f, "  counters:");
     int n = 0;

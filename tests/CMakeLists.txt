@@ -184,10 +184,12 @@ if(NOT CMAKE_CROSSCOMPILING)
     COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/static/presets_version.py ${PROJECT_SOURCE_DIR})
   add_test(NAME "static: shellcheck is clean on every shell script"
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/shellcheck.sh ${PROJECT_SOURCE_DIR})
+  add_test(NAME "static: clang-tidy is clean on firmware/ and hal/ (and refuses a known-bad file)"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/clang_tidy.sh ${CMAKE_BINARY_DIR})
   add_test(NAME "static: cppcheck is clean on firmware/"
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/cppcheck.sh ${CMAKE_BINARY_DIR}/static)
   set_tests_properties("baremetal: Cortex-M7 image builds, has no heap or exception symbols, runs"
-    PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE ENVIRONMENT CAMTRACK_REQUIRE_QEMU=1)
+    PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE ENVIRONMENT "CAMTRACK_REQUIRE_QEMU=1;CAMTRACK_WERROR=${CAMTRACK_WERROR}")
 endif()
 
 # camtrack-bench's correctness checks (not its timings): sincos2 bit for bit
@@ -211,7 +213,8 @@ endif()
 # when they are discovered, in camtrack_catch_tests)
 set(_camtrack_slow_tests
   "python: candump decoder against the DBC"
-  "static: shellcheck is clean on every shell script")
+  "static: shellcheck is clean on every shell script"
+  "static: clang-tidy is clean on firmware/ and hal/ (and refuses a known-bad file)")
 get_property(_all DIRECTORY PROPERTY TESTS)
 foreach(_t IN LISTS _all)
   if(_t MATCHES "^board: ")

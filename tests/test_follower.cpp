@@ -69,7 +69,7 @@ TEST_CASE("leader silent: holding within the stale bound, tracking again when it
     CHECK(hold - last_arrival <= r.cfg.watchdog.leader_stale_cycles + 1);
     const long back = r.first(ControllerState::Tracking, hold);
     REQUIRE(back > 0);
-    CHECK(back * r.T <= 3.0 + 0.008 + 2 * r.T);
+    CHECK(static_cast<double>(back) * r.T <= 3.0 + 0.008 + 2 * r.T);
     CHECK(r.follower.state() == ControllerState::Tracking);
     CHECK(r.peers.stats().invariant_violations == 0);
     CHECK(r.peers.recorder().summarize(4.0).max_error_deg < 0.5);
@@ -141,8 +141,8 @@ TEST_CASE("automatic recovery (configured, off by default) counts cycles without
     REQUIRE(fault > 0);
     const long again = r.first(ControllerState::Tracking, fault);
     REQUIRE(again > 0);
-    CHECK(again * r.T >= 1.5);
-    CHECK(again * r.T <= 1.5 + 3 * 50 * r.T);
+    CHECK(static_cast<double>(again) * r.T >= 1.5);
+    CHECK(static_cast<double>(again) * r.T <= 1.5 + 3 * 50 * r.T);
     CHECK(r.peers.stats().injected_drop > 100);
     CHECK(r.peers.stats().invariant_violations == 0);
     CHECK(flag);  // CTRL_STATUS says so

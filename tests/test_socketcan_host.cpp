@@ -273,7 +273,7 @@ TEST_CASE("MonotonicClock: sleep_until never wakes early", "[rt]") {
     const std::uint64_t t0 = c.now_ns();
     CHECK(c.now_ns() >= t0);
     for (int i = 1; i <= 5; ++i) {
-        const std::uint64_t deadline = t0 + static_cast<std::uint64_t>(i) * 2'000'000ull;
+        const std::uint64_t deadline = t0 + static_cast<std::uint64_t>(i) * std::uint64_t{2'000'000};
         const std::uint64_t woke = c.sleep_until(deadline);
         CHECK(woke >= deadline);
         CHECK(woke - deadline < 200'000'000ull);  // generous on a shared host

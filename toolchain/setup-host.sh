@@ -7,7 +7,7 @@ PACKAGES=(
   libeigen3-dev catch2 libcli11-dev liburdfdom-dev libyaml-cpp-dev liborocos-kdl-dev
   can-utils g++-aarch64-linux-gnu qemu-system-arm cpio
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
-  clang-14 libfuzzer-14-dev libclang-rt-14-dev cppcheck shellcheck valgrind gnuplot
+  clang-14 clang-tidy-14 clang-format-14 libfuzzer-14-dev libclang-rt-14-dev cppcheck shellcheck valgrind gnuplot
   tshark
 )
 missing=()

@@ -42,17 +42,17 @@ aarch64_build() {
   local sysroot
   sysroot=$(bash toolchain/arm64-sysroot.sh) &&
   cmake -S . -B "$BUILD/aarch64" -DCMAKE_TOOLCHAIN_FILE="$ROOT/toolchain/aarch64-linux-gnu.cmake" \
-    -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BUILD_TESTS=OFF -DCAMTRACK_ARM64_SYSROOT="$sysroot" >/dev/null &&
+    -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BUILD_TESTS=OFF -DCAMTRACK_ARM64_SYSROOT="$sysroot" -DCAMTRACK_WERROR=ON >/dev/null &&
   cmake --build "$BUILD/aarch64" -j "$JOBS" --target camtrack-follower camtrack-bus-sim camtrack-can-inject camtrack-ack \
     camtrack-socketcan-selftest
 }
 host_build() {
   cmake -S . -B "$BUILD/host" -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BOARD_BUILD_DIR="$BUILD/aarch64" \
-    -DCAMTRACK_REQUIRE_ALL_TESTS=ON >/dev/null &&
+    -DCAMTRACK_REQUIRE_ALL_TESTS=ON -DCAMTRACK_WERROR=ON >/dev/null &&
   cmake --build "$BUILD/host" -j "$JOBS"
 }
 asan_build() {
-  cmake -S . -B "$BUILD/asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCAMTRACK_SANITIZE=ON >/dev/null &&
+  cmake -S . -B "$BUILD/asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCAMTRACK_SANITIZE=ON -DCAMTRACK_WERROR=ON >/dev/null &&
   cmake --build "$BUILD/asan" -j "$JOBS"
 }
 asan_tests() {

@@ -29,6 +29,7 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 
 get_filename_component(CAMTRACK_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/../.. ABSOLUTE)
+include(${CAMTRACK_ROOT}/cmake/camtrack-warnings.cmake)
 
 # Eigen is header-only: its headers from the host (fixed-size use only).
 find_path(CAMTRACK_EIGEN_INCLUDE_DIR Eigen/Core PATHS /usr/include/eigen3 PATH_SUFFIXES eigen3
@@ -71,7 +72,6 @@ function(camtrack_image name script)
   set_target_properties(${name} PROPERTIES SUFFIX ".elf" LINK_DEPENDS
                         "${CMAKE_CURRENT_SOURCE_DIR}/${script};${CMAKE_CURRENT_SOURCE_DIR}/sections.ld")
   target_link_libraries(${name} PRIVATE camtrack_firmware)
-  target_compile_options(${name} PRIVATE -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Werror)
   target_compile_definitions(${name} PRIVATE ${ARGN})
   target_link_options(${name} PRIVATE
     -nostartfiles --specs=nano.specs
@@ -88,3 +88,6 @@ camtrack_image(camtrack-cortex-m7 cortex-m7.ld)
 # Its twin for QEMU's mps2-an500 board (code at 0x00000000): runs a bounded
 # number of steps and reports through semihosting (tests/baremetal/run_qemu.sh).
 camtrack_image(camtrack-cortex-m7-qemu mps2-an500.ld CAMTRACK_IMAGE_SEMIHOSTING)
+
+# The project's one warning set on every target above (the firmware library included).
+camtrack_apply_warnings(${CMAKE_CURRENT_SOURCE_DIR})

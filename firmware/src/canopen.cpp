@@ -252,7 +252,8 @@ const char* to_string(PowerState s) {
     return "undefined statusword";
 }
 
-PowerState power_state(std::uint16_t w) {
+PowerState power_state(std::uint16_t statusword) {
+    const std::uint16_t w = statusword;
     switch (w & 0x004Fu) {
         case 0x0000: return PowerState::NotReadyToSwitchOn;
         case 0x0040: return PowerState::SwitchOnDisabled;
@@ -274,20 +275,21 @@ std::uint16_t controlword_toward_enabled(PowerState s) {
     switch (s) {
         case PowerState::SwitchOnDisabled: return cw::kShutdown;
         case PowerState::ReadyToSwitchOn: return cw::kSwitchOn;
-        case PowerState::SwitchedOn: return cw::kEnableOperation;
+        case PowerState::SwitchedOn:
         case PowerState::OperationEnabled: return cw::kEnableOperation;
         default: return cw::kDisableVoltage;
     }
 }
 
-void describe_not_enabled(std::uint16_t w, char* out, unsigned n) {
+void describe_not_enabled(std::uint16_t statusword, char* out, unsigned n) {
+    const std::uint16_t w = statusword;
     if (n == 0) return;
     const PowerState s = power_state(w);
     const char* missing = nullptr;
     if (s == PowerState::SwitchOnDisabled || s == PowerState::ReadyToSwitchOn || s == PowerState::SwitchedOn) {
         if (!(w & sw::kRemote)) missing = "remote bit not set";
-        else if (s == PowerState::SwitchedOn && !(w & sw::kVoltageEnabled)) missing = "voltage not enabled";
-        else if (s == PowerState::ReadyToSwitchOn && !(w & sw::kVoltageEnabled)) missing = "voltage not enabled";
+        else if ((s == PowerState::SwitchedOn || s == PowerState::ReadyToSwitchOn) && !(w & sw::kVoltageEnabled))
+            missing = "voltage not enabled";
     }
     // "<state>" or "<state> (<missing>)", truncated to n - 1 characters
     unsigned k = 0;

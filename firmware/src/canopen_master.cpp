@@ -109,8 +109,8 @@ MasterConfigError check(const MasterConfig& c, double max_rad) {
     }
     for (int i = 0; i < kJoints; ++i)
         if (!scaling_valid(c.drives[i].scaling, max_rad)) return MasterConfigError::Scaling;
-    std::uint8_t v;
-    std::int8_t e;
+    std::uint8_t v = 0;
+    std::int8_t e = 0;
     if (!interpolation_period(c.cycle_us, v, e)) return MasterConfigError::CyclePeriod;
     if (c.drive_heartbeat_ms < 1 || c.master_heartbeat_ms < 1 || c.drive_lost_ms <= c.drive_heartbeat_ms ||
         c.master_lost_ms <= c.master_heartbeat_ms)
@@ -350,9 +350,9 @@ bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
             return true;
         }
         case kIdTpdo1: {
-            std::uint8_t n;
-            std::uint16_t w;
-            std::int32_t a;
+            std::uint8_t n = 0;
+            std::uint16_t w = 0;
+            std::int32_t a = 0;
             if (!decode_tpdo_csp(f, n, w, a)) return true;
             DriveView& v = view_[i];
             if (v.fresh) {
@@ -373,8 +373,8 @@ bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
             return true;
         }
         case kIdHeartbeat: {
-            std::uint8_t n;
-            NmtState s;
+            std::uint8_t n = 0;
+            NmtState s = NmtState::BootUp;
             if (!decode_heartbeat(f, n, s)) return true;
             if (s == NmtState::BootUp) {
                 if (phase_ == MasterPhase::WaitBoot) {

@@ -314,9 +314,9 @@ inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* d
         for (int j = 0; j < 3; ++j) des[j] = splat(0.0);
         m_s = 1.0;
     }
-    double s = 1.0, sa;
+    double s = 1.0, sa = 1.0;
     d2 diff[3];
-    bool accel;
+    bool accel = false;
     if (m_s > 1.0) {
         // speed-scaled (the saturated case): with diff' = des - m_s dq_prev = m_s diff,
         // sa diff = min(1/m_s, 1/m_a') diff' for m_a' = max_i |diff'_i| / ddq_max_i,
@@ -605,7 +605,7 @@ VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, s
 
 VecJ Controller::stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags) const {
     std::uint16_t f = 0;
-    const VecJ dq = limit(q, dq_prev, VecJ::Zero(), f);
+    VecJ dq = limit(q, dq_prev, VecJ::Zero(), f);
     if (flags) *flags |= f;
     return dq;
 }

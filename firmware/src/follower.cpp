@@ -158,9 +158,9 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
     estimator_.configure(c.estimator, eb);
     alive_.reset();
     alive_.set_max_step(static_cast<std::uint8_t>(w.counter_max_step));
-    view_every_ = static_cast<int>(0.1 / c.control.cycle_s + 0.5);
+    view_every_ = static_cast<int>(std::lround(0.1 / c.control.cycle_s));
     if (view_every_ < 1) view_every_ = 1;
-    view_window_ = static_cast<int>(w.view_stuck_window_s / (view_every_ * c.control.cycle_s) + 0.5);
+    view_window_ = static_cast<int>(std::lround(w.view_stuck_window_s / (view_every_ * c.control.cycle_s)));
     if (view_window_ < 1) view_window_ = 1;
     if (view_window_ > kViewRing - 1) view_window_ = kViewRing - 1;
     view_count_ = view_head_ = view_tick_ = 0;

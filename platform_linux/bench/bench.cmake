@@ -10,7 +10,6 @@ add_executable(camtrack-bench
 )
 target_include_directories(camtrack-bench PRIVATE ${_camtrack_bench_dir})
 target_link_libraries(camtrack-bench PRIVATE camtrack_firmware)
-target_compile_options(camtrack-bench PRIVATE -Wall -Wextra)
 
 # The peer: Orocos KDL (Debian liborocos-kdl-dev).  Without it the bench still
 # builds and times the firmware, and says that the peer is missing.

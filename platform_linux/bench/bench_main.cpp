@@ -417,7 +417,7 @@ int main(int argc, char** argv) {
     if (o.cpu >= 0) {
         cpu_set_t set;
         CPU_ZERO(&set);
-        CPU_SET(o.cpu, &set);
+        CPU_SET(static_cast<std::size_t>(o.cpu), &set);
         if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("camtrack-bench: sched_setaffinity");
     }
     RobotSpec spec = kr16_spec();

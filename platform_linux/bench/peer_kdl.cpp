@@ -121,7 +121,7 @@ struct PeerKdl::Impl {
         jac.JntToJac(q, J);
         Eigen::Matrix3d R;
         for (int r = 0; r < 3; ++r)
-            for (int c = 0; c < 3; ++c) R(r, c) = frame.M(static_cast<unsigned>(r), static_cast<unsigned>(c));
+            for (int c = 0; c < 3; ++c) R(r, c) = frame.M(r, c);
         const Eigen::Vector3d x(frame.p.x(), frame.p.y(), frame.p.z());
         // direction to the target and its derivatives (point target)
         const Eigen::Vector3d z = in.target.p - x;

@@ -86,7 +86,6 @@ if(_camtrack_yaml_inc)
   target_include_directories(camtrack_config SYSTEM PRIVATE ${_camtrack_yaml_inc})
 endif()
 target_link_libraries(camtrack_config PUBLIC camtrack_firmware)
-target_compile_options(camtrack_config PRIVATE -Wall -Wextra -Wshadow -Werror)
 
 set(CAMTRACK_CONFIG_TESTS ${_camtrack_cfg_root}/tests/test_config.cpp)
 if(CAMTRACK_CONFIG_URDF)

@@ -9,7 +9,7 @@
 // interface whose CAN_RAW_ERR_FILTER matches (CAN_RAW_LOOPBACK, on by default).
 // On a real controller the frame would also be put on the wire, where it is
 // meaningless; use this on vcan only.
-#include <getopt.h>
+#include <CLI/CLI.hpp>
 #include <linux/can.h>
 #include <linux/can/error.h>
 #include <linux/can/raw.h>
@@ -26,53 +26,11 @@
 #include <cstring>
 #include <string>
 
+#include "cli_numbers.hpp"
+
 namespace {
 
 const char* const kProg = "camtrack-can-inject";
-
-void usage(FILE* f) {
-    std::fprintf(f,
-                 "Usage: %s --can IFACE --type TYPE [--count N] [--interval-ms MS] [--side tx|rx|both]\n"
-                 "                          [--tx-errors N] [--rx-errors N] [--verify] [--quiet]\n"
-                 "\n"
-                 "Write SocketCAN error frames (CAN_ERR_FLAG set, class bits in can_id, data as in\n"
-                 "<linux/can/error.h>) on a raw socket, as a CAN driver would report them, so that\n"
-                 "fault handling can be tested on vcan.  Every other socket on IFACE with a matching\n"
-                 "CAN_RAW_ERR_FILTER receives them.\n"
-                 "\n"
-                 "  --can IFACE        interface (e.g. vcan0)\n"
-                 "  --type TYPE        busoff      CAN_ERR_BUSOFF\n"
-                 "                     passive     CAN_ERR_CRTL, data[1] = TX/RX_PASSIVE (error counter >= 128)\n"
-                 "                     warning     CAN_ERR_CRTL, data[1] = TX/RX_WARNING (error counter >= 96)\n"
-                 "                     active      CAN_ERR_CRTL, data[1] = CAN_ERR_CRTL_ACTIVE (recovered)\n"
-                 "                     restarted   CAN_ERR_RESTARTED (controller restarted after bus-off)\n"
-                 "                     tx-timeout  CAN_ERR_TX_TIMEOUT\n"
-                 "                     rx-overflow CAN_ERR_CRTL, data[1] = CAN_ERR_CRTL_RX_OVERFLOW\n"
-                 "  --count N          frames to write (default 1)\n"
-                 "  --interval-ms MS   pause between frames (default 0)\n"
-                 "  --side S           which counter passive/warning report: tx (default), rx or both\n"
-                 "  --tx-errors N      TX error counter in data[6] (sets CAN_ERR_CNT; default per type)\n"
-                 "  --rx-errors N      RX error counter in data[7] (sets CAN_ERR_CNT)\n"
-                 "  --verify           also read the frame back (CAN_RAW_RECV_OWN_MSGS) to check that the\n"
-                 "                     kernel loops error frames back; exit 3 if it does not within 1 s\n"
-                 "  --quiet            print nothing on success\n"
-                 "  -h, --help         this text\n"
-                 "  --version          print the version and exit\n"
-                 "\n"
-                 "Prints each frame in candump -L notation (e.g. 20000004#0020000000008000).\n"
-                 "Exit status: 0 written, 1 error, 2 usage, 3 --verify failed.\n",
-                 kProg);
-}
-
-bool parse_uint(const char* s, unsigned long max, unsigned long& out) {
-    if (s == nullptr || *s == '\0') return false;
-    char* end = nullptr;
-    errno = 0;
-    const unsigned long v = std::strtoul(s, &end, 0);
-    if (errno != 0 || *end != '\0' || v > max || s[0] == '-') return false;
-    out = v;
-    return true;
-}
 
 std::string candump(const can_frame& f) {
     char b[64];
@@ -84,71 +42,52 @@ std::string candump(const can_frame& f) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    const char* ifname = nullptr;
-    std::string type;
-    unsigned long count = 1, interval_ms = 0, txe = 0, rxe = 0;
-    bool have_txe = false, have_rxe = false, verify = false, quiet = false;
-    std::string side = "tx";
-
-    static const option longopts[] = {
-        {"can", required_argument, nullptr, 'c'},       {"type", required_argument, nullptr, 't'},
-        {"count", required_argument, nullptr, 'n'},     {"interval-ms", required_argument, nullptr, 'i'},
-        {"side", required_argument, nullptr, 's'},      {"tx-errors", required_argument, nullptr, 'T'},
-        {"rx-errors", required_argument, nullptr, 'R'}, {"verify", no_argument, nullptr, 'v'},
-        {"quiet", no_argument, nullptr, 'q'},           {"help", no_argument, nullptr, 'h'},
-        {"version", no_argument, nullptr, 'V'},
-        {nullptr, 0, nullptr, 0}};
-    int c;
-    while ((c = getopt_long(argc, argv, "h", longopts, nullptr)) != -1) {
-        switch (c) {
-            case 'c': ifname = optarg; break;
-            case 't': type = optarg; break;
-            case 'n':
-                if (!parse_uint(optarg, 1000000, count) || count == 0) {
-                    std::fprintf(stderr, "%s: --count must be 1..1000000\n", kProg);
-                    return 2;
-                }
-                break;
-            case 'i':
-                if (!parse_uint(optarg, 60000, interval_ms)) {
-                    std::fprintf(stderr, "%s: --interval-ms must be 0..60000\n", kProg);
-                    return 2;
-                }
-                break;
-            case 's': side = optarg; break;
-            case 'T':
-                if (!parse_uint(optarg, 255, txe)) {
-                    std::fprintf(stderr, "%s: --tx-errors must be 0..255\n", kProg);
-                    return 2;
-                }
-                have_txe = true;
-                break;
-            case 'R':
-                if (!parse_uint(optarg, 255, rxe)) {
-                    std::fprintf(stderr, "%s: --rx-errors must be 0..255\n", kProg);
-                    return 2;
-                }
-                have_rxe = true;
-                break;
-            case 'v': verify = true; break;
-            case 'q': quiet = true; break;
-            case 'h': usage(stdout); return 0;
-            case 'V': std::printf("%s %s\n", kProg, CAMTRACK_VERSION); return 0;
-            default: usage(stderr); return 2;
-        }
+    CLI::App app{"camtrack-can-inject: write SocketCAN error frames (CAN_ERR_FLAG set, class bits in can_id, data as "
+                 "in <linux/can/error.h>) on a raw socket, as a CAN driver would report them, so that fault handling "
+                 "can be tested on vcan. Every other socket on IFACE with a matching CAN_RAW_ERR_FILTER receives them. "
+                 "Prints each frame in candump -L notation (e.g. 20000004#0020000000008000). "
+                 "Exit status: 0 written, 1 error, 2 usage, 3 --verify failed."};
+    std::string iface, type, side = "tx";
+    unsigned count = 1, interval_ms = 0, txe = 0, rxe = 0;
+    bool verify = false, quiet = false;
+    app.add_option("--can", iface, "interface (e.g. vcan0); required");
+    app.add_option("--type", type,
+                   "busoff: CAN_ERR_BUSOFF. passive: CAN_ERR_CRTL, data[1] = TX/RX_PASSIVE (error counter >= 128). "
+                   "warning: CAN_ERR_CRTL, data[1] = TX/RX_WARNING (error counter >= 96). active: CAN_ERR_CRTL, "
+                   "data[1] = CAN_ERR_CRTL_ACTIVE (recovered). restarted: CAN_ERR_RESTARTED (controller restarted "
+                   "after bus-off). tx-timeout: CAN_ERR_TX_TIMEOUT. rx-overflow: CAN_ERR_CRTL, data[1] = "
+                   "CAN_ERR_CRTL_RX_OVERFLOW; required")
+        ->check(CLI::IsMember({"busoff", "passive", "warning", "active", "restarted", "tx-timeout", "rx-overflow"}));
+    app.add_option("--count", count, "frames to write")->check(CLI::Range(1u, 1000000u))->capture_default_str();
+    app.add_option("--interval-ms", interval_ms, "pause between frames, ms")
+        ->check(CLI::Range(0u, 60000u))
+        ->capture_default_str();
+    app.add_option("--side", side, "which counter passive/warning report")
+        ->check(CLI::IsMember({"tx", "rx", "both"}))
+        ->capture_default_str();
+    auto* o_txe = app.add_option("--tx-errors", txe, "TX error counter in data[6] (sets CAN_ERR_CNT; default per type)")
+                      ->check(CLI::Range(0u, 255u));
+    auto* o_rxe = app.add_option("--rx-errors", rxe, "RX error counter in data[7] (sets CAN_ERR_CNT)")
+                      ->check(CLI::Range(0u, 255u));
+    app.add_flag("--verify", verify,
+                 "also read the frame back (CAN_RAW_RECV_OWN_MSGS) to check that the kernel loops error frames "
+                 "back; exit 3 if it does not within 1 s");
+    app.add_flag("--quiet", quiet, "print nothing on success");
+    app.set_version_flag("--version", std::string(kProg) + " " + CAMTRACK_VERSION);
+    camtrack::platform::strict_numbers(app);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        const int rc = app.exit(e);  // help and version go to stdout with 0, errors to stderr
+        return rc == 0 ? 0 : 2;
     }
-    if (optind != argc) {
-        std::fprintf(stderr, "%s: unexpected argument '%s'\n", kProg, argv[optind]);
-        return 2;
-    }
-    if (ifname == nullptr || type.empty()) {
+    // (checked here, not by CLI11's required(): an unknown option is then reported first)
+    if (iface.empty() || type.empty()) {
         std::fprintf(stderr, "%s: --can and --type are required (see --help)\n", kProg);
         return 2;
     }
-    if (side != "tx" && side != "rx" && side != "both") {
-        std::fprintf(stderr, "%s: --side must be tx, rx or both\n", kProg);
-        return 2;
-    }
+    const char* const ifname = iface.c_str();
+    const bool have_txe = o_txe->count() > 0, have_rxe = o_rxe->count() > 0;
     const bool tx = side != "rx", rx = side != "tx";
 
     can_frame f;
@@ -182,10 +121,6 @@ int main(int argc, char** argv) {
     } else if (type == "rx-overflow") {
         f.can_id |= CAN_ERR_CRTL;
         f.data[1] = CAN_ERR_CRTL_RX_OVERFLOW;
-    } else {
-        std::fprintf(stderr, "%s: unknown --type '%s' (busoff, passive, warning, active, restarted, tx-timeout, rx-overflow)\n",
-                     kProg, type.c_str());
-        return 2;
     }
     if (counts || have_txe || have_rxe) {
         f.can_id |= CAN_ERR_CNT;
@@ -203,7 +138,7 @@ int main(int argc, char** argv) {
     }
     ifreq ifr;
     std::memset(&ifr, 0, sizeof ifr);
-    if (std::strlen(ifname) == 0 || std::strlen(ifname) >= IFNAMSIZ) {
+    if (iface.size() == 0 || iface.size() >= IFNAMSIZ) {
         std::fprintf(stderr, "%s: bad interface name '%s'\n", kProg, ifname);
         return 2;
     }

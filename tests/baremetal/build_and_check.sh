@@ -3,7 +3,7 @@
 #
 #   tests/baremetal/build_and_check.sh BUILD_DIR [BUILD_TYPE]
 #
-# BUILD_TYPE defaults to Release.  Steps: cmake -S firmware/baremetal with
+# BUILD_TYPE defaults to Release; CAMTRACK_WERROR=ON makes warnings errors.  Steps: cmake -S firmware/baremetal with
 # toolchain/arm-none-eabi-cortex-m7.cmake, build (CAMTRACK_JOBS jobs, default
 # 2), tests/baremetal/check_image.sh on both ELFs (the image and its QEMU
 # twin), then tests/baremetal/run_qemu.sh (skipped, saying so, if
@@ -23,7 +23,7 @@ jobs=${CAMTRACK_JOBS:-2}
 echo "== bare-metal image: configure ($type) in $build"
 cmake -S "$root/firmware/baremetal" -B "$build" \
     -DCMAKE_TOOLCHAIN_FILE="$root/toolchain/arm-none-eabi-cortex-m7.cmake" \
-    -DCMAKE_BUILD_TYPE="$type"
+    -DCMAKE_BUILD_TYPE="$type" -DCAMTRACK_WERROR="${CAMTRACK_WERROR:-OFF}"
 echo "== bare-metal image: build"
 cmake --build "$build" -j "$jobs"
 echo "== bare-metal image: symbol check"

@@ -134,6 +134,22 @@ if [ -x "$BIN/camtrack-kin" ]; then
     eval '((RC == 0)) && has "\"qdot\"" "$OUT"'
 fi
 
+if [ -x "$BIN/camtrack-can-inject" ]; then
+  # the numbers are checked before any socket is opened: no CAN needed
+  for bad in "--count 0x10" "--count 0" "--count 1e3" "--interval-ms -1" "--tx-errors 256" "--rx-errors nan"; do
+    # shellcheck disable=SC2086  # $bad is an option and its value
+    run "$BIN/camtrack-can-inject" --can vcan0 --type busoff $bad
+    check "camtrack-can-inject $bad: exit 2, refused with a message naming ${bad%% *}, nothing on stdout" \
+      eval '((RC == 2)) && has "${bad%% *}" "$ERR" && empty "$OUT"'
+  done
+  run "$BIN/camtrack-can-inject" --can vcan0 --type nosuch
+  check "camtrack-can-inject --type nosuch: exit 2, message naming --type and the known types" \
+    eval '((RC == 2)) && has "--type" "$ERR" && has busoff "$ERR" && empty "$OUT"'
+  run "$BIN/camtrack-can-inject" --type busoff
+  check "camtrack-can-inject without --can: exit 2, message naming --can" \
+    eval '((RC == 2)) && has "--can" "$ERR" && empty "$OUT"'
+fi
+
 for sim in camtrack-simulate camtrack-bus-sim; do
   if [ -x "$BIN/$sim" ]; then
     run "$BIN/$sim" --scenario nosuch

@@ -42,7 +42,7 @@ struct JointLimits {
 ///   F_i = F_{i-1} * Trans(t[i]) * Rfix[i] * Rot(axis e_{axis[i]}, sign[i] * q_i),
 /// with every general joint axis folded into Rfix so that each joint turns
 /// about a coordinate axis of its own frame; camera = F_6 * tool.
-struct RobotModel {
+struct RobotModel {  // NOLINT(bugprone-reserved-identifier): clang-tidy 14 names the implicit copy of the arrays __i0
     Vec3 t[kJoints];
     Mat3 Rfix[kJoints];
     bool has_rot[kJoints] = {};   ///< false where Rfix is exactly the identity
