@@ -1,9 +1,14 @@
 # Everything that touches the OS: programs, simulation, SocketCAN, RT runtime.
 find_package(CLI11 REQUIRED)
+# JSON output (run summaries, simulation results, bench results, camtrack-kin).
+# Header-only: a cross build takes the host's /usr/include/nlohmann and its
+# package file in /usr/share/cmake, like Eigen and CLI11
+# (toolchain/aarch64-linux-gnu.cmake: CMAKE_FIND_ROOT_PATH_MODE_INCLUDE/PACKAGE BOTH).
+find_package(nlohmann_json 3.11 REQUIRED)
 
 add_library(camtrack_sim STATIC sim/scenario.cpp sim/plant.cpp sim/recorder.cpp sim/simulation.cpp sim/bus_peers.cpp sim/cia402_drives.cpp)
 target_include_directories(camtrack_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(camtrack_sim PUBLIC camtrack_firmware)
+target_link_libraries(camtrack_sim PUBLIC camtrack_firmware nlohmann_json::nlohmann_json)
 target_compile_options(camtrack_sim PRIVATE -Wall -Wextra -Werror)
 
 add_executable(camtrack-simulate simulate_main.cpp)
@@ -11,7 +16,7 @@ target_link_libraries(camtrack-simulate PRIVATE camtrack_sim camtrack_config CLI
 target_compile_definitions(camtrack-simulate PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 
 add_executable(camtrack-kin kin_main.cpp)
-target_link_libraries(camtrack-kin PRIVATE camtrack_firmware CLI11::CLI11)
+target_link_libraries(camtrack-kin PRIVATE camtrack_firmware CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(camtrack-kin PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 
 # The Linux HAL backend (SocketCAN, RT runtime) and its tools.
@@ -24,7 +29,7 @@ endif()
 
 add_library(camtrack_runtime STATIC cycle_log.cpp run_summary.cpp)
 target_include_directories(camtrack_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(camtrack_runtime PUBLIC camtrack_firmware Threads::Threads)
+target_link_libraries(camtrack_runtime PUBLIC camtrack_firmware Threads::Threads PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(camtrack_runtime PRIVATE -Wall -Wextra -Werror)
 
 add_executable(camtrack-follower follower_main.cpp)

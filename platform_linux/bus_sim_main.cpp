@@ -401,11 +401,11 @@ int main(int argc, char** argv) {
     const double to = last_tracking < 0 ? 1e300 : last_tracking;
     const sim::Summary s = peers.recorder().summarize(from, to);
     const sim::PeerStats& ps = peers.stats();
-    auto u = [](std::uint64_t v) { return std::to_string(v); };
-    const std::vector<std::pair<std::string, std::string>> extra = {
-        {"scenario", sim::json_string(sc->name)},
-        {"source", sim::json_string("bus")},
-        {"interface", sim::json_string(cfg.can_interface)},
+    auto u = [](std::uint64_t v) { return v; };
+    nlohmann::ordered_json all = {
+        {"scenario", sc->name},
+        {"source", "bus"},
+        {"interface", cfg.can_interface},
         {"summary_from_s", sim::json_number(from)},
         {"summary_to_s", sim::json_number(last_tracking)},
         {"servo_tau_s", sim::json_number(po.drives.servo_tau_s)},
@@ -432,13 +432,12 @@ int main(int argc, char** argv) {
         {"cycles_holding", u(ps.state_cycles[2])},
         {"cycles_stopping", u(ps.state_cycles[3])},
         {"cycles_fault", u(ps.state_cycles[4])},
-        {"version", sim::json_string(CAMTRACK_VERSION)},
-        {"profile", sim::json_string(to_string(po.profile))},
+        {"version", CAMTRACK_VERSION},
+        {"profile", to_string(po.profile)},
     };
-    std::vector<std::pair<std::string, std::string>> all = extra;
     if (const sim::Cia402Drives* d = peers.cia402()) {
         const sim::Cia402Stats& cs = d->stats();
-        const std::vector<std::pair<std::string, std::string>> c = {
+        const nlohmann::ordered_json c = {
             {"cia402_all_enabled_s", sim::json_number(d->all_enabled_s())},
             {"cia402_syncs", u(cs.syncs)},
             {"cia402_sdo_requests", u(cs.sdo_requests)},
@@ -456,11 +455,11 @@ int main(int argc, char** argv) {
             {"cia402_quick_stop_resumed", u(cs.quick_stop_resumed)},
             {"cia402_rejected_frames", u(cs.rejected_frames)},
             {"cia402_injected", u(cs.injected)},
-            {"cia402_events", sim::json_string(d->events())},
+            {"cia402_events", d->events()},
         };
-        all.insert(all.end(), c.begin(), c.end());
+        for (const auto& kv : c.items()) all[kv.key()] = kv.value();
         for (int i = 0; i < kJoints; ++i)
-            all.push_back({"cia402_power_" + std::to_string(i + 1), sim::json_string(canopen::to_string(d->power(i)))});
+            all["cia402_power_" + std::to_string(i + 1)] = canopen::to_string(d->power(i));
     }
     if (!sim::Recorder::write_json(json, s, all)) {
         std::perror(("camtrack-bus-sim: cannot write " + json).c_str());

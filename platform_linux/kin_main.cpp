@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "camtrack/controller.hpp"
@@ -27,20 +28,15 @@ bool parse_list(const std::string& s, double* out, int n) {
     return i == n && (s.empty() || s.back() != ',');
 }
 
+/// A matrix as a flat row-major array.  nlohmann-json writes each double in the
+/// shortest form that reads back as the same double (as %.17g did, exactly),
+/// and NaN or infinity as null.
 template <typename M>
-std::string jmat(const M& m) {
-    std::string o = "[";
-    for (int r = 0; r < m.rows(); ++r) {
-        for (int c = 0; c < m.cols(); ++c) {
-            char b[40];
-            const double v = m(r, c);
-            if (std::isfinite(v)) std::snprintf(b, sizeof b, "%.17g", v);
-            else std::snprintf(b, sizeof b, "null");
-            o += b;
-            if (r != m.rows() - 1 || c != m.cols() - 1) o += ", ";
-        }
-    }
-    return o + "]";
+nlohmann::ordered_json jmat(const M& m) {
+    nlohmann::ordered_json o = nlohmann::ordered_json::array();
+    for (int r = 0; r < m.rows(); ++r)
+        for (int c = 0; c < m.cols(); ++c) o.push_back(static_cast<double>(m(r, c)));
+    return o;
 }
 
 }  // namespace
@@ -154,12 +150,17 @@ int main(int argc, char** argv) {
     in.target = t;
     StepOutput so;
     c.step(in, so);
-    std::printf("{\n  \"T\": %s,\n  \"J\": %s,\n  \"y\": %s,\n", jmat(T).c_str(), jmat(jacobian(k)).c_str(),
-                jmat(es.y.transpose()).c_str());
-    if (e.defined) std::printf("  \"psi\": %s,\n  \"Jt\": %s,\n", jmat(e.psi.transpose()).c_str(), jmat(e.Jt).c_str());
-    else std::printf("  \"psi\": null,\n  \"Jt\": null,\n");
-    std::printf("  \"psi_scaled\": %s,\n  \"Jt_scaled\": %s,\n", jmat(es.psi.transpose()).c_str(), jmat(es.Jt).c_str());
-    std::printf("  \"view_error_rad\": %.17g,\n", view_error(k, t));
-    std::printf("  \"qdot\": %s,\n  \"flags\": %u\n}\n", jmat(so.qdot.transpose()).c_str(), static_cast<unsigned>(so.flags));
+    nlohmann::ordered_json j;
+    j["T"] = jmat(T);
+    j["J"] = jmat(jacobian(k));
+    j["y"] = jmat(es.y.transpose());
+    j["psi"] = e.defined ? jmat(e.psi.transpose()) : nlohmann::ordered_json(nullptr);
+    j["Jt"] = e.defined ? jmat(e.Jt) : nlohmann::ordered_json(nullptr);
+    j["psi_scaled"] = jmat(es.psi.transpose());
+    j["Jt_scaled"] = jmat(es.Jt);
+    j["view_error_rad"] = view_error(k, t);  // null if not finite
+    j["qdot"] = jmat(so.qdot.transpose());
+    j["flags"] = static_cast<unsigned>(so.flags);
+    std::printf("%s\n", j.dump(2).c_str());
     return 0;
 }

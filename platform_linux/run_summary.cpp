@@ -1,5 +1,10 @@
 #include "run_summary.hpp"
 
+#include <cmath>
+#include <cstdlib>
+
+#include <nlohmann/json.hpp>
+
 namespace camtrack::platform {
 
 double histogram_quantile_ns(const Histogram& h, double q) {
@@ -88,62 +93,96 @@ void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus&
     }
 }
 
-bool write_follower_json(const std::string& path, const Follower& fw, const hal::CanBus& bus,
-                         const FollowerRunInfo& info) {
-    std::FILE* f = std::fopen(path.c_str(), "w");
-    if (!f) return false;
+namespace {
+/// v rounded to `decimals` decimal places, as the summary's printf formats wrote it
+/// before (%.3f, %.6f): the same value, written by nlohmann-json in the shortest
+/// form that reads back as it.  NaN and infinity stay as they are and become null.
+double rounded(double v, int decimals) {
+    if (!std::isfinite(v)) return v;
+    char b[64];
+    std::snprintf(b, sizeof b, "%.*f", decimals, v);
+    return std::strtod(b, nullptr);
+}
+/// A histogram quantile (the upper edge of a bin, whole nanoseconds) as an integer.
+std::uint64_t quantile_ns(const Histogram& h, double q) {
+    return static_cast<std::uint64_t>(histogram_quantile_ns(h, q));
+}
+}  // namespace
+
+std::string follower_json(const Follower& fw, const hal::CanBus& bus, const FollowerRunInfo& info) {
+    // Built once, after the run (never in the control cycle).  Key order is the
+    // file's order (ordered_json), as before.  Doubles that are NaN or infinite
+    // are written as null by nlohmann-json (duration_s, cia402_bringup_s: the
+    // only floating-point fields; the quantiles are whole nanoseconds).
+    nlohmann::ordered_json j;
     const TimingStats& t = fw.timing();
-    std::fprintf(f, "{\n  \"interface\": \"%s\",\n  \"duration_s\": %.3f,\n", info.iface.c_str(), info.duration_s);
-    std::fprintf(f, "  \"sched_fifo\": %s,\n  \"memory_locked\": %s,\n", info.rt_fifo ? "true" : "false",
-                 info.rt_locked ? "true" : "false");
-    std::fprintf(f, "  \"final_state\": \"%s\",\n  \"active_fault\": \"%s\",\n  \"last_fault\": \"%s\",\n"
-                    "  \"fault_count\": %u,\n  \"acknowledges\": %u,\n  \"state_changes\": %u,\n",
-                 to_string(fw.state()), to_string(fw.fault()), to_string(fw.last_fault()), fw.fault_count(),
-                 fw.acknowledges(), fw.state_changes());
-    std::fprintf(f, "  \"cycles\": %llu,\n  \"deadline_overruns\": %u,\n  \"missed_periods\": %llu,\n",
-                 static_cast<unsigned long long>(t.cycles), t.overruns,
-                 static_cast<unsigned long long>(info.missed_cycles));
-    std::fprintf(f, "  \"step_ns_max\": %llu,\n  \"step_ns_p50\": %.0f,\n  \"step_ns_p999\": %.0f,\n",
-                 static_cast<unsigned long long>(t.step_ns_hwm), histogram_quantile_ns(t.step_hist, 0.5),
-                 histogram_quantile_ns(t.step_hist, 0.999));
-    std::fprintf(f, "  \"cycle_ns_max\": %llu,\n  \"cycle_ns_p50\": %.0f,\n  \"cycle_ns_p999\": %.0f,\n",
-                 static_cast<unsigned long long>(t.cycle_ns_hwm), histogram_quantile_ns(t.cycle_hist, 0.5),
-                 histogram_quantile_ns(t.cycle_hist, 0.999));
-    std::fprintf(f, "  \"wake_late_ns_max\": %llu,\n  \"wake_late_ns_p50\": %.0f,\n  \"wake_late_ns_p999\": %.0f,\n",
-                 static_cast<unsigned long long>(t.wake_late_ns_hwm), histogram_quantile_ns(t.wake_hist, 0.5),
-                 histogram_quantile_ns(t.wake_hist, 0.999));
-    std::fprintf(f, "  \"histogram_bin_lower_ns\": [");
-    for (int i = 0; i < Histogram::kBins; ++i)
-        std::fprintf(f, "%s%llu", i ? "," : "", static_cast<unsigned long long>(Histogram::lower_ns(i)));
+    j["interface"] = info.iface;
+    j["duration_s"] = rounded(info.duration_s, 3);
+    j["sched_fifo"] = info.rt_fifo;
+    j["memory_locked"] = info.rt_locked;
+    j["final_state"] = to_string(fw.state());
+    j["active_fault"] = to_string(fw.fault());
+    j["last_fault"] = to_string(fw.last_fault());
+    j["fault_count"] = fw.fault_count();
+    j["acknowledges"] = fw.acknowledges();
+    j["state_changes"] = fw.state_changes();
+    j["cycles"] = t.cycles;
+    j["deadline_overruns"] = t.overruns;
+    j["missed_periods"] = info.missed_cycles;
+    j["step_ns_max"] = t.step_ns_hwm;
+    j["step_ns_p50"] = quantile_ns(t.step_hist, 0.5);
+    j["step_ns_p999"] = quantile_ns(t.step_hist, 0.999);
+    j["cycle_ns_max"] = t.cycle_ns_hwm;
+    j["cycle_ns_p50"] = quantile_ns(t.cycle_hist, 0.5);
+    j["cycle_ns_p999"] = quantile_ns(t.cycle_hist, 0.999);
+    j["wake_late_ns_max"] = t.wake_late_ns_hwm;
+    j["wake_late_ns_p50"] = quantile_ns(t.wake_hist, 0.5);
+    j["wake_late_ns_p999"] = quantile_ns(t.wake_hist, 0.999);
+    nlohmann::ordered_json lower = nlohmann::ordered_json::array();
+    for (int i = 0; i < Histogram::kBins; ++i) lower.push_back(static_cast<std::uint64_t>(Histogram::lower_ns(i)));
+    j["histogram_bin_lower_ns"] = std::move(lower);
     const struct { const char* name; const Histogram* h; } hs[] = {
         {"step_hist", &t.step_hist}, {"cycle_hist", &t.cycle_hist}, {"wake_late_hist", &t.wake_hist}};
     for (const auto& x : hs) {
-        std::fprintf(f, "],\n  \"%s\": [", x.name);
-        for (int i = 0; i < Histogram::kBins; ++i) std::fprintf(f, "%s%u", i ? "," : "", x.h->count[i]);
+        nlohmann::ordered_json a = nlohmann::ordered_json::array();
+        for (int i = 0; i < Histogram::kBins; ++i) a.push_back(x.h->count[i]);
+        j[x.name] = std::move(a);
     }
-    std::fprintf(f, "],\n  \"log_dropped\": %llu", static_cast<unsigned long long>(info.log_dropped));
-    each_counter(fw, bus, [&](const char* k, std::uint64_t v) {
-        std::fprintf(f, ",\n  \"%s\": %llu", k, static_cast<unsigned long long>(v));
-    });
-    std::fprintf(f, ",\n  \"profile\": \"%s\"", to_string(fw.config_profile()));
+    j["log_dropped"] = info.log_dropped;
+    each_counter(fw, bus, [&](const char* k, std::uint64_t v) { j[k] = v; });
+    j["profile"] = to_string(fw.config_profile());
     if (fw.cia402()) {
         const canopen::Master& m = fw.master();
         char d[256];
-        canopen::describe(m.fault(), d, sizeof d);  // (no quotes or backslashes: node, object, names)
-        std::fprintf(f, ",\n  \"cia402_phase\": \"%s\",\n  \"cia402_bringup_s\": %.6f,\n  \"cia402_fault\": \"%s\"",
-                     to_string(m.phase()), static_cast<double>(m.bringup_ns()) * 1e-9, d);
-        std::fprintf(f, ",\n  \"cia402_fault_kind\": \"%s\",\n  \"cia402_fault_node\": %u",
-                     to_string(m.fault().kind), static_cast<unsigned>(m.fault().node));
-        std::fprintf(f, ",\n  \"cia402_sdo_transfers\": %u,\n  \"cia402_sdo_retries\": %u,\n  \"cia402_emcy\": %u"
-                        ",\n  \"cia402_last_emcy_node\": %u,\n  \"cia402_last_emcy_code\": %u,\n"
-                        "  \"cia402_last_emcy_register\": %u,\n  \"cia402_heartbeats\": %u,\n  \"cia402_bringups\": %u"
-                        ",\n  \"cia402_own_frames\": %u,\n  \"cia402_tx_failed\": %u",
-                     m.counters().sdo_transfers, m.counters().sdo_retries, m.counters().emcy,
-                     static_cast<unsigned>(m.last_emcy().node), m.last_emcy().error_code, m.last_emcy().error_register,
-                     m.counters().heartbeats, m.counters().bringups, m.counters().own_frames, m.counters().tx_failed);
+        canopen::describe(m.fault(), d, sizeof d);
+        j["cia402_phase"] = to_string(m.phase());
+        j["cia402_bringup_s"] = rounded(static_cast<double>(m.bringup_ns()) * 1e-9, 6);
+        j["cia402_fault"] = d;
+        j["cia402_fault_kind"] = to_string(m.fault().kind);
+        j["cia402_fault_node"] = static_cast<unsigned>(m.fault().node);
+        j["cia402_sdo_transfers"] = m.counters().sdo_transfers;
+        j["cia402_sdo_retries"] = m.counters().sdo_retries;
+        j["cia402_emcy"] = m.counters().emcy;
+        j["cia402_last_emcy_node"] = static_cast<unsigned>(m.last_emcy().node);
+        j["cia402_last_emcy_code"] = static_cast<unsigned>(m.last_emcy().error_code);
+        j["cia402_last_emcy_register"] = static_cast<unsigned>(m.last_emcy().error_register);
+        j["cia402_heartbeats"] = m.counters().heartbeats;
+        j["cia402_bringups"] = m.counters().bringups;
+        j["cia402_own_frames"] = m.counters().own_frames;
+        j["cia402_tx_failed"] = m.counters().tx_failed;
     }
-    std::fprintf(f, "\n}\n");
-    return std::fclose(f) == 0;
+    // strict UTF-8 would throw on an interface name that is not valid UTF-8:
+    // replace such bytes with U+FFFD instead (the name is still recognisable)
+    return j.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
+}
+
+bool write_follower_json(const std::string& path, const Follower& fw, const hal::CanBus& bus,
+                         const FollowerRunInfo& info) {
+    const std::string text = follower_json(fw, bus, info);
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    if (!f) return false;
+    const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+    return std::fclose(f) == 0 && ok;
 }
 
 }  // namespace camtrack::platform

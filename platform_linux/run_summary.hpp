@@ -19,6 +19,8 @@ struct FollowerRunInfo {
     double duration_s = 0;
 };
 
+/// The JSON summary (nlohmann-json; strings escaped, NaN/inf as null), as written by write_follower_json.
+std::string follower_json(const Follower& fw, const hal::CanBus& bus, const FollowerRunInfo& info);
 void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus& bus, const FollowerRunInfo& info);
 bool write_follower_json(const std::string& path, const Follower& fw, const hal::CanBus& bus,
                          const FollowerRunInfo& info);

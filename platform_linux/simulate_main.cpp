@@ -97,10 +97,10 @@ int main(int argc, char** argv) {
         return 1;
     }
     const TaskKind task = o.task_override ? o.params.task : s.task;
-    const std::vector<std::pair<std::string, std::string>> extra = {
-        {"scenario", sim::json_string(s.name)},
-        {"task", sim::json_string(to_string(task))},
-        {"feedforward", no_ff ? "false" : "true"},
+    const nlohmann::ordered_json extra = {
+        {"scenario", s.name},
+        {"task", to_string(task)},
+        {"feedforward", !no_ff},
         {"cycle_s", sim::json_number(o.params.cycle_s)},
         {"kp", sim::json_number(o.params.kp)},
         {"servo_tau_s", sim::json_number(o.drives.servo_tau_s)},
@@ -109,12 +109,12 @@ int main(int argc, char** argv) {
         {"leader_peak_accel_mps2", sim::json_number(r.leader_peak_accel)},
         {"leader_min_distance_m", sim::json_number(r.min_distance)},
         {"leader_max_distance_m", sim::json_number(r.max_distance)},
-        {"task_undefined_cycles", std::to_string(r.undefined_cycles)},
-        {"escaped_cycles", std::to_string(r.escaped_cycles)},
-        {"damped_cycles", std::to_string(r.damped_cycles)},
-        {"speed_scaled_cycles", std::to_string(r.speed_scaled_cycles)},
-        {"invariants_ok", r.invariants_ok ? "true" : "false"},
-        {"version", sim::json_string(CAMTRACK_VERSION)},
+        {"task_undefined_cycles", r.undefined_cycles},
+        {"escaped_cycles", r.escaped_cycles},
+        {"damped_cycles", r.damped_cycles},
+        {"speed_scaled_cycles", r.speed_scaled_cycles},
+        {"invariants_ok", r.invariants_ok},
+        {"version", CAMTRACK_VERSION},
     };
     if (!sim::Recorder::write_json(json, r.summary, extra)) {
         std::perror(("camtrack-simulate: cannot write " + json).c_str());

@@ -156,6 +156,14 @@ if(CAMTRACK_BUILD_PLATFORM AND TARGET camtrack_runtime)
   camtrack_catch_tests(camtrack_cycle_log_tests "cycle log: ")
 endif()
 
+# The JSON the programs write (run summary, simulation summary), parsed back
+if(CAMTRACK_BUILD_PLATFORM AND TARGET camtrack_runtime)
+  add_executable(camtrack_json_tests test_json_output.cpp)
+  # (nlohmann-json comes with camtrack_sim, which uses it in its interface)
+  target_link_libraries(camtrack_json_tests PRIVATE camtrack_runtime camtrack_sim camtrack_catch_main)
+  camtrack_catch_tests(camtrack_json_tests "json: ")
+endif()
+
 # The programs on the command line: --help, --version, unknown options, bad input
 if(CAMTRACK_BUILD_PLATFORM AND NOT CMAKE_CROSSCOMPILING)
   add_test(NAME "programs: --help, --version, unknown options and bad input"
@@ -190,21 +198,23 @@ if(NOT CMAKE_CROSSCOMPILING)
     PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE ENVIRONMENT CAMTRACK_REQUIRE_QEMU=1)
 endif()
 
-# camtrack-bench's correctness checks (not its timings): sincos2 bit for bit
-# fast_sincos on 400,000 angles, the cycle accepts every frame it encodes, and
-# the firmware's qdot equals the KDL + JacobiSVD peer's on every input of every
-# class (exit 1 otherwise), for the KR16 and for a model with fixed rotations
-# (the step's general-model path)
-if(TARGET camtrack-bench AND CAMTRACK_BENCH_KDL_LIBRARY AND CAMTRACK_BENCH_KDL_INCLUDE)
-  foreach(_m kr16 kr16-tilted)
-    add_test(NAME "bench: the step equals the KDL + JacobiSVD peer on every input class (${_m})"
-      COMMAND camtrack-bench --model ${_m} --steps 2000 --inputs 1024 --reps 1)
-  endforeach()
+# The firmware's step equals the KDL + JacobiSVD peer (platform_linux/bench/peer_kdl.cpp)
+# on every input class of camtrack-bench, for the KR16 and for a model with fixed
+# rotations (the step's general-model path).  camtrack-bench itself only measures.
+if(TARGET camtrack_bench_peer)
+  add_executable(camtrack_bench_peer_tests test_bench_peer.cpp)
+  target_link_libraries(camtrack_bench_peer_tests PRIVATE camtrack_bench_peer camtrack_catch_main)
+  camtrack_catch_tests(camtrack_bench_peer_tests "bench peer: ")
 elseif(TARGET camtrack-bench)
-  foreach(_m kr16 kr16-tilted)
-    camtrack_unavailable_test("bench: the step equals the KDL + JacobiSVD peer on every input class (${_m})"
-      "Orocos KDL not found (Debian liborocos-kdl-dev)")
-  endforeach()
+  camtrack_unavailable_test("bench peer: the step equals the KDL + JacobiSVD peer on every input class"
+    "Orocos KDL not found (Debian liborocos-kdl-dev)")
+endif()
+# camtrack-bench runs (a few calls per class, peer included when built) and its JSON
+# reads back, with a CPU model string that needs escaping (tests/programs/test_bench.sh)
+if(TARGET camtrack-bench AND NOT CMAKE_CROSSCOMPILING AND CAMTRACK_SYSTEM_PYTHON)
+  add_test(NAME "programs: camtrack-bench runs, and its JSON reads back with an awkward CPU name"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/programs/test_bench.sh $<TARGET_FILE:camtrack-bench>
+            ${CMAKE_CURRENT_BINARY_DIR}/bench-test)
 endif()
 
 # Labels of the tests added here by name (the Catch2 tests are labelled fast

@@ -4,7 +4,7 @@
 set -euo pipefail
 PACKAGES=(
   build-essential cmake pkg-config git python3 python3-can python3-canmatrix
-  libeigen3-dev catch2 libcli11-dev liburdfdom-dev libyaml-cpp-dev liborocos-kdl-dev
+  libeigen3-dev catch2 libcli11-dev nlohmann-json3-dev liburdfdom-dev libyaml-cpp-dev liborocos-kdl-dev
   can-utils g++-aarch64-linux-gnu qemu-system-arm cpio
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
   clang-14 libfuzzer-14-dev libclang-rt-14-dev cppcheck shellcheck valgrind gnuplot

@@ -4,12 +4,16 @@
 #   include(${CMAKE_CURRENT_SOURCE_DIR}/bench/bench.cmake)
 # Paths are relative to this file, so it works from any directory.
 set(_camtrack_bench_dir ${CMAKE_CURRENT_LIST_DIR})
-add_executable(camtrack-bench
-  ${_camtrack_bench_dir}/bench_main.cpp
-  ${_camtrack_bench_dir}/inputs.cpp
-)
-target_include_directories(camtrack-bench PRIVATE ${_camtrack_bench_dir})
-target_link_libraries(camtrack-bench PRIVATE camtrack_firmware)
+# The input classes and models, shared with the peer test (tests/test_bench_peer.cpp).
+add_library(camtrack_bench_inputs STATIC ${_camtrack_bench_dir}/inputs.cpp)
+target_include_directories(camtrack_bench_inputs PUBLIC ${_camtrack_bench_dir})
+target_link_libraries(camtrack_bench_inputs PUBLIC camtrack_firmware)
+target_compile_options(camtrack_bench_inputs PRIVATE -Wall -Wextra)
+
+add_executable(camtrack-bench ${_camtrack_bench_dir}/bench_main.cpp)
+target_link_libraries(camtrack-bench PRIVATE camtrack_bench_inputs CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_include_directories(camtrack-bench PRIVATE ${_camtrack_bench_dir}/..)  # cli_numbers.hpp
+target_compile_definitions(camtrack-bench PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 target_compile_options(camtrack-bench PRIVATE -Wall -Wextra)
 
 # The peer: Orocos KDL (Debian liborocos-kdl-dev).  Without it the bench still
@@ -22,9 +26,12 @@ if(orocos_kdl_FOUND)
   find_path(CAMTRACK_BENCH_KDL_INCLUDE kdl/chain.hpp)
 endif()
 if(orocos_kdl_FOUND AND CAMTRACK_BENCH_KDL_LIBRARY AND CAMTRACK_BENCH_KDL_INCLUDE)
-  target_sources(camtrack-bench PRIVATE ${_camtrack_bench_dir}/peer_kdl.cpp)
-  target_include_directories(camtrack-bench SYSTEM PRIVATE ${CAMTRACK_BENCH_KDL_INCLUDE} ${orocos_kdl_INCLUDE_DIRS})
-  target_link_libraries(camtrack-bench PRIVATE ${CAMTRACK_BENCH_KDL_LIBRARY})
+  # the peer as a library: the bench times it, tests/test_bench_peer.cpp checks the step against it
+  add_library(camtrack_bench_peer STATIC ${_camtrack_bench_dir}/peer_kdl.cpp)
+  target_include_directories(camtrack_bench_peer SYSTEM PRIVATE ${CAMTRACK_BENCH_KDL_INCLUDE} ${orocos_kdl_INCLUDE_DIRS})
+  target_link_libraries(camtrack_bench_peer PUBLIC camtrack_bench_inputs ${CAMTRACK_BENCH_KDL_LIBRARY})
+  target_compile_options(camtrack_bench_peer PRIVATE -Wall -Wextra)
+  target_link_libraries(camtrack-bench PRIVATE camtrack_bench_peer)
   target_compile_definitions(camtrack-bench PRIVATE CAMTRACK_BENCH_HAVE_KDL)
 else()
   message(STATUS "camtrack-bench: Orocos KDL not found for this target (host: apt-get install liborocos-kdl-dev): "

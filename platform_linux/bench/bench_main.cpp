@@ -12,15 +12,18 @@
 // --count-only N executes exactly N calls of one class and mode and nothing
 // else timed: platform_linux/bench/callgrind.sh runs it under callgrind with
 // --toggle-collect on the function of the mode to count instructions per call.
+//
+// The bench only measures.  That the step equals the peer on every input class
+// is a test: tests/test_bench_peer.cpp ("bench peer: " in ctest).
+#include <CLI/CLI.hpp>
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <map>
-#include <random>
+#include <nlohmann/json.hpp>
 #include <sched.h>
 #include <string>
 #include <unistd.h>
@@ -29,6 +32,7 @@
 #include "camtrack/controller.hpp"
 #include "camtrack/fastmath.hpp"
 #include "camtrack/protocol.hpp"
+#include "cli_numbers.hpp"
 #include "inputs.hpp"
 #ifdef CAMTRACK_BENCH_HAVE_KDL
 #include "peer_kdl.hpp"
@@ -117,112 +121,59 @@ struct Options {
     std::string ir_file;
     int cpu = -1;
     bool peer = true;
+    bool no_peer = false;
     std::string model = "kr16";
 };
 
-void usage(FILE* f) {
-    std::fprintf(f,
-                 "usage: camtrack-bench [options]\n"
-                 "  --steps N        timed calls per class and mode (default 100000)\n"
-                 "  --reps K         repetitions per input for the min-of-K worst case (default 20)\n"
-                 "  --inputs M       distinct inputs per class (default 4096)\n"
-                 "  --class NAME     only this class (repeatable): random projection singular limits saturated\n"
-                 "  --seed S         input seed (default 1)\n"
-                 "  --json FILE      write the results as JSON\n"
-                 "  --ir FILE        instruction counts from callgrind.sh (class mode ir lines) to add to the table\n"
-                 "  --cpu N          pin to CPU N\n"
-                 "  --model NAME     kr16 (default) or kr16-tilted: the KR16 on a base tilted by 0.3 rad about\n"
-                 "                   (1, 2, 3) and a camera mount rotated too, so the model has fixed rotations and\n"
-                 "                   the step takes its general-model code (checks it against the peer)\n"
-                 "  --no-peer        skip the KDL peer (and its equivalence check)\n"
-                 "  --count-only N   execute exactly N calls of one --class in --mode step|cycle|peer, no timing\n"
-                 "                   (for callgrind.sh), then exit\n"
-                 "  --mode MODE      with --count-only: step (default), cycle or peer\n"
-                 "  --help           this text\n");
-}
-
-bool parse_long(const char* s, long& out) {
-    char* end = nullptr;
-    errno = 0;
-    const long v = std::strtol(s, &end, 10);
-    if (errno != 0 || end == s || *end != '\0') return false;
-    out = v;
-    return true;
-}
-
-bool parse(int argc, char** argv, Options& o) {
-    for (int i = 1; i < argc; ++i) {
-        const std::string a = argv[i];
-        auto need = [&](long& v) {
-            if (i + 1 >= argc || !parse_long(argv[i + 1], v)) {
-                std::fprintf(stderr, "camtrack-bench: %s needs an integer\n", a.c_str());
-                return false;
-            }
-            ++i;
-            return true;
-        };
-        auto need_str = [&](std::string& v) {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "camtrack-bench: %s needs a value\n", a.c_str());
-                return false;
-            }
-            v = argv[++i];
-            return true;
-        };
-        long v = 0;
-        std::string s;
-        if (a == "--help" || a == "-h") {
-            usage(stdout);
-            std::exit(0);
-        } else if (a == "--steps") {
-            if (!need(v) || v < 1) return false;
-            o.steps = v;
-        } else if (a == "--reps") {
-            if (!need(v) || v < 1) return false;
-            o.reps = static_cast<int>(v);
-        } else if (a == "--inputs") {
-            if (!need(v) || v < 1) return false;
-            o.inputs = static_cast<int>(v);
-        } else if (a == "--seed") {
-            if (!need(v)) return false;
-            o.seed = static_cast<std::uint64_t>(v);
-        } else if (a == "--cpu") {
-            if (!need(v)) return false;
-            o.cpu = static_cast<int>(v);
-        } else if (a == "--count-only") {
-            if (!need(v) || v < 1) return false;
-            o.count_only = v;
-        } else if (a == "--class") {
-            if (!need_str(s)) return false;
-            InputClass c;
-            if (!parse_class(s, c)) {
-                std::fprintf(stderr, "camtrack-bench: unknown class '%s'\n", s.c_str());
-                return false;
-            }
-            o.classes.push_back(c);
-        } else if (a == "--mode") {
-            if (!need_str(o.mode)) return false;
-            if (o.mode != "step" && o.mode != "cycle" && o.mode != "peer") {
-                std::fprintf(stderr, "camtrack-bench: unknown mode '%s'\n", o.mode.c_str());
-                return false;
-            }
-        } else if (a == "--model") {
-            if (!need_str(o.model)) return false;
-            if (o.model != "kr16" && o.model != "kr16-tilted") {
-                std::fprintf(stderr, "camtrack-bench: unknown model '%s'\n", o.model.c_str());
-                return false;
-            }
-        } else if (a == "--json") {
-            if (!need_str(o.json)) return false;
-        } else if (a == "--ir") {
-            if (!need_str(o.ir_file)) return false;
-        } else if (a == "--no-peer") {
-            o.peer = false;
-        } else {
-            std::fprintf(stderr, "camtrack-bench: unknown option '%s'\n", a.c_str());
+/// The command line (CLI11, as the other programs): false with the exit code
+/// in `rc` when the program is to stop (0 after --help or --version, 2 on an error).
+bool parse(int argc, char** argv, Options& o, int& rc) {
+    CLI::App app{"camtrack-bench: host benchmark of the control step, of the whole cycle (decode 8 frames, step, "
+                 "encode 3) and of the KDL + dynamic Eigen + JacobiSVD peer (docs/performance.md)"};
+    app.set_version_flag("--version", std::string("camtrack-bench ") + CAMTRACK_VERSION);
+    app.add_option("--steps", o.steps, "timed calls per class and mode")->capture_default_str()
+        ->check(CLI::Range(1L, 1000000000L));
+    app.add_option("--reps", o.reps, "repetitions per input for the min-of-K worst case")->capture_default_str()
+        ->check(CLI::Range(1, 1000000));
+    app.add_option("--inputs", o.inputs, "distinct inputs per class")->capture_default_str()
+        ->check(CLI::Range(1, 100000000));
+    std::vector<std::string> classes;
+    app.add_option("--class", classes, "only this class (repeatable): random projection singular limits saturated")
+        ->allow_extra_args(false)
+        ->check(CLI::IsMember({"random", "projection", "singular", "limits", "saturated"}));
+    app.add_option("--seed", o.seed, "input seed")->capture_default_str();
+    app.add_option("--json", o.json, "write the results as JSON to this file");
+    app.add_option("--ir", o.ir_file, "instruction counts from callgrind.sh (class mode ir lines) to add to the table");
+    app.add_option("--cpu", o.cpu, "pin to this CPU (-1 = no pinning)")->capture_default_str()->check(CLI::Range(-1, 1023));
+    app.add_option("--model", o.model,
+                   "kr16, or kr16-tilted: the KR16 on a base tilted by 0.3 rad about (1, 2, 3) and a camera mount "
+                   "rotated too, so the model has fixed rotations and the step takes its general-model code")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"kr16", "kr16-tilted"}));
+    app.add_flag("--no-peer", o.no_peer, "do not time the KDL peer");
+    app.add_option("--count-only", o.count_only,
+                   "execute exactly N calls of one --class in --mode, no timing (for callgrind.sh), then exit")
+        ->check(CLI::Range(1L, 1000000000L));
+    app.add_option("--mode", o.mode, "with --count-only: step, cycle or peer")->capture_default_str()
+        ->check(CLI::IsMember({"step", "cycle", "peer"}));
+    platform::strict_numbers(app);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        const int r = app.exit(e);  // help and version go to stdout with 0, errors to stderr
+        rc = r == 0 ? 0 : 2;
+        return false;
+    }
+    for (const std::string& name : classes) {
+        InputClass c;
+        if (!parse_class(name, c)) {  // (IsMember has already refused it)
+            std::fprintf(stderr, "camtrack-bench: unknown class '%s'\n", name.c_str());
+            rc = 2;
             return false;
         }
+        o.classes.push_back(c);
     }
+    o.peer = !o.no_peer;
     if (o.classes.empty())
         for (int i = 0; i < kClasses; ++i) o.classes.push_back(static_cast<InputClass>(i));
     return true;
@@ -358,10 +309,7 @@ std::vector<CycleInput> make_cycle_inputs(const std::vector<StepInput>& in, cons
 struct ClassResult {
     InputClass cls = InputClass::Random;
     Stats step, cycle, peer;
-    double ratio = 0.0;         // peer median / step median
-    double max_rel_diff = -1.0; // qdot, peer vs firmware
-    double max_cond_ratio = -1.0; // over the inputs above 1e-9: max of diff / (10 sens) (must be <= 1)
-    int conditioned = 0;          // inputs above 1e-9 relative, within the conditioning allowance
+    double ratio = 0.0;  // peer batch median / step batch median
     double flag_frac[7] = {};
     double ir_step = -1, ir_cycle = -1, ir_peer = -1;
 };
@@ -384,15 +332,22 @@ std::map<std::string, double> read_ir(const std::string& file) {
     return m;
 }
 
-void json_stats(FILE* f, const char* name, const Stats& s, bool comma) {
-    if (!s.valid) {
-        std::fprintf(f, "      \"%s\": null%s\n", name, comma ? "," : "");
-        return;
-    }
-    std::fprintf(f,
-                 "      \"%s\": {\"median_ns\": %.1f, \"p99_ns\": %.1f, \"p999_ns\": %.1f, \"max_ns\": %.1f, "
-                 "\"min_ns\": %.1f, \"worst_min_of_k_ns\": %.1f, \"batch_median_ns\": %.2f}%s\n",
-                 name, s.median, s.p99, s.p999, s.max, s.min, s.worst_min_of_k, s.batch_median, comma ? "," : "");
+/// v rounded to `decimals` places, the precision the bench has always written
+/// (%.1f, %.2f, %.4f): the same value, written by nlohmann-json in the shortest
+/// form that reads back as it.  NaN and infinity stay and are written as null.
+double rounded(double v, int decimals) {
+    if (!std::isfinite(v)) return v;
+    char b[64];
+    std::snprintf(b, sizeof b, "%.*f", decimals, v);
+    return std::strtod(b, nullptr);
+}
+
+nlohmann::ordered_json json_stats(const Stats& s) {
+    if (!s.valid) return nullptr;  // not measured (no peer)
+    return {{"median_ns", rounded(s.median, 1)},      {"p99_ns", rounded(s.p99, 1)},
+            {"p999_ns", rounded(s.p999, 1)},          {"max_ns", rounded(s.max, 1)},
+            {"min_ns", rounded(s.min, 1)},            {"worst_min_of_k_ns", rounded(s.worst_min_of_k, 1)},
+            {"batch_median_ns", rounded(s.batch_median, 2)}};
 }
 
 std::string read_first_line(const char* cmd) {
@@ -410,20 +365,18 @@ std::string read_first_line(const char* cmd) {
 
 int main(int argc, char** argv) {
     Options o;
-    if (!parse(argc, argv, o)) {
-        usage(stderr);
-        return 2;
-    }
+    int rc = 0;
+    if (!parse(argc, argv, o, rc)) return rc;
     if (o.cpu >= 0) {
         cpu_set_t set;
         CPU_ZERO(&set);
         CPU_SET(o.cpu, &set);
         if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("camtrack-bench: sched_setaffinity");
     }
-    RobotSpec spec = kr16_spec();
-    if (o.model == "kr16-tilted") {
-        spec.base.R = Mat3(Eigen::AngleAxisd(0.3, Vec3(1, 2, 3).normalized()));
-        spec.camera.R = Mat3(Eigen::AngleAxisd(0.2, Vec3(-1, 1, 0).normalized()));
+    RobotSpec spec;
+    if (!model_spec(o.model, spec)) {
+        std::fprintf(stderr, "camtrack-bench: unknown model '%s'\n", o.model.c_str());
+        return 2;
     }
     RobotModel model;
     if (build_model(spec, model) != ModelError::Ok) {
@@ -499,7 +452,6 @@ int main(int argc, char** argv) {
                 "class, min of %d repetitions per input; mean clock_gettime bracket %.1f ns subtracted\n",
                 o.model == "kr16" ? "KR16" : "KR16 tilted (general-model code)", o.steps, o.inputs, o.reps, overhead);
     std::vector<ClassResult> results;
-    bool equivalence_ok = true;
     for (InputClass cls : o.classes) {
         ClassResult r;
         r.cls = cls;
@@ -516,69 +468,6 @@ int main(int argc, char** argv) {
                 if (out.flags & (1u << b)) ++fc[b];
         }
         for (int b = 0; b < 7; ++b) r.flag_frac[b] = static_cast<double>(fc[b]) / n;
-#ifdef CAMTRACK_BENCH_HAVE_KDL
-        if (o.peer) {
-            // equivalence first: the law's qdot, relative to its largest component.
-            // At the singular view point the law itself is ill-conditioned: there
-            // a perturbation of q by 1e-15 rad (a few ulps) already moves qdot by
-            // up to 1e-7 relative, so no two implementations can agree to 1e-9.
-            // The allowance there is the firmware's own rounding sensitivity:
-            // pass if |dqdot| <= 1e-9 |qdot| or |dqdot| <= 10 * sens, with sens =
-            // max_k |qdot(q +- 1e-15 e_k) - qdot(q)|.  Both figures are reported.
-            double worst = 0.0, worst_ratio = 0.0, worst_allow = 0.0;
-            int worst_i = -1;
-            StepOutput pert;
-            for (int i = 0; i < n; ++i) {
-                const StepInput& si = in[static_cast<std::size_t>(i)];
-                ctl.step(si, out);
-                peer.step(si, pq, pdq);
-                const double scale = std::max(out.qdot.cwiseAbs().maxCoeff(), 1e-300);
-                const double diff = (out.qdot - VecJ(pq)).cwiseAbs().maxCoeff();
-                const double d = diff / scale;
-                worst = std::max(worst, d);
-                double ratio = d / 1e-9;
-                if (ratio > 1.0) {
-                    ++r.conditioned;
-                    double sens = 0.0;
-                    for (int j = 0; j < kJoints; ++j) {
-                        for (double e : {1e-15, -1e-15}) {
-                            StepInput sp = si;
-                            sp.q[j] += e;
-                            ctl.step(sp, pert);
-                            sens = std::max(sens, (pert.qdot - out.qdot).cwiseAbs().maxCoeff());
-                        }
-                    }
-                    ratio = std::min(ratio, diff / std::max(10.0 * sens, 1e-300));
-                    worst_allow = std::max(worst_allow, diff / std::max(10.0 * sens, 1e-300));
-                }
-                if (!(ratio <= worst_ratio)) {
-                    worst_ratio = ratio;
-                    worst_i = i;
-                }
-            }
-            r.max_cond_ratio = worst_allow;
-            r.max_rel_diff = worst;
-            if (!(worst_ratio <= 1.0)) {
-                equivalence_ok = false;
-                const StepInput& s = in[static_cast<std::size_t>(worst_i)];
-                ctl.step(s, out);
-                peer.step(s, pq, pdq);
-                std::fprintf(stderr,
-                             "camtrack-bench: FAIL: class %s input %d: firmware and KDL peer qdot differ by %.3g "
-                             "of the allowance\n  q      = %s\n  target = %.17g %.17g %.17g\n",
-                             to_string(cls), worst_i, worst_ratio,
-                             [&] {
-                                 static char b[256];
-                                 std::snprintf(b, sizeof b, "%.17g %.17g %.17g %.17g %.17g %.17g", s.q[0], s.q[1],
-                                               s.q[2], s.q[3], s.q[4], s.q[5]);
-                                 return b;
-                             }(),
-                             s.target.p.x(), s.target.p.y(), s.target.p.z());
-                for (int j = 0; j < kJoints; ++j)
-                    std::fprintf(stderr, "  qdot[%d] firmware %.17g peer %.17g\n", j, out.qdot[j], pq[j]);
-            }
-        }
-#endif
         r.step = time_calls(o.steps, o.reps, n, overhead, [&](int i) { ctl.step(in[static_cast<std::size_t>(i)], out); });
         std::uint8_t counter = 0;
         r.cycle = time_calls(o.steps, o.reps, n, overhead, [&](int i) {
@@ -630,8 +519,8 @@ int main(int argc, char** argv) {
                 "%d calls; min-of-K max: the largest over the inputs of the fastest of K repetitions; ratio: peer "
                 "batch / step batch)\n",
                 o.steps, kBatch);
-    std::printf("\n%-11s | %10s %10s %10s | %12s %10s | %s\n", "class", "Ir step", "Ir cycle", "Ir peer", "qdot rel diff",
-                "> 1e-9 *", "flags (fraction of inputs)");
+    std::printf("\n%-11s | %10s %10s %10s | %s\n", "class", "Ir step", "Ir cycle", "Ir peer",
+                "flags (fraction of inputs)");
     for (const ClassResult& r : results) {
         std::string fl;
         for (int b = 0; b < 7; ++b) {
@@ -640,56 +529,52 @@ int main(int argc, char** argv) {
             std::snprintf(buf, sizeof buf, "%s%s %.2f", fl.empty() ? "" : ", ", kFlagNames[b], r.flag_frac[b]);
             fl += buf;
         }
-        char diff[32];
-        if (r.max_rel_diff < 0) std::snprintf(diff, sizeof diff, "-");
-        else std::snprintf(diff, sizeof diff, "%.2e", r.max_rel_diff);
-        std::printf("%-11s | %10s %10s %10s | %12s %10d | %s\n", to_string(r.cls), ir_str(r.ir_step), ir_str(r.ir_cycle),
-                    ir_str(r.ir_peer), diff, r.conditioned, fl.c_str());
+        std::printf("%-11s | %10s %10s %10s | %s\n", to_string(r.cls), ir_str(r.ir_step), ir_str(r.ir_cycle),
+                    ir_str(r.ir_peer), fl.c_str());
     }
 
     // ------------------------------------------------------------ JSON
     if (!o.json.empty()) {
-        FILE* f = std::fopen(o.json.c_str(), "w");
-        if (!f) {
-            std::fprintf(stderr, "camtrack-bench: cannot write %s\n", o.json.c_str());
-            return 1;
-        }
+        // after the timing; the machine's strings (lscpu's model name, uname -r)
+        // are escaped by nlohmann-json whatever they contain
         const std::string cpu = read_first_line(
             "{ lscpu 2>/dev/null | sed -n 's/^Model name: *//p'; uname -m; } | head -n 1");
         const std::string kernel = read_first_line("uname -r");
-        std::fprintf(f, "{\n  \"benchmark\": \"camtrack-bench\",\n");
-        std::fprintf(f, "  \"machine\": {\"cpu\": \"%s\", \"kernel\": \"%s\", \"online_cpus\": %ld},\n", cpu.c_str(),
-                     kernel.c_str(), sysconf(_SC_NPROCESSORS_ONLN));
-        std::fprintf(f,
-                     "  \"config\": {\"steps\": %ld, \"reps\": %d, \"inputs\": %d, \"seed\": %llu, "
-                     "\"timer_overhead_ns\": %.1f, \"model\": \"%s\", \"params\": \"default\"},\n",
-                     o.steps, o.reps, o.inputs, static_cast<unsigned long long>(o.seed), overhead, o.model.c_str());
-        std::fprintf(f, "  \"equivalence_ok\": %s,\n  \"classes\": {\n", equivalence_ok ? "true" : "false");
-        for (std::size_t k = 0; k < results.size(); ++k) {
-            const ClassResult& r = results[k];
-            std::fprintf(f, "    \"%s\": {\n", to_string(r.cls));
-            json_stats(f, "step", r.step, true);
-            json_stats(f, "cycle", r.cycle, true);
-            json_stats(f, "peer", r.peer, true);
-            std::fprintf(f, "      \"peer_ratio\": %.2f,\n", r.ratio);
-            std::fprintf(f, "      \"peer_ratio_single_call_medians\": %.2f,\n",
-                         r.step.median > 0 ? r.peer.median / r.step.median : 0.0);
-            std::fprintf(f, "      \"qdot_max_rel_diff\": %.3e,\n", r.max_rel_diff);
-            std::fprintf(f, "      \"qdot_inputs_above_1e-9_within_conditioning\": %d,\n", r.conditioned);
-            std::fprintf(f, "      \"qdot_worst_diff_over_allowance\": %.3e,\n", r.max_cond_ratio);  // inputs above 1e-9 only
-            std::fprintf(f, "      \"ir_per_call\": {\"step\": %.1f, \"cycle\": %.1f, \"peer\": %.1f},\n", r.ir_step,
-                         r.ir_cycle, r.ir_peer);
-            std::fprintf(f, "      \"flags\": {");
-            for (int b = 0; b < 7; ++b) std::fprintf(f, "%s\"%s\": %.4f", b ? ", " : "", kFlagNames[b], r.flag_frac[b]);
-            std::fprintf(f, "}\n    }%s\n", k + 1 < results.size() ? "," : "");
+        nlohmann::ordered_json j;
+        j["benchmark"] = "camtrack-bench";
+        j["machine"] = {{"cpu", cpu}, {"kernel", kernel}, {"online_cpus", sysconf(_SC_NPROCESSORS_ONLN)}};
+        j["config"] = {{"steps", o.steps},
+                       {"reps", o.reps},
+                       {"inputs", o.inputs},
+                       {"seed", o.seed},
+                       {"timer_overhead_ns", rounded(overhead, 1)},
+                       {"model", o.model},
+                       {"params", "default"}};
+        nlohmann::ordered_json classes = nlohmann::ordered_json::object();
+        for (const ClassResult& r : results) {
+            nlohmann::ordered_json c;
+            c["step"] = json_stats(r.step);
+            c["cycle"] = json_stats(r.cycle);
+            c["peer"] = json_stats(r.peer);
+            c["peer_ratio"] = rounded(r.ratio, 2);
+            c["peer_ratio_single_call_medians"] = rounded(r.step.median > 0 ? r.peer.median / r.step.median : 0.0, 2);
+            // -1: no count given (--ir)
+            c["ir_per_call"] = {{"step", rounded(r.ir_step, 1)}, {"cycle", rounded(r.ir_cycle, 1)},
+                                {"peer", rounded(r.ir_peer, 1)}};
+            nlohmann::ordered_json fl;
+            for (int b = 0; b < 7; ++b) fl[kFlagNames[b]] = rounded(r.flag_frac[b], 4);
+            c["flags"] = std::move(fl);
+            classes[to_string(r.cls)] = std::move(c);
         }
-        std::fprintf(f, "  }\n}\n");
-        std::fclose(f);
+        j["classes"] = std::move(classes);
+        const std::string text = j.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
+        FILE* f = std::fopen(o.json.c_str(), "w");
+        const bool written = f && std::fwrite(text.data(), 1, text.size(), f) == text.size();
+        if (!f || std::fclose(f) != 0 || !written) {
+            std::fprintf(stderr, "camtrack-bench: cannot write %s\n", o.json.c_str());
+            return 1;
+        }
         std::printf("\nwrote %s\n", o.json.c_str());
-    }
-    if (!equivalence_ok) {
-        std::fprintf(stderr, "camtrack-bench: FAIL: the KDL peer does not reproduce the firmware's qdot (> 1e-9)\n");
-        return 1;
     }
     return 0;
 }

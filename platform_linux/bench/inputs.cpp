@@ -7,6 +7,16 @@
 
 namespace camtrack::bench {
 
+bool model_spec(const std::string& name, RobotSpec& out) {
+    if (name != "kr16" && name != "kr16-tilted") return false;
+    out = kr16_spec();
+    if (name == "kr16-tilted") {
+        out.base.R = Mat3(Eigen::AngleAxisd(0.3, Vec3(1, 2, 3).normalized()));
+        out.camera.R = Mat3(Eigen::AngleAxisd(0.2, Vec3(-1, 1, 0).normalized()));
+    }
+    return true;
+}
+
 namespace {
 
 constexpr double kDeg = kPi / 180.0;

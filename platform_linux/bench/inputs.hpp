@@ -23,6 +23,12 @@ constexpr int kClasses = 5;
 const char* to_string(InputClass c);
 bool parse_class(const std::string& name, InputClass& out);
 
+/// The bench's robot models by name: "kr16" (kr16_spec()) and "kr16-tilted"
+/// (the KR16 on a base tilted by 0.3 rad about (1, 2, 3) and a camera mount
+/// rotated by 0.2 rad about (-1, 1, 0): fixed rotations, the step's
+/// general-model code).  false for any other name.
+bool model_spec(const std::string& name, RobotSpec& out);
+
 /// `n` inputs of class `c` for controller `ctl` (KR16 model, default params).
 /// Every target lies within the leader frame's range (|x|,|y|,|z| < 8 m).
 std::vector<StepInput> make_inputs(const Controller& ctl, InputClass c, int n, std::uint64_t seed);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 namespace camtrack::sim {
 
@@ -56,48 +57,36 @@ bool Recorder::write_csv(const std::string& path) const {
     return std::fclose(f) == 0;
 }
 
-std::string json_number(double v) {
-    if (!std::isfinite(v)) return "null";
+nlohmann::ordered_json json_number(double v) {
+    if (!std::isfinite(v)) return nullptr;
     char b[64];
     std::snprintf(b, sizeof b, "%.6g", v);
-    return b;
+    const double r = std::strtod(b, nullptr);
+    // %.6g wrote integral values without a fraction ("8", "2000"): keep them integers
+    if (std::abs(r) < 1e15 && r == std::trunc(r)) return static_cast<std::int64_t>(r);
+    return r;
 }
 
-std::string json_string(const std::string& s) {
-    std::string o = "\"";
-    for (char c : s) {
-        const auto u = static_cast<unsigned char>(c);
-        if (c == '"' || c == '\\') {
-            o += '\\';
-            o += c;
-        } else if (c == '\n') {
-            o += "\\n";
-        } else if (u < 0x20) {  // other control characters: \u00XX (RFC 8259)
-            char b[8];
-            std::snprintf(b, sizeof b, "\\u%04x", u);
-            o += b;
-        } else {
-            o += c;
-        }
-    }
-    return o + "\"";
+std::string summary_json(const Summary& s, const nlohmann::ordered_json& extra) {
+    nlohmann::ordered_json j;
+    j["max_error_deg"] = json_number(s.max_error_deg);
+    j["rms_error_deg"] = json_number(s.rms_error_deg);
+    j["settle_time_s"] = s.settle_time_s < 0 ? nlohmann::ordered_json(nullptr) : json_number(s.settle_time_s);
+    j["settle_threshold_deg"] = json_number(s.settle_threshold_deg);
+    j["final_error_deg"] = json_number(s.final_error_deg);
+    j["max_joint_speed_ratio"] = json_number(s.max_joint_speed_ratio);
+    j["cycles"] = s.cycles;
+    for (const auto& kv : extra.items()) j[kv.key()] = kv.value();
+    // a scenario or interface name that is not valid UTF-8: U+FFFD instead of an exception
+    return j.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
 }
 
-bool Recorder::write_json(const std::string& path, const Summary& s,
-                          const std::vector<std::pair<std::string, std::string>>& extra) {
+bool Recorder::write_json(const std::string& path, const Summary& s, const nlohmann::ordered_json& extra) {
+    const std::string text = summary_json(s, extra);
     std::FILE* f = std::fopen(path.c_str(), "w");
     if (!f) return false;
-    std::fprintf(f, "{\n");
-    std::fprintf(f, "  \"max_error_deg\": %s,\n", json_number(s.max_error_deg).c_str());
-    std::fprintf(f, "  \"rms_error_deg\": %s,\n", json_number(s.rms_error_deg).c_str());
-    std::fprintf(f, "  \"settle_time_s\": %s,\n", s.settle_time_s < 0 ? "null" : json_number(s.settle_time_s).c_str());
-    std::fprintf(f, "  \"settle_threshold_deg\": %s,\n", json_number(s.settle_threshold_deg).c_str());
-    std::fprintf(f, "  \"final_error_deg\": %s,\n", json_number(s.final_error_deg).c_str());
-    std::fprintf(f, "  \"max_joint_speed_ratio\": %s,\n", json_number(s.max_joint_speed_ratio).c_str());
-    std::fprintf(f, "  \"cycles\": %ld", s.cycles);
-    for (const auto& kv : extra) std::fprintf(f, ",\n  %s: %s", json_string(kv.first).c_str(), kv.second.c_str());
-    std::fprintf(f, "\n}\n");
-    return std::fclose(f) == 0;
+    const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+    return std::fclose(f) == 0 && ok;
 }
 
 }  // namespace camtrack::sim

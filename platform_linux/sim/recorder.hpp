@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "camtrack/types.hpp"
 
 namespace camtrack::sim {
@@ -47,17 +49,20 @@ public:
     Summary summarize(double from_s = 0.0, double to_s = 1e300) const;
     /// Write DIR/NAME.csv; false (with errno set) on I/O error.
     bool write_csv(const std::string& path) const;
-    /// Write DIR/NAME.json with the summary and extra key/values (numbers or strings, already JSON-encoded).
-    static bool write_json(const std::string& path, const Summary& s,
-                           const std::vector<std::pair<std::string, std::string>>& extra);
+    /// Write DIR/NAME.json: summary_json(s, extra).  false (with errno set) on I/O error.
+    static bool write_json(const std::string& path, const Summary& s, const nlohmann::ordered_json& extra);
 
 private:
     VecJ v_max_;
     std::vector<Sample> samples_;
 };
 
-/// JSON helpers for the extra values.
-std::string json_number(double v);
-std::string json_string(const std::string& s);
+/// The summary's JSON text (nlohmann-json): the Summary's fields, then the
+/// key/values of the object `extra` in their order.  Built after the run only.
+/// settle_time_s < 0 (never settled) is null.
+std::string summary_json(const Summary& s, const nlohmann::ordered_json& extra);
+/// A floating-point figure of the summary: 6 significant digits (as %.6g),
+/// integral values as integers, NaN and infinity as null.
+nlohmann::ordered_json json_number(double v);
 
 }  // namespace camtrack::sim

@@ -4,7 +4,7 @@
 #   tests/programs/test_programs.sh BIN_DIR SOURCE_DIR
 #
 # For each of camtrack-follower, camtrack-bus-sim, camtrack-simulate,
-# camtrack-kin, camtrack-can-inject, camtrack-ack found in BIN_DIR, and camtrack-plot
+# camtrack-kin, camtrack-can-inject, camtrack-ack, camtrack-bench found in BIN_DIR, and camtrack-plot
 # (SOURCE_DIR/platform_linux/tools):
 #   --help            exit 0, usage text naming the program on stdout, nothing on stderr
 #   --version         exit 0, the project version (from SOURCE_DIR/CMakeLists.txt) on stdout
@@ -13,6 +13,8 @@
 #                     (camtrack-kin: --q, --target), the message names --no-such-option
 # and the bad-input cases:
 #   camtrack-kin --q with a malformed list      exit 2, a message naming --q
+#   camtrack-bench --steps/--seed/--cpu not plain decimal, --steps 0, unknown --class/--mode/--model
+#                                               exit 2, a message naming the option
 #   camtrack-simulate --scenario nosuch         exit 2, a message naming the scenario
 #   camtrack-bus-sim --scenario nosuch          exit 2, a message naming the scenario
 #   camtrack-follower --config with an unknown key  exit 2, a message naming the key (full path)
@@ -67,7 +69,7 @@ refused() { ((RC != 0 && RC != 124 && RC < 126)); }
 version_in() { grep -qE "(^|[^0-9.])${VERSION//./\\.}([^0-9.]|$)" "$1"; }
 
 programs=()
-for p in camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtrack-can-inject camtrack-ack; do
+for p in camtrack-follower camtrack-bus-sim camtrack-simulate camtrack-kin camtrack-can-inject camtrack-ack camtrack-bench; do
   if [ -x "$BIN/$p" ] && [ -f "$BIN/$p" ]; then
     programs+=("$BIN/$p")
   else
@@ -116,6 +118,28 @@ for prog in "${programs[@]}"; do
 done
 
 # ---------------------------------------------------------------- bad input
+if [ -x "$BIN/camtrack-bench" ]; then
+  for bad in "--steps 0x10" "--steps 1e3" "--steps 0" "--steps -5" "--reps 0" "--inputs nan" "--seed inf" \
+             "--seed 0x1" "--cpu 1e999" "--count-only 0" "--class nosuch" "--mode nosuch" "--model nosuch"; do
+    opt=${bad%% *}
+    # shellcheck disable=SC2086  # option and value are two words
+    run "$BIN/camtrack-bench" $bad
+    check "camtrack-bench $bad: exit 2, message naming $opt on stderr, nothing on stdout" \
+      eval '((RC == 2)) && has "$opt" "$ERR" && empty "$OUT"'
+  done
+  run "$BIN/camtrack-bench" --class random --class
+  check "camtrack-bench --class random --class (no value): exit 2, message naming --class" \
+    eval '((RC == 2)) && has "--class" "$ERR" && empty "$OUT"'
+  run "$BIN/camtrack-bench" --class random singular --count-only 1
+  check "camtrack-bench --class random singular: exit 2 (one value per --class)" \
+    eval '((RC == 2)) && ! empty "$ERR" && empty "$OUT"'
+  run "$BIN/camtrack-bench" --class random --count-only 3 --mode step --seed 7 --inputs 16
+  check "camtrack-bench --class random --count-only 3 --mode step: exit 0, 'random step 3 calls' on stdout" \
+    eval '((RC == 0)) && has "random step 3 calls" "$OUT"'
+  run "$BIN/camtrack-bench" --class random --class singular --count-only 3
+  check "camtrack-bench --count-only with two --class: exit 2, message naming --count-only" \
+    eval '((RC == 2)) && has "--count-only" "$ERR"'
+fi
 if [ -x "$BIN/camtrack-kin" ]; then
   for q in "0,0,x,0,0,0" "0,0,0,0,0" "0,0,0,0,0,0,0" "0,0,0,0,0,0junk" ""; do
     run "$BIN/camtrack-kin" --q "$q" --target 1,0,1
