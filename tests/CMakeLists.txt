@@ -215,6 +215,8 @@ if(TARGET camtrack-bench AND NOT CMAKE_CROSSCOMPILING AND CAMTRACK_SYSTEM_PYTHON
   add_test(NAME "programs: camtrack-bench runs, and its JSON reads back with an awkward CPU name"
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/programs/test_bench.sh $<TARGET_FILE:camtrack-bench>
             ${CMAKE_CURRENT_BINARY_DIR}/bench-test)
+  set_tests_properties("programs: camtrack-bench runs, and its JSON reads back with an awkward CPU name"
+    PROPERTIES ENVIRONMENT "PYTHON=${CAMTRACK_SYSTEM_PYTHON}")
 endif()
 
 # Labels of the tests added here by name (the Catch2 tests are labelled fast

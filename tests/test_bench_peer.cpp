@@ -27,7 +27,7 @@ using namespace camtrack::bench;
 namespace {
 
 constexpr std::uint64_t kSeed = 1;  // camtrack-bench's default --seed
-constexpr int kInputs = 1024;       // what the bench's check ran with in ctest (--inputs 1024)
+constexpr int kInputs = 4096;       // camtrack-bench's default --inputs (the figures of docs/performance.md)
 
 struct Agreement {
     double max_rel_diff = 0.0;  ///< max over the inputs of |dqdot| / |qdot|

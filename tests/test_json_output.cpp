@@ -143,3 +143,23 @@ TEST_CASE("simulation summary: json_number keeps 6 significant digits and writes
     CHECK(sim::json_number(-std::numeric_limits<double>::infinity()).is_null());
     CHECK(sim::json_number(0.004).dump() == "0.004");
 }
+
+// A name that is not valid UTF-8 (an interface or scenario name is only bytes):
+// the byte becomes U+FFFD and the file still parses.  The old writers copied
+// the byte into the file, which no JSON parser then reads.
+TEST_CASE("a name that is not valid UTF-8 is written with U+FFFD, and the file parses") {
+    const std::string bad = std::string("can") + "\xff" + "0";
+    const std::string replaced = std::string("can") + "\xef\xbf\xbd" + "0";
+    Follower fw;
+    hal::LoopbackBus bus;
+    platform::FollowerRunInfo info;
+    info.iface = bad;
+    CHECK(json::parse(platform::follower_json(fw, bus, info)).at("interface").get<std::string>() == replaced);
+    const std::string path = scratch("utf8.json");
+    REQUIRE(sim::Recorder::write_json(path, sim::Summary{}, {{"scenario", "approach"}, {"interface", bad}}));
+    const std::string text = slurp(path);
+    std::remove(path.c_str());
+    const auto j = json::parse(text);
+    CHECK(j.at("interface").get<std::string>() == replaced);
+    CHECK(j.at("scenario").get<std::string>() == "approach");
+}

@@ -6,8 +6,8 @@
 # BUILD_DIR is a Release build of the repository with the camtrack-bench target
 # built (cmake -S . -B BUILD_DIR -DCMAKE_BUILD_TYPE=Release &&
 # cmake --build BUILD_DIR -j2 --target camtrack-bench).  Runs callgrind.sh
-# (instructions per call, exact) and then camtrack-bench (times, the KDL peer
-# and its equivalence check) with those counts in the same table, and writes
+# (instructions per call, exact) and then camtrack-bench (times of the step,
+# the cycle and the KDL peer) with those counts in the same table, and writes
 # docs/results/bench.json and docs/results/bench.txt (the printed tables).
 # Options after BUILD_DIR go to camtrack-bench (e.g. --steps 200000 --cpu 1);
 # RESULTS=NAME writes docs/results/NAME.json/.txt instead (e.g. for a second

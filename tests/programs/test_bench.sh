@@ -6,6 +6,7 @@
 # the bench before nlohmann-json wrote it raw (invalid JSON).
 #
 #   tests/programs/test_bench.sh CAMTRACK_BENCH WORK_DIR
+# PYTHON: the interpreter (default /usr/bin/python3, Debian's).
 set -euo pipefail
 [[ $# -eq 2 ]] || { echo "usage: $0 CAMTRACK_BENCH WORK_DIR" >&2; exit 2; }
 bench=$1 work=$2
@@ -19,7 +20,7 @@ chmod +x "$work/bin/lscpu"
 PATH="$work/bin:$PATH" "$bench" --steps 300 --inputs 32 --reps 2 --seed 5 --json "$work/bench.json" >"$work/stdout"
 PATH="$work/bin:$PATH" "$bench" --steps 300 --inputs 32 --reps 2 --class singular --class random --no-peer \
   --json "$work/bench-no-peer.json" >"$work/stdout-no-peer"
-python3 - "$work/bench.json" "$work/bench-no-peer.json" <<'PY'
+"${PYTHON:-/usr/bin/python3}" - "$work/bench.json" "$work/bench-no-peer.json" <<'PY'
 import json, sys
 fails = 0
 def check(what, ok, detail=""):
