@@ -1,9 +1,10 @@
 # Everything that touches the OS: programs, simulation, SocketCAN, RT runtime.
 find_package(CLI11 REQUIRED)
 # JSON output (run summaries, simulation results, bench results, camtrack-kin).
-# Header-only: a cross build takes the host's /usr/include/nlohmann and its
-# package file in /usr/share/cmake, like Eigen and CLI11
-# (toolchain/aarch64-linux-gnu.cmake: CMAKE_FIND_ROOT_PATH_MODE_INCLUDE/PACKAGE BOTH).
+# Header-only: the aarch64 cross build uses the host's, as it does CLI11's: the
+# package file in /usr/share/cmake is found (toolchain/aarch64-linux-gnu.cmake:
+# CMAKE_FIND_ROOT_PATH_MODE_PACKAGE BOTH), and Debian's aarch64-linux-gnu-g++
+# searches /usr/include (for nlohmann/json.hpp) after its own include tree.
 find_package(nlohmann_json 3.11 REQUIRED)
 
 add_library(camtrack_sim STATIC sim/scenario.cpp sim/plant.cpp sim/recorder.cpp sim/simulation.cpp sim/bus_peers.cpp sim/cia402_drives.cpp)
