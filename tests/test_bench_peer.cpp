@@ -27,7 +27,7 @@ using namespace camtrack::bench;
 namespace {
 
 constexpr std::uint64_t kSeed = 1;  // camtrack-bench's default --seed
-constexpr int kInputs = 4096;       // camtrack-bench's default --inputs (the figures of docs/performance.md)
+constexpr int kInputs = 1024;       // as the bench's check ran in ctest before (--inputs 1024): ~0.5 s per model
 
 struct Agreement {
     double max_rel_diff = 0.0;  ///< max over the inputs of |dqdot| / |qdot|
