@@ -264,6 +264,7 @@ int main(int argc, char** argv) {
             for (const std::string& e : errors) std::fprintf(stderr, "camtrack-bus-sim: %s\n", e.c_str());
             return 2;
         }
+        for (const std::string& n : cfg.notes) std::fprintf(stderr, "camtrack-bus-sim: note: %s\n", n.c_str());
     }
     if (!iface.empty()) cfg.can_interface = iface;
     if (!profile_opt.empty()) config::select_profile(cfg, profile_opt == "cia402" ? BusProfile::Cia402 : BusProfile::CamtrackV1);

@@ -53,6 +53,7 @@ int main(int argc, char** argv) {
             for (const std::string& e : errors) std::fprintf(stderr, "camtrack-follower: %s\n", e.c_str());
             return 2;
         }
+        for (const std::string& n : cfg.notes) std::fprintf(stderr, "camtrack-follower: note: %s\n", n.c_str());
     }
     if (!iface.empty()) cfg.can_interface = iface;
     if (priority >= 0) cfg.rt_priority = priority;

@@ -96,18 +96,26 @@ int main(int argc, char** argv) {
             for (const auto& e : errors) std::fprintf(stderr, "camtrack-kin: %s\n", e.c_str());
             return 2;
         }
+        for (const std::string& n : cfg.notes) std::fprintf(stderr, "camtrack-kin: note: %s\n", n.c_str());
         spec = cfg.robot;
         p = cfg.follower.control;
         source = config_file;
     } else if (!urdf.empty()) {
         std::string error;
-        if (!config::load_urdf(urdf, base_link, tip_link, spec, error)) {
+        config::JointNames names;
+        config::JointRanges ranges;
+        if (!config::load_urdf(urdf, base_link, tip_link, spec, error, &names, &ranges)) {
             std::stringstream lines(error);
             std::string l;
             while (std::getline(lines, l)) std::fprintf(stderr, "camtrack-kin: %s\n", l.c_str());
             return 2;
         }
         source = urdf;
+        for (int i = 0; i < 6; ++i)
+            if (ranges[static_cast<std::size_t>(i)].continuous)
+                std::fprintf(stderr, "camtrack-kin: note: %s: %s\n", urdf.c_str(),
+                             config::range_note(i, names[static_cast<std::size_t>(i)], spec.joints[i],
+                                                ranges[static_cast<std::size_t>(i)]).c_str());
     }
 #endif
     p.nullspace_gain = 0.0;

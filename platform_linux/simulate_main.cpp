@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
             for (const std::string& e : errors) std::fprintf(stderr, "camtrack-simulate: %s\n", e.c_str());
             return 2;
         }
+        for (const std::string& n : cfg.notes) std::fprintf(stderr, "camtrack-simulate: note: %s\n", n.c_str());
         int bad = -1;
         if (build_model(cfg.robot, o.model, &bad) != ModelError::Ok) {
             std::fprintf(stderr, "camtrack-simulate: robot model refused (joint %d)\n", bad + 1);

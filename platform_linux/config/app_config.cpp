@@ -24,7 +24,9 @@ namespace {
 constexpr int kConfigVersion = 1;
 constexpr double kMaxIncrement = 0.13;  // rad: what one CMD frame can carry (protocol v1)
 constexpr double kQuantum = 2e-6;       // rad: CMD increment resolution (protocol v1)
-constexpr double kMaxPosition = 7.0;    // rad: DRIVE_FB position range (protocol v1)
+// rad: DRIVE_FB position range (protocol v1), from proto::kPositionScale
+constexpr double kMaxPosition = kProtocolPositionMax;
+static_assert(kProtocolPositionMin == -kProtocolPositionMax, "the checks below assume a symmetric position range");
 
 std::string num(double v) {
     char b[64];
@@ -380,6 +382,73 @@ struct RobotInput {
     bool base_given = false, tip_given = false;
 };
 
+/// robot.position_limits: {JOINT_NAME: [lower, upper]} in rad, per joint of the
+/// loaded robot.  A continuous joint may take any range inside the drive
+/// protocol's; a revolute (or built-in) joint's range may only be narrowed.
+void read_position_limits(const Section& r, AppConfig& cfg) {
+    Ctx& c = r.ctx();
+    const YAML::Node pl = r.get("position_limits");
+    if (!pl.IsDefined() || pl.IsNull()) return;
+    const std::string key = r.key("position_limits");
+    if (c.is_bad(r.key("urdf"))) {  // the joints are not known
+        c.bad.insert(key);
+        return;
+    }
+    const Section s(c, pl, key, std::vector<std::string>(cfg.joint_names.begin(), cfg.joint_names.end()));
+    const std::string proto_range = "[" + num(kProtocolPositionMin) + ", " + num(kProtocolPositionMax) + "] rad";
+    for (int i = 0; i < kJoints; ++i) {
+        const std::string& name = cfg.joint_names[static_cast<std::size_t>(i)];
+        const YAML::Node n = s.get(name);
+        if (!n.IsDefined()) continue;
+        const std::string jk = s.key(name);
+        const std::string label = "joint " + std::to_string(i + 1) + " '" + name + "'";
+        if (!n.IsSequence() || n.size() != 2) {
+            c.error(jk, label + ": must be a list of 2 numbers [lower, upper] in rad, got " +
+                            (n.IsSequence() ? "a list of " + std::to_string(n.size()) : describe(n)),
+                    line_of(n));
+            continue;
+        }
+        double v[2] = {0.0, 0.0};
+        bool ok = true;
+        for (std::size_t e = 0; e < 2; ++e) {
+            const std::string ek = jk + "[" + std::to_string(e) + "]";
+            c.lines[ek] = line_of(n[e]);
+            ok = read_number(c, ek, n[e], "rad", v[e]) && ok;
+        }
+        if (!ok) continue;
+        const std::string got = "[" + num(v[0]) + ", " + num(v[1]) + "] rad";
+        if (!(v[0] >= kProtocolPositionMin && v[1] <= kProtocolPositionMax && v[0] <= kProtocolPositionMax &&
+              v[1] >= kProtocolPositionMin)) {
+            std::string hint;
+            const double d = kPi / 180.0;
+            if (v[0] * d >= kProtocolPositionMin && v[1] * d <= kProtocolPositionMax && v[0] < v[1])
+                hint = " (the unit is rad: did you mean [" + num(v[0] * d) + ", " + num(v[1] * d) + "], i.e. " + got.substr(0, got.size() - 4) +
+                       " deg?)";
+            c.error(jk, label + ": " + got + " lies outside the drive protocol's position range " + proto_range +
+                            " (what DRIVE_FB can carry)" + hint,
+                    line_of(n));
+            continue;
+        }
+        if (!(v[0] < v[1])) {
+            c.error(jk, label + ": lower must be < upper, got " + got, line_of(n));
+            continue;
+        }
+        JointSpec& j = cfg.robot.joints[i];
+        JointRange& jr = cfg.joint_ranges[static_cast<std::size_t>(i)];
+        if (!jr.continuous && !(v[0] >= j.lower && v[1] <= j.upper)) {
+            c.error(jk, label + ": " + got + " is wider than its " + (cfg.urdf.empty() ? "built-in" : "URDF") +
+                            " limits [" + num(j.lower) + ", " + num(j.upper) +
+                            "] rad: position_limits may only narrow the range of a revolute joint "
+                            "(a continuous joint's may be set anywhere in " + proto_range + ")",
+                    line_of(n));
+            continue;
+        }
+        j.lower = v[0];
+        j.upper = v[1];
+        jr.source = RangeSource::Config;
+    }
+}
+
 void read_robot(const Section& r, const std::string& base_dir, AppConfig& cfg, RobotInput& in) {
     Ctx& c = r.ctx();
     std::string urdf;
@@ -399,10 +468,11 @@ void read_robot(const Section& r, const std::string& base_dir, AppConfig& cfg, R
         if (cfg.urdf[0] != '/' && !base_dir.empty()) cfg.urdf = base_dir + "/" + cfg.urdf;
         RobotSpec spec;
         JointNames names;
+        JointRanges ranges;
         std::string err;
         if (c.is_bad(r.key("base_link")) || c.is_bad(r.key("tip_link"))) {
             c.bad.insert(r.key("urdf"));
-        } else if (!load_urdf(cfg.urdf, cfg.base_link, cfg.tip_link, spec, err, &names)) {
+        } else if (!load_urdf(cfg.urdf, cfg.base_link, cfg.tip_link, spec, err, &names, &ranges)) {
             std::istringstream lines(err);
             std::string l;
             while (std::getline(lines, l)) {
@@ -411,6 +481,7 @@ void read_robot(const Section& r, const std::string& base_dir, AppConfig& cfg, R
         } else {
             cfg.robot = spec;
             cfg.joint_names = names;
+            cfg.joint_ranges = ranges;
         }
     } else {
         const AppConfig d;
@@ -418,6 +489,14 @@ void read_robot(const Section& r, const std::string& base_dir, AppConfig& cfg, R
             c.error(r.key("base_link"), "set to '" + cfg.base_link + "' but robot.urdf is empty (the built-in KR16-2 is used)");
         if (in.tip_given && cfg.tip_link != d.tip_link)
             c.error(r.key("tip_link"), "set to '" + cfg.tip_link + "' but robot.urdf is empty (the built-in KR16-2 is used)");
+    }
+    read_position_limits(r, cfg);
+    const std::string robot_source = cfg.urdf.empty() ? std::string("built-in KR16-2") : cfg.urdf;
+    for (int i = 0; i < kJoints; ++i) {
+        const JointRange& jr = cfg.joint_ranges[static_cast<std::size_t>(i)];
+        if (jr.continuous || jr.source != RangeSource::Model)
+            cfg.notes.push_back(robot_source + ": " + range_note(i, cfg.joint_names[static_cast<std::size_t>(i)],
+                                                                 cfg.robot.joints[i], jr));
     }
     Pose cam_pose;
     cam_pose.t = Vec3(in.camera_xyz[0], in.camera_xyz[1], in.camera_xyz[2]);
@@ -696,7 +775,8 @@ void validate(Ctx& c, const AppConfig& cfg, bool accel_given) {
                 add(margin, joint_label(cfg, i) + " [" + num(j.lower) + ", " + num(j.upper) + "] rad");
         }
         if (!range.empty())
-            c.error(robot_key(cfg), "position limits outside the drive feedback range +-7 rad (protocol v1): " + range);
+            c.error(robot_key(cfg), "position limits outside the drive feedback range +-" + num(kMaxPosition) +
+                                        " rad (protocol v1): " + range);
         if (cycle_ok && !speed.empty())
             c.error("control.cycle_s", "velocity limit x cycle_s exceeds the 0.13 rad a CMD frame can carry: " + speed +
                                            "; need cycle_s <= " + num(kMaxIncrement / max_v) + " s");
@@ -821,7 +901,7 @@ bool load_impl(const YAML::Node& root, Ctx& c, const std::string& base_dir, AppC
     }
     RobotInput rin;
     read_robot(Section(c, top.get("robot"), "robot",
-                       {"urdf", "base_link", "tip_link", "camera", "acceleration"}),
+                       {"urdf", "base_link", "tip_link", "camera", "acceleration", "position_limits"}),
                base_dir, cfg, rin);
     read_control(Section(c, top.get("control"), "control",
                          {"cycle_s", "kp", "task_decel", "task", "mobility", "damping_sigma", "damping_max", "nullspace_gain",

@@ -20,10 +20,17 @@ namespace camtrack::config {
 
 struct AppConfig {
     /// The robot the controller uses: kr16_spec() unless robot.urdf is set;
-    /// camera mount and acceleration limits as configured.
+    /// camera mount, acceleration limits and position limits as configured.
     RobotSpec robot = kr16_spec();
     /// Names of robot's joints (from the URDF; "A1".."A6" for the built-in KR16-2).
     JointNames joint_names{{"A1", "A2", "A3", "A4", "A5", "A6"}};
+    /// Which joints are continuous and where each joint's position range comes
+    /// from (the URDF / built-in model, the drive protocol, robot.position_limits).
+    JointRanges joint_ranges{};
+    /// Lines for the user, not errors: the range each continuous joint got and
+    /// each robot.position_limits override, from where (range_note()).  The
+    /// programs print them to stderr as "PROGRAM: note: ...".
+    std::vector<std::string> notes;
     std::string urdf;                   ///< "" = built-in KR16-2; else the path as resolved
     std::string base_link = "base_link";
     std::string tip_link = "tool0";

@@ -4,6 +4,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <memory>
@@ -97,8 +98,38 @@ std::string link_list(const urdf::ModelInterface& m) {
     return join(names, ", ");
 }
 
+/// The <limit> element of joint `name` under the document's <robot> (nullptr if none).
+const TiXmlElement* limit_element(const TiXmlDocument& doc, const std::string& name) {
+    const TiXmlElement* robot = doc.RootElement();
+    if (!robot) return nullptr;
+    for (const TiXmlElement* e = robot->FirstChildElement("joint"); e; e = e->NextSiblingElement("joint")) {
+        const char* n = e->Attribute("name");
+        if (n && name == n) return e->FirstChildElement("limit");
+    }
+    return nullptr;
+}
+
 }  // namespace
 #endif
+
+std::string range_note(int index, const std::string& name, const JointSpec& joint, const JointRange& range) {
+    char b[96];
+    std::snprintf(b, sizeof b, "[%.10g, %.10g] rad", joint.lower, joint.upper);
+    std::string s = "joint " + std::to_string(index + 1) + " '" + name + "'" +
+                    (range.continuous ? " (continuous)" : "") + ": position range " + b;
+    switch (range.source) {
+        case RangeSource::Model:
+            s += range.continuous ? ", the lower and upper of its URDF <limit>" : ", its model's limits";
+            break;
+        case RangeSource::Protocol:
+            s += ", the drive protocol's position range (its URDF <limit> gives no lower/upper)";
+            break;
+        case RangeSource::Config:
+            s += ", robot.position_limits of the configuration";
+            break;
+    }
+    return s;
+}
 
 Pose default_camera_mount() {
     Pose p;
@@ -152,7 +183,8 @@ static bool ends_with_root(const std::string& xml) {
 }
 
 bool load_urdf_string(const std::string& xml, const std::string& source_name, const std::string& base_link,
-                      const std::string& tip_link, RobotSpec& out, std::string& error, JointNames* names) {
+                      const std::string& tip_link, RobotSpec& out, std::string& error, JointNames* names,
+                      JointRanges* ranges) {
     std::vector<std::string> errs;
     auto fail = [&]() {
         for (auto& e : errs) e = source_name + ": " + e;
@@ -164,9 +196,9 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
 
     // one well-formed document: urdfdom takes the first <robot> it finds and
     // ignores a second one and any text after </robot>
+    TiXmlDocument doc;  // also read below: which attributes a continuous joint's <limit> has
+    doc.Parse(xml.c_str());
     {
-        TiXmlDocument doc;
-        doc.Parse(xml.c_str());
         if (!doc.Error()) {
             int roots = 0;
             for (const TiXmlNode* n = doc.FirstChild(); n; n = n->NextSibling())
@@ -196,9 +228,7 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
         parser_log = log.lines;
     }
     if (!model) {
-        // urdfdom drops TinyXML's position of an XML syntax error: ask TinyXML again
-        TiXmlDocument doc;
-        doc.Parse(xml.c_str());
+        // urdfdom drops TinyXML's position of an XML syntax error: TinyXML has it
         if (doc.Error()) {
             for (auto it = parser_log.begin(); it != parser_log.end();)
                 it = (*it == doc.ErrorDesc()) ? parser_log.erase(it) : it + 1;
@@ -243,6 +273,7 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
 
     RobotSpec spec = kr16_spec();  // every field is overwritten below
     JointNames jn;
+    JointRanges jr;
     std::vector<std::string> movable;
     Pose pending;  // fixed transforms since the last revolute joint (or the base)
     bool seen_movable = false;
@@ -260,18 +291,13 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
         }
         if (j.type != urdf::Joint::REVOLUTE && j.type != urdf::Joint::CONTINUOUS) {
             errs.push_back(where + ": " + type_name(j.type) +
-                           " joints are not supported on the chain (camtrack drives 6 revolute joints)");
+                           " joints are not supported on the chain (camtrack drives 6 revolute or continuous joints)");
             movable.push_back(j.name);
             continue;
         }
         movable.push_back(j.name);
         const std::size_t idx = movable.size() - 1;
-        if (j.type == urdf::Joint::CONTINUOUS) {
-            errs.push_back(where + ": continuous joint (no position limits) refused: camtrack needs finite "
-                           "limits and applies no default range; declare it type=\"revolute\" with "
-                           "<limit lower=... upper=... velocity=...>");
-            continue;
-        }
+        const bool continuous = j.type == urdf::Joint::CONTINUOUS;
         bool ok = true;
         if (j.mimic) {
             errs.push_back(where + ": mimic joints are not supported on the chain (each joint needs its own drive)");
@@ -284,11 +310,31 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
             ok = false;
         }
         if (!j.limits) {
-            errs.push_back(where + ": revolute joint without <limit>");
+            errs.push_back(where + (continuous ? ": continuous joint without <limit> (camtrack needs its "
+                                                 "velocity limit: <limit velocity=... effort=.../>)"
+                                               : ": revolute joint without <limit>"));
             continue;
         }
-        const double lo = j.limits->lower, hi = j.limits->upper, v = j.limits->velocity;
-        if (!std::isfinite(lo) || !std::isfinite(hi) || !(lo < hi)) {
+        double lo = j.limits->lower, hi = j.limits->upper;
+        const double v = j.limits->velocity;
+        RangeSource source = RangeSource::Model;
+        if (continuous) {
+            // urdfdom reads an absent lower/upper as 0: look at the attributes themselves
+            const TiXmlElement* lim = limit_element(doc, j.name);
+            const bool has_lo = lim && lim->Attribute("lower"), has_hi = lim && lim->Attribute("upper");
+            if (has_lo != has_hi) {
+                errs.push_back(where + ": continuous joint whose <limit> gives " +
+                               (has_lo ? "lower but no upper" : "upper but no lower") +
+                               ": give both (its position range) or neither (the drive protocol's range [" +
+                               fmt(kProtocolPositionMin) + ", " + fmt(kProtocolPositionMax) + "] rad)");
+                ok = false;
+            } else if (!has_lo) {
+                lo = kProtocolPositionMin;
+                hi = kProtocolPositionMax;
+                source = RangeSource::Protocol;
+            }
+        }
+        if (ok && (!std::isfinite(lo) || !std::isfinite(hi) || !(lo < hi))) {
             errs.push_back(where + ": position limits need finite lower < upper, got lower=" + fmt(lo) +
                            " upper=" + fmt(hi) + " rad");
             ok = false;
@@ -316,13 +362,14 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
         js.velocity = v;
         js.acceleration = kDefaultAccelPerVelocity * v;
         jn[idx] = j.name;
+        jr[idx] = JointRange{continuous, source};
     }
     if (movable.size() != static_cast<std::size_t>(kJoints)) {
         std::vector<std::string> q;
         for (const auto& n : movable) q.push_back("'" + n + "'");
         errs.push_back("the chain '" + base_link + "' -> '" + tip_link + "' has " + std::to_string(movable.size()) +
                        " movable joints" + (q.empty() ? std::string() : " (" + join(q, ", ") + ")") +
-                       ", camtrack needs exactly 6 revolute joints");
+                       ", camtrack needs exactly 6 revolute or continuous joints");
     }
     if (!errs.empty()) return fail();
     spec.flange = pending;
@@ -338,13 +385,14 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
     }
     out = spec;
     if (names) *names = jn;
+    if (ranges) *ranges = jr;
     return true;
 }
 
 #else
 
 bool load_urdf_string(const std::string&, const std::string& source_name, const std::string&, const std::string&,
-                      RobotSpec&, std::string& error, JointNames*) {
+                      RobotSpec&, std::string& error, JointNames*, JointRanges*) {
     error = source_name + ": this build of camtrack has no URDF support (built without urdfdom, "
                           "CAMTRACK_CONFIG_URDF=OFF)";
     return false;
@@ -353,7 +401,7 @@ bool load_urdf_string(const std::string&, const std::string& source_name, const 
 #endif  // CAMTRACK_HAVE_URDF
 
 bool load_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link,
-               RobotSpec& out, std::string& error, JointNames* names) {
+               RobotSpec& out, std::string& error, JointNames* names, JointRanges* ranges) {
     struct stat st {};
     if (::stat(path.c_str(), &st) != 0) {
         error = path + ": cannot open URDF file: " + std::strerror(errno);
@@ -374,7 +422,7 @@ bool load_urdf(const std::string& path, const std::string& base_link, const std:
         error = path + ": cannot read URDF file";
         return false;
     }
-    return load_urdf_string(ss.str(), path, base_link, tip_link, out, error, names);
+    return load_urdf_string(ss.str(), path, base_link, tip_link, out, error, names, ranges);
 }
 
 }  // namespace camtrack::config

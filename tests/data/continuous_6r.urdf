@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
-<!-- camtrack test data: joint_6 is continuous (no position limits): refused -->
-<robot name="broken_continuous">
+<!-- camtrack test data: minimal_6r.urdf with joint_6 continuous, its <limit> without lower/upper: it gets the drive protocol's position range -->
+<robot name="continuous_6r">
   <link name="base_link"/>
   <link name="link_1"/>
   <link name="link_2"/>
