@@ -16,6 +16,10 @@ robot:
     rpy: [0.0, 0.0, 0.0]        # rad, URDF roll/pitch/yaw of the camera frame; view = its z axis; each in [-2pi, 2pi]
   acceleration: ~               # rad/s^2, 6 values (joint 1..6), each in (0, 1000];
                                 #   ~ = 2 x each joint's velocity limit (full speed in 0.5 s)
+  position_limits: ~            # rad, per joint name: [lower, upper] inside [-7, 7] (DRIVE_FB), e.g.
+                                #   {A1: [-1.5, 1.5]}; a continuous URDF joint any such range, others only
+                                #   narrowed; ~ = each joint's own: URDF <limit> or built-in limits, and for
+                                #   a continuous joint without lower/upper the protocol's [-7, 7]
 
 control:
   cycle_s: 0.004                # s, control period, [0.0005, 0.1]; velocity limit x cycle_s <= 0.13 rad

@@ -533,7 +533,7 @@ TEST_CASE("a continuous joint whose <limit> gives lower and upper gets that rang
         CHECK(m.limits.q_min[5] == -4.0);
         CHECK(m.limits.q_max[5] == 5.5);
     }
-    SECTION("half a range, none, an empty one or no <limit> at all: refused, naming the joint") {
+    SECTION("half a range, an empty one or no limit at all: refused") {
         const std::string base = read_text(data("continuous_6r.urdf"));
         const std::pair<std::string, std::string> cases[] = {
             {"<limit lower=\"-4\" effort=\"10\" velocity=\"6\"/>", "joint 'joint_6': continuous joint whose <limit> gives lower but no upper"},

@@ -421,7 +421,9 @@ void read_position_limits(const Section& r, AppConfig& cfg) {
               v[1] >= kProtocolPositionMin)) {
             std::string hint;
             const double d = kPi / 180.0;
-            if (v[0] * d >= kProtocolPositionMin && v[1] * d <= kProtocolPositionMax && v[0] < v[1])
+            // values this large are degrees, not a slightly too wide range in rad
+            if (std::max(std::abs(v[0]), std::abs(v[1])) >= 45.0 && v[0] * d >= kProtocolPositionMin &&
+                v[1] * d <= kProtocolPositionMax && v[0] < v[1])
                 hint = " (the unit is rad: did you mean [" + num(v[0] * d) + ", " + num(v[1] * d) + "], i.e. " + got.substr(0, got.size() - 4) +
                        " deg?)";
             c.error(jk, label + ": " + got + " lies outside the drive protocol's position range " + proto_range +
