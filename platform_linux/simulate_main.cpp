@@ -67,6 +67,15 @@ int main(int argc, char** argv) {
         s.leader_period_s = cfg.simulator.leader_period_s;
         s.delay_s = cfg.simulator.leader_delay_s;
     }
+    // the scenarios are scripted for the KR16-2: another robot must have their start inside its range
+    for (int i = 0; i < kJoints; ++i) {
+        if (!(s.q0[i] >= o.model.limits.q_min[i] && s.q0[i] <= o.model.limits.q_max[i])) {
+            std::fprintf(stderr, "camtrack-simulate: scenario '%s' starts joint %d at %.6g rad, outside the configured "
+                                 "robot's range [%.10g, %.10g] rad (the scenarios start from KR16-2 poses)\n",
+                         s.name.c_str(), i + 1, s.q0[i], o.model.limits.q_min[i], o.model.limits.q_max[i]);
+            return 2;
+        }
+    }
     if (no_ff) o.estimator.feedforward = false;
     if (!task_name.empty()) {
         if (!parse_task_kind(task_name.c_str(), o.params.task)) {

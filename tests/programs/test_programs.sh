@@ -199,6 +199,31 @@ YAML
   if [ -s "$ERR" ]; then echo "      ($(head -n 1 "$ERR"))"; fi
 fi
 
+# a robot with continuous joints (Kinova j2s6s200): each gets a range, and the user is told which
+kinova=$SRC/tests/data/kinova_j2s6s200.urdf
+printf 'robot:\n  urdf: %s\n  base_link: root\n  tip_link: j2s6s200_end_effector\n' "$kinova" >"$SCRATCH/kinova.yaml"
+if [ -x "$BIN/camtrack-kin" ]; then
+  run "$BIN/camtrack-kin" --config "$SCRATCH/kinova.yaml" --q 0,2.6,1.9,3.1,2.4,0 --target 1,0,1
+  check "camtrack-kin --config (Kinova, continuous joints 1, 4, 5, 6): exit 0, JSON, a note per continuous joint with its range" \
+    eval '((RC == 0)) && has "\"qdot\"" "$OUT" && (($(grep -c "note: .*(continuous): position range \[-7, 7\] rad, the drive protocol" "$ERR") == 4))'
+  run "$BIN/camtrack-kin" --urdf "$kinova" --base root --tip j2s6s200_end_effector --q 6.9,2.6,1.9,3.1,2.4,0 --target 1,0,1
+  check "camtrack-kin --urdf (Kinova) --q with joint 1 at 6.9 rad (inside the protocol range): exit 0, the note on joint 1" \
+    eval '((RC == 0)) && has "joint 1 '"'"'j2s6s200_joint_1'"'"' (continuous)" "$ERR"'
+  run "$BIN/camtrack-kin" --urdf "$kinova" --base root --tip j2s6s200_end_effector --q 7.1,2.6,1.9,3.1,2.4,0 --target 1,0,1
+  check "camtrack-kin --urdf (Kinova) --q with joint 1 at 7.1 rad: exit 2, outside its range [-7, 7]" \
+    eval '((RC == 2)) && has "joint 1 = 7.09999" "$ERR" && has "[-7, 7]" "$ERR" && empty "$OUT"'
+  cp "$SCRATCH/kinova.yaml" "$SCRATCH/kinova-wide.yaml"
+  printf '  position_limits:\n    j2s6s200_joint_4: [-8, 8]\n' >>"$SCRATCH/kinova-wide.yaml"
+  run "$BIN/camtrack-kin" --config "$SCRATCH/kinova-wide.yaml" --q 0,2.6,1.9,3.1,2.4,0 --target 1,0,1
+  check "camtrack-kin --config with position_limits [-8, 8] for joint 4: exit 2, naming the key, the joint and the protocol range" \
+    eval '((RC == 2)) && has "robot.position_limits.j2s6s200_joint_4: joint 4" "$ERR" && has "drive protocol" "$ERR" && empty "$OUT"'
+fi
+if [ -x "$BIN/camtrack-simulate" ]; then
+  run "$BIN/camtrack-simulate" --config "$SCRATCH/kinova.yaml" --scenario approach --out "$SCRATCH/sim"
+  check "camtrack-simulate --config (Kinova) --scenario approach: exit 2, the KR16-2 start is outside joint 2's range" \
+    eval '((RC == 2)) && has "starts joint 2 at -1.75 rad, outside" "$ERR" && empty "$OUT"'
+fi
+
 if [ -f "$plot" ]; then
   run "$plot" --out
   check "camtrack-plot --out (no value): exit 2, message naming --out, nothing on stdout" \
