@@ -29,8 +29,11 @@ it) both enable the drives, every joint's increment d satisfies
   q + d within [q_min + margin, q_max - margin] where d != 0, with q the
                     commanded position: the drives' reported positions while the
                     SYNC says start-up or fault, then the sum of the increments.
-Limits from the URDF's revolute joints on the chain --base-link to --tip-link,
-base first (acceleration = accel-factor x velocity, the documented default).
+Limits from the URDF's revolute and continuous joints on the chain --base-link
+to --tip-link, base first (acceleration = accel-factor x velocity, the
+documented default); a continuous joint without lower/upper gets the drive
+protocol's position range, DRIVE_FB ActualPosition's [min|max] in the DBC (as
+camtrack's loader does; robot.position_limits of a configuration is not read).
 
 Prints a JSON summary to stdout; with --csv FILE also writes the decoded signals
 of every accepted frame, one row per signal.  Needs python-can (Debian
@@ -286,9 +289,20 @@ class Invariants:
         }
 
 
-def urdf_limits(path, accel_factor, base_link="base_link", tip_link="tool0"):
-    """q_min, q_max, v_max, a_max of the revolute joints on the chain from
-    base_link to tip_link, base first (the order of the firmware's joints)."""
+def position_range(messages):
+    """The drive protocol's position range, rad: ActualPosition's [min|max] in the DBC."""
+    for m in messages.values():
+        for sig in m.signals:
+            if sig.name == "ActualPosition":
+                return sig.minimum, sig.maximum
+    raise ValueError("the DBC has no ActualPosition signal")
+
+
+def urdf_limits(path, accel_factor, base_link="base_link", tip_link="tool0", continuous_range=None):
+    """q_min, q_max, v_max, a_max of the revolute and continuous joints on the
+    chain from base_link to tip_link, base first (the order of the firmware's
+    joints).  A continuous joint takes the lower/upper of its <limit> if it has
+    both, else continuous_range (the protocol's, position_range())."""
     import xml.etree.ElementTree as ET
     try:
         root = ET.parse(path).getroot()
@@ -309,16 +323,26 @@ def urdf_limits(path, accel_factor, base_link="base_link", tip_link="tool0"):
     chain.reverse()
     q_min, q_max, v_max = [], [], []
     for j in chain:
-        if j.get("type") != "revolute":
+        kind = j.get("type")
+        if kind not in ("revolute", "continuous"):
             continue
         lim = j.find("limit")
         if lim is None:
             raise ValueError("%s: joint %s has no <limit>" % (path, j.get("name")))
-        q_min.append(float(lim.get("lower")))
-        q_max.append(float(lim.get("upper")))
+        lower, upper = lim.get("lower"), lim.get("upper")
+        if kind == "continuous" and lower is None and upper is None:
+            if continuous_range is None:
+                raise ValueError("%s: continuous joint %s has no lower/upper and no range is given"
+                                 % (path, j.get("name")))
+            lower, upper = continuous_range
+        elif lower is None or upper is None:
+            raise ValueError("%s: joint %s: <limit> needs lower and upper" % (path, j.get("name")))
+        q_min.append(float(lower))
+        q_max.append(float(upper))
         v_max.append(float(lim.get("velocity")))
     if len(q_min) != 6:
-        raise ValueError("%s: %d revolute joints from %s to %s, not 6" % (path, len(q_min), base_link, tip_link))
+        raise ValueError("%s: %d revolute or continuous joints from %s to %s, not 6"
+                         % (path, len(q_min), base_link, tip_link))
     return q_min, q_max, v_max, [accel_factor * v for v in v_max]
 
 
@@ -449,8 +473,8 @@ def main(argv=None):
             writer.writerow(["timestamp", "message", "id", "counter", "signal", "raw", "value", "unit"])
         inv = None
         if args.invariants:
-            inv = Invariants(*urdf_limits(args.urdf, args.accel_factor, args.base_link, args.tip_link), args.cycle_s,
-                             args.limit_margin)
+            inv = Invariants(*urdf_limits(args.urdf, args.accel_factor, args.base_link, args.tip_link,
+                                          position_range(messages)), args.cycle_s, args.limit_margin)
         summary = decode_log(args.log, messages, writer, inv)
     except (OSError, ValueError) as e:
         print("candump_decode: %s" % e, file=sys.stderr)

@@ -425,6 +425,19 @@ class InvariantsTest(unittest.TestCase):
         with self.assertRaises(ValueError):
             candump_decode.urdf_limits(URDF, 2.0, tip_link="no_such_link")
 
+    def test_urdf_continuous_joints(self):
+        # the Kinova j2s6s200: joints 1, 4, 5, 6 continuous without lower/upper take the
+        # DBC's ActualPosition range, joints 2 and 3 their limits
+        kinova = os.path.join(HERE, "..", "data", "kinova_j2s6s200.urdf")
+        rng = candump_decode.position_range(candump_decode.parse_dbc(DBC))
+        self.assertEqual(rng, (-7.0, 7.0))
+        q_min, q_max, v_max, _ = candump_decode.urdf_limits(kinova, 2.0, "root", "j2s6s200_end_effector", rng)
+        self.assertEqual(q_min, [-7.0, 0.8203047484373349, 0.3316125578789226, -7.0, -7.0, -7.0])
+        self.assertEqual(q_max, [7.0, 5.462880558742252, 5.951572749300664, 7.0, 7.0, 7.0])
+        self.assertAlmostEqual(v_max[5], 0.8377580409572781)
+        with self.assertRaises(ValueError):  # no range to give them
+            candump_decode.urdf_limits(kinova, 2.0, "root", "j2s6s200_end_effector")
+
     def test_soft_limit(self):
         # joint 1 starts 30 quanta (60 urad) inside its soft limit 3.22885911619 - 0.02
         start = int((3.22885911619 - 0.02) * 1e6) - 60  # 1e-6 rad feedback units
