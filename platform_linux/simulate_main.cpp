@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
             for (const std::string& e : errors) std::fprintf(stderr, "camtrack-simulate: %s\n", e.c_str());
             return 2;
         }
+        for (const std::string& n : cfg.notes) std::fprintf(stderr, "camtrack-simulate: note: %s\n", n.c_str());
         int bad = -1;
         if (build_model(cfg.robot, o.model, &bad) != ModelError::Ok) {
             std::fprintf(stderr, "camtrack-simulate: robot model refused (joint %d)\n", bad + 1);
@@ -65,6 +66,15 @@ int main(int argc, char** argv) {
         o.drives.servo_tau_s = cfg.simulator.servo_tau_s;
         s.leader_period_s = cfg.simulator.leader_period_s;
         s.delay_s = cfg.simulator.leader_delay_s;
+    }
+    // the scenarios are scripted for the KR16-2: another robot must have their start inside its range
+    for (int i = 0; i < kJoints; ++i) {
+        if (!(s.q0[i] >= o.model.limits.q_min[i] && s.q0[i] <= o.model.limits.q_max[i])) {
+            std::fprintf(stderr, "camtrack-simulate: scenario '%s' starts joint %d at %.6g rad, outside the configured "
+                                 "robot's range [%.10g, %.10g] rad (the scenarios start from KR16-2 poses)\n",
+                         s.name.c_str(), i + 1, s.q0[i], o.model.limits.q_min[i], o.model.limits.q_max[i]);
+            return 2;
+        }
     }
     if (no_ff) o.estimator.feedforward = false;
     if (!task_name.empty()) {
