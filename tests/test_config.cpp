@@ -61,8 +61,8 @@ bool same(const AppConfig& a, const AppConfig& b) {
     const WatchdogParams &w = a.follower.watchdog, &v = b.follower.watchdog;
     bool ranges = a.notes == b.notes;
     for (int i = 0; i < kJoints; ++i)
-        ranges = ranges && a.joint_ranges[i].continuous == b.joint_ranges[i].continuous &&
-                 a.joint_ranges[i].source == b.joint_ranges[i].source;
+        ranges = ranges && a.joint_ranges[static_cast<std::size_t>(i)].continuous == b.joint_ranges[static_cast<std::size_t>(i)].continuous &&
+                 a.joint_ranges[static_cast<std::size_t>(i)].source == b.joint_ranges[static_cast<std::size_t>(i)].source;
     return same_robot(a.robot, b.robot) && ranges && a.joint_names == b.joint_names && a.urdf == b.urdf &&
            a.base_link == b.base_link && a.tip_link == b.tip_link &&
            // control
@@ -508,8 +508,8 @@ TEST_CASE("continuous joints: the protocol's range by default, told in the notes
     const double pmax = proto::from_raw(proto::kPositionScale, proto::kPositionScale.raw_max);
     for (int i : {0, 3, 4, 5}) {
         CAPTURE(i);
-        CHECK(c.joint_ranges[i].continuous);
-        CHECK(c.joint_ranges[i].source == RangeSource::Protocol);
+        CHECK(c.joint_ranges[static_cast<std::size_t>(i)].continuous);
+        CHECK(c.joint_ranges[static_cast<std::size_t>(i)].source == RangeSource::Protocol);
         CHECK(c.robot.joints[i].lower == -pmax);
         CHECK(c.robot.joints[i].upper == pmax);
     }

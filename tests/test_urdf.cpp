@@ -441,8 +441,8 @@ TEST_CASE("Kinova j2s6s200 URDF loads: its continuous joints get the drive proto
     const bool continuous[6] = {true, false, false, true, true, true};
     for (int i = 0; i < kJoints; ++i) {
         INFO("joint " << i + 1);
-        CHECK(ranges[i].continuous == continuous[i]);
-        CHECK(ranges[i].source == (continuous[i] ? RangeSource::Protocol : RangeSource::Model));
+        CHECK(ranges[static_cast<std::size_t>(i)].continuous == continuous[i]);
+        CHECK(ranges[static_cast<std::size_t>(i)].source == (continuous[i] ? RangeSource::Protocol : RangeSource::Model));
         if (continuous[i]) {
             CHECK(s.joints[i].lower == protocol_min());
             CHECK(s.joints[i].upper == protocol_max());
@@ -594,12 +594,6 @@ double worst_excursion(const sim::SimResult& r, const RobotModel& m, int joint) 
 /// A realistic working pose inside every range: upper arm forward, forearm level, hand forward.
 const VecJ kKinovaStart = (VecJ() << 0.0, 2.6, 1.9, kPi, 2.4, 0.0).finished();
 
-Vec3 kinova_lens(const RobotModel& m, const VecJ& q) {
-    Kinematics k;
-    forward_kinematics(m, q, k);
-    return k.x;
-}
-
 }  // namespace
 
 TEST_CASE("closed loop on the Kinova j2s6s200: it tracks a moving target and every joint stays in its range", "[urdf]") {
@@ -669,7 +663,7 @@ TEST_CASE("Kinova adversarial: a target circling the base would wind joint 1 pas
             INFO("joint " << i + 1);
             const double w = worst_excursion(r, m, i);
             CHECK(w <= -cfg.follower.control.limit_margin + 1e-9);  // never past the soft limit
-            if (cfg.joint_ranges[i].continuous) reached = std::max(reached, w);
+            if (cfg.joint_ranges[static_cast<std::size_t>(i)].continuous) reached = std::max(reached, w);
         }
         std::printf("Kinova circling: closest continuous joint to its range %.4f rad\n", reached);
         // a continuous joint was driven to its range and held there
