@@ -50,7 +50,16 @@ watchdog:
   following_error_lag_s: 0.05   # s, plus this many seconds of the commanded speed, [0, 10]
   deadline_budget_s: 0.002      # s, frames later than this after the cycle start overran, (0, cycle_s)
   overrun_fault_cycles: 3       # consecutive overruns before a controlled stop and fault, [1, 10000]
-  recovery_cycles: 250          # healthy cycles after a fault before start-up again, [1, 1000000]
+  auto_recovery: false          # true: a fault restarts by itself after recovery_cycles (no acknowledge); off: only an acknowledge
+  recovery_cycles: 250          # healthy cycles after a fault before start-up again, [1, 1000000], with auto_recovery only
+  ack_timeout_cycles: 50        # cycles the drives may take to leave their fault after an acknowledge, [1, 100000]
+  leader_min_interval_s: 0.001  # s, a leader sample measured sooner after the last accepted one is rejected, [1e-6, 1]
+  leader_max_extrapolation_s: 0.1  # s, the estimate is extrapolated at most this far past the newest sample, [0.001, 1]
+  leader_workspace_min_m: [-4, -4, -2]  # m, an estimate outside this box is not used (holding), each in [-8, 8]
+  leader_workspace_max_m: [4, 4, 4]     # m, as above, each above the min
+  drive_sync_timeout_cycles: 1.5  # cycles, the drives' SYNC watchdog: a longer gap between cycles is a stall, [1, 100]
+  feedback_jump_margin_rad: 0.002  # rad, margin of the drive-feedback plausibility check, [0, 1]
+  counter_max_step: 5           # alive-counter window: steps 2 .. N are gaps, others are rejected, [1, 8]
 
 bus:
   profile: camtrack-v1          # the drive bus protocol: camtrack-v1 (docs/protocol.md) or cia402 (docs/cia402.md)
@@ -87,6 +96,7 @@ can:
     leader_b: 0x201
     ctrl_status: 0x300
     ctrl_diag: 0x301
+    operator_cmd: 0x302         # the operator's acknowledge / stop (camtrack-ack)
 
 realtime:
   priority: 80                  # SCHED_FIFO priority of the control thread, [1, 99]

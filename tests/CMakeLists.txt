@@ -189,6 +189,8 @@ if(NOT CMAKE_CROSSCOMPILING)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/baremetal/check_image_selftest.sh ${CMAKE_BINARY_DIR}/baremetal-selftest)
   add_test(NAME "static: no pipeline under pipefail ends in grep -q or head (and the check finds the old self-test)"
     COMMAND bash -c "python3 '${CMAKE_CURRENT_SOURCE_DIR}/static/pipe_readers.py' --self-test && python3 '${CMAKE_CURRENT_SOURCE_DIR}/static/pipe_readers.py' '${PROJECT_SOURCE_DIR}'")
+  add_test(NAME "static: docs/camtrack.example.yaml has every key of docs/configuration.md (and the check finds a missing one)"
+    COMMAND sh -c "/usr/bin/python3 '${CMAKE_CURRENT_SOURCE_DIR}/static/config_keys.py' --self-test && /usr/bin/python3 '${CMAKE_CURRENT_SOURCE_DIR}/static/config_keys.py' '${PROJECT_SOURCE_DIR}'")
   add_test(NAME "static: CMakePresets.json and cmake_minimum_required ask for the same CMake"
     COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/static/presets_version.py ${PROJECT_SOURCE_DIR})
   add_test(NAME "static: shellcheck is clean on every shell script"

@@ -3,7 +3,7 @@
 # (run as root; a no-op when everything is present).
 set -euo pipefail
 PACKAGES=(
-  build-essential cmake pkg-config git python3 python3-can python3-canmatrix
+  build-essential cmake pkg-config git python3 python3-can python3-canmatrix python3-yaml
   libeigen3-dev catch2 libcli11-dev nlohmann-json3-dev liburdfdom-dev libyaml-cpp-dev liborocos-kdl-dev
   can-utils g++-aarch64-linux-gnu qemu-system-arm cpio
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib

@@ -22,9 +22,14 @@ namespace camtrack::config {
 namespace {
 
 constexpr int kConfigVersion = 1;
-constexpr double kMaxIncrement = 0.13;  // rad: what one CMD frame can carry (protocol v1)
-constexpr double kQuantum = 2e-6;       // rad: CMD increment resolution (protocol v1)
-// rad: DRIVE_FB position range (protocol v1), from proto::kPositionScale
+// The limits of camtrack's own drive protocol (docs/protocol.md, profile camtrack-v1), from its header:
+// rad: what one CMD frame can carry
+constexpr double kMaxIncrement =
+    static_cast<double>(proto::kIncrementScale.raw_max) / proto::kIncrementScale.counts_per_unit;
+static_assert(proto::kIncrementScale.raw_min == -proto::kIncrementScale.raw_max, "a symmetric increment range");
+// rad: CMD increment resolution
+constexpr double kQuantum = 1.0 / proto::kIncrementScale.counts_per_unit;
+// rad: DRIVE_FB position range, from proto::kPositionScale
 constexpr double kMaxPosition = kProtocolPositionMax;
 static_assert(kProtocolPositionMin == -kProtocolPositionMax, "the checks below assume a symmetric position range");
 
@@ -778,9 +783,9 @@ void validate(Ctx& c, const AppConfig& cfg, bool accel_given) {
         }
         if (!range.empty())
             c.error(robot_key(cfg), "position limits outside the drive feedback range +-" + num(kMaxPosition) +
-                                        " rad (protocol v1): " + range);
+                                        " rad (docs/protocol.md, DRIVE_FB Position): " + range);
         if (cycle_ok && !speed.empty())
-            c.error("control.cycle_s", "velocity limit x cycle_s exceeds the 0.13 rad a CMD frame can carry: " + speed +
+            c.error("control.cycle_s", "velocity limit x cycle_s exceeds the " + num(kMaxIncrement) + " rad a CMD frame can carry: " + speed +
                                            "; need cycle_s <= " + num(kMaxIncrement / max_v) + " s");
         if (cycle_ok && !c.is_bad("robot.acceleration") && !accel.empty())
             c.error(accel_key, "acceleration limit x cycle_s^2 must exceed 4 x the 2e-6 rad increment quantum, i.e. "

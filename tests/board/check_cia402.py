@@ -46,7 +46,7 @@ T = 0.004
 # the objects the master writes at bring-up (docs/cia402.md)
 CONFIGURED = {(0x6060, 0), (0x60C2, 1), (0x60C2, 2), (0x1017, 0), (0x1016, 1), (0x1400, 1), (0x1400, 2),
               (0x1600, 0), (0x1600, 1), (0x1600, 2), (0x1800, 1), (0x1800, 2), (0x1A00, 0), (0x1A00, 1),
-              (0x1A00, 2), (0x6065, 0)}
+              (0x1A00, 2), (0x6065, 0), (0x605A, 0)}
 
 
 def check(name, ok, detail=""):

@@ -103,7 +103,7 @@ struct WatchdogParams {
 
 /// Which protocol the drive bus speaks (docs/protocol.md, docs/cia402.md).
 enum class BusProfile : std::uint8_t {
-    CamtrackV1 = 0,  ///< camtrack's own protocol v1: CMD_A/CMD_B increments, DRIVE_FB, SYNC with state
+    CamtrackV1 = 0,  ///< camtrack's own protocol (docs/protocol.md, version 2): CMD_A/CMD_B increments, DRIVE_FB, SYNC with state
     Cia402 = 1,      ///< CANopen CiA 402 drives in cyclic synchronous position (canopen::Master)
 };
 const char* to_string(BusProfile p);

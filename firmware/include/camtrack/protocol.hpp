@@ -23,7 +23,7 @@ constexpr std::uint8_t kCounterModulo = 16; ///< alive counter: 0..15, +1 mod 16
 
 // ---------------------------------------------------------------- identifiers
 
-/// The 11-bit identifiers of all frames.  The defaults are protocol v1's.
+/// The 11-bit identifiers of all frames.  The defaults are those of docs/protocol.md (version 2).
 struct Ids {
     std::uint32_t sync = 0x080;
     std::uint32_t cmd_a = 0x100;  ///< joints 1-3
