@@ -11,7 +11,7 @@ option(CAMTRACK_REQUIRE_ALL_TESTS "Fail at configure time if an optional test de
 # crashes while listing (it did under AddressSanitizer) yields no tests at all,
 # and CMake's discovery says nothing about it.
 # Labels (ctest -L LABEL): fast (every Catch2 test and the quick checks; the
-# "fast" test preset, under 30 s), slow, board, install, baremetal.
+# "fast" test preset, under 30 s), slow, board, install, baremetal, fuzz.
 function(camtrack_catch_tests target prefix)
   catch_discover_tests(${target} TEST_PREFIX "${prefix}" EXTRA_ARGS --warn NoTests PROPERTIES LABELS fast)
   add_test(NAME "${prefix}the test binary starts and lists its test cases"
@@ -224,6 +224,19 @@ if(TARGET camtrack-bench AND NOT CMAKE_CROSSCOMPILING AND CAMTRACK_SYSTEM_PYTHON
     PROPERTIES ENVIRONMENT "PYTHON=${CAMTRACK_SYSTEM_PYTHON}")
 endif()
 
+# The libFuzzer harnesses (tests/fuzz/run_fuzz.sh builds them with clang++-14,
+# ASan and UBSan, outside CMake): label fuzz, run by test-all's fuzz stage.
+set(CAMTRACK_FUZZ_SECONDS 60 CACHE STRING "Seconds each fuzz harness runs in the fuzz test")
+find_program(CAMTRACK_CLANGXX clang++-14)
+if(CAMTRACK_CLANGXX AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME "fuzz: frame decoder and whole cycle, ${CAMTRACK_FUZZ_SECONDS} s each, no crash or sanitizer report"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzz.sh ${CMAKE_BINARY_DIR}/fuzz ${CAMTRACK_FUZZ_SECONDS})
+  set_tests_properties("fuzz: frame decoder and whole cycle, ${CAMTRACK_FUZZ_SECONDS} s each, no crash or sanitizer report"
+    PROPERTIES TIMEOUT 3600 RUN_SERIAL TRUE)
+else()
+  camtrack_unavailable_test("fuzz: frame decoder and whole cycle" "no clang++-14 (Debian clang-14, libfuzzer-14-dev)")
+endif()
+
 # Labels of the tests added here by name (the Catch2 tests are labelled fast
 # when they are discovered, in camtrack_catch_tests)
 set(_camtrack_slow_tests
@@ -238,6 +251,8 @@ foreach(_t IN LISTS _all)
     set(_label install)
   elseif(_t MATCHES "^baremetal: ")
     set(_label baremetal)
+  elseif(_t MATCHES "^fuzz: ")
+    set(_label fuzz)
   elseif(_t IN_LIST _camtrack_slow_tests)
     set(_label slow)
   else()

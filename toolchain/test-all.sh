@@ -48,7 +48,7 @@ aarch64_build() {
 }
 host_build() {
   cmake -S . -B "$BUILD/host" -DCMAKE_BUILD_TYPE=Release -DCAMTRACK_BOARD_BUILD_DIR="$BUILD/aarch64" \
-    -DCAMTRACK_REQUIRE_ALL_TESTS=ON -DCAMTRACK_WERROR=ON >/dev/null &&
+    -DCAMTRACK_REQUIRE_ALL_TESTS=ON -DCAMTRACK_WERROR=ON -DCAMTRACK_FUZZ_SECONDS="${CAMTRACK_FUZZ_SECONDS:-60}" >/dev/null &&
   cmake --build "$BUILD/host" -j "$JOBS"
 }
 asan_build() {
@@ -57,17 +57,17 @@ asan_build() {
 }
 asan_tests() {
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-    ctest --test-dir "$BUILD/asan" --output-on-failure -j "$JOBS" -E "^(board|install|baremetal|static|programs):"
+    ctest --test-dir "$BUILD/asan" --output-on-failure -j "$JOBS" -E "^(board|install|baremetal|static|programs|fuzz):"
 }
 
 stage "aarch64 build (static, for the emulated RT board)" aarch64_build
 stage "emulated board image" bash toolchain/board/board.sh prepare
 stage "host build (Release)" host_build
-stage "host tests" ctest --test-dir "$BUILD/host" --output-on-failure -j "$JOBS"
+stage "host tests" ctest --test-dir "$BUILD/host" --output-on-failure -j "$JOBS" -LE fuzz
 stage "sanitizer build (AddressSanitizer + UndefinedBehaviorSanitizer)" asan_build
 stage "sanitizer tests" asan_tests
-stage "fuzzing: frame decoder and whole cycle, ${CAMTRACK_FUZZ_SECONDS:-60} s each" \
-  bash tests/fuzz/run_fuzz.sh "$BUILD/fuzz" "${CAMTRACK_FUZZ_SECONDS:-60}"
+stage "fuzzing: frame decoder and whole cycle, ${CAMTRACK_FUZZ_SECONDS:-60} s each (ctest -L fuzz)" \
+  ctest --test-dir "$BUILD/host" --output-on-failure --no-tests=error -L fuzz
 
 echo "== test-all: stage results"
 printf '   %s\n' "${results[@]}"
