@@ -83,7 +83,10 @@ struct CanFilter {
     std::uint32_t mask = 0x7FF;
 };
 
-/// The protocol v1 default filter sets (docs/protocol.md, "SocketCAN kernel filters").
+/// Filter sets for the default ids (docs/protocol.md, "SocketCAN kernel filters"), used by the
+/// SocketCAN self-test and the host tests.  kController is the table's first two entries only
+/// (no OPERATOR_CMD); camtrack-follower installs its own set from the configured ids, with
+/// OPERATOR_CMD (follower_main.cpp).
 namespace filters {
 inline constexpr CanFilter kController[] = {{0x180, 0x7F8}, {0x200, 0x7FE}};  ///< DRIVE_FB window, LEADER_A/B
 inline constexpr CanFilter kDrive[] = {{0x080, 0x7FF}, {0x100, 0x7FE}};       ///< SYNC, CMD_A/B
