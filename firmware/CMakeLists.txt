@@ -3,6 +3,7 @@ set(CAMTRACK_FIRMWARE_SOURCES
   src/robot.cpp
   src/kinematics.cpp
   src/task.cpp
+  src/limiter.cpp
   src/controller.cpp
   src/estimator.cpp
   src/follower.cpp

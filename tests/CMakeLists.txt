@@ -37,6 +37,7 @@ set(CAMTRACK_UNIT_TESTS
   test_kinematics.cpp
   test_task.cpp
   test_controller.cpp
+  test_limiter.cpp
   test_estimator.cpp
   test_protocol.cpp
   test_canopen.cpp

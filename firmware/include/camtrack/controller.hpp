@@ -16,6 +16,7 @@
 // See docs/controller.md.
 #pragma once
 
+#include "camtrack/limiter.hpp"
 #include "camtrack/task.hpp"
 
 namespace camtrack {
@@ -58,17 +59,7 @@ enum class ParamError : std::uint8_t {
 };
 const char* to_string(ParamError e);
 
-/// Status bits of a step.
-enum StepFlags : std::uint16_t {
-    kFlagTaskUndefined = 1u << 0,   ///< the task has no value here: the step only decelerates
-    kFlagEscaped = 1u << 1,         ///< escape region (|y1, y2| < escape_rho behind): task value raised to escape_rho
-    kFlagDamped = 1u << 2,          ///< damped least squares active
-    kFlagSpeedScaled = 1u << 3,     ///< speed limit scaled the increment
-    kFlagAccelLimited = 1u << 4,    ///< acceleration limit scaled the change
-    kFlagPositionLimited = 1u << 5, ///< a braking / soft-limit bound clamped a joint
-    /// input not valid (below): the step only decelerates, from the state made valid
-    kFlagInputInvalid = 1u << 6,
-};
+// StepFlags (the status bits of a step): limiter.hpp.
 
 /// The quantiser's residue (increment_quantum > 0).  The limiter's increment l
 /// (speed, acceleration and braking bounds applied, not yet quantised) is not a
@@ -78,7 +69,7 @@ enum StepFlags : std::uint16_t {
 ///        <= a_max,i T^2, the braking bound toward the soft limits, and
 ///        q + dq within the soft limits; tightened by a quantum on the side
 ///        toward zero where the acceleration box excludes zero),
-///   residue_out = xc - dq,   |residue_out,i| < quantum,
+///   residue_out = xc - dq,   |residue_out,i| < quantum (to rounding, limiter.hpp),
 /// a whole multiple of the quantum inside every bound whatever finite residue_in
 /// is (step() and limit() refuse a non-finite one as invalid input).  Fed back (StepInput::residue = the previous
 /// StepOutput::residue, zero at the start), the residue has the sign of the
@@ -106,15 +97,11 @@ struct StepOutput {
     std::uint16_t flags = 0;
 };
 
-namespace detail {
-struct LimitBounds;  ///< the limiter's view of a Controller's bounds (controller.cpp)
-}
-
 class Controller {
 public:
     /// |q_i| at and beyond which step() and limit() take q as invalid (the fast
     /// sine and cosine hold below it; every arm's joints are far inside).
-    static constexpr double kMaxAngle = 1e4;
+    static constexpr double kMaxAngle = Limiter::kMaxAngle;
 
     /// Check and take a model and parameters; returns the first error found.
     /// Call before the real-time loop; the controller is unusable until Ok.
@@ -132,16 +119,16 @@ public:
     /// outside the speed box |dq_prev_i| <= v_max,i T (no previous step sends
     /// one; 1e20 included), or an unconfigured controller, sets
     /// kFlagInputInvalid, and the step only decelerates, from the state made
-    /// valid (safe_state below): the output is finite, |dq_i| <= v_max,i T,
+    /// valid (Limiter::safe_state, limiter.hpp): the output is finite, |dq_i| <= v_max,i T,
     /// |dq_i - clamp(dq_prev,i)| <= a_max,i T^2, residue 0.  So does a law
     /// whose desired increment overflows its ratio to the speed bound.
     void step(const StepInput& in, StepOutput& out) const;
 
-    /// Decelerate uniformly to rest within the limits (controlled stop); same
-    /// guarantees as step().  Returns the increment for this cycle.
+    /// Decelerate uniformly to rest within the limits (controlled stop; Limiter::
+    /// stop_increment); same guarantees as step().  Returns the increment for this cycle.
     VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags = nullptr) const;
 
-    /// The limiter alone: bring a desired increment within every limit and
+    /// The limiter alone (Limiter::limit, limiter.hpp): bring a desired increment within every limit and
     /// quantise it.  residue (optional, in/out): the quantiser's residue as in
     /// StepInput/StepOutput (nullptr: zero in, discarded).  limited (optional,
     /// out): the limited increment before quantisation.  Validates its inputs
@@ -160,33 +147,22 @@ public:
     const RobotModel& model() const { return model_; }
     const ControllerParams& params() const { return params_; }
     /// Soft limits (hard limits less the margin).
-    const VecJ& soft_min() const { return q_lo_; }
-    const VecJ& soft_max() const { return q_hi_; }
+    const VecJ& soft_min() const { return limiter_.soft_min(); }
+    const VecJ& soft_max() const { return limiter_.soft_max(); }
+    const Limiter& limiter() const { return limiter_; }
     /// Per-cycle bounds the limiter enforces (before quantisation margin).
     VecJ max_increment() const { return model_.limits.v_max * params_.cycle_s; }
     VecJ max_increment_change() const { return model_.limits.a_max * params_.cycle_s * params_.cycle_s; }
 
 private:
     VecJ nullspace_gradient(const VecJ& q) const;
-    detail::LimitBounds limit_bounds() const;
-    /// Input validation of the limiter's state: true if q is finite and
-    /// |dq_prev_i| <= v_max,i T; q_safe, dq_prev_safe: the state made valid
-    /// (non-finite q: middle of the soft range; dq_prev clamped into the box,
-    /// NaN: 0).
-    bool safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ& dq_prev_safe) const;
     /// step()'s path for invalid input (kept out of line: the step's cost does not carry it)
     __attribute__((noinline, cold)) void invalid_input(const StepInput& in, StepOutput& out) const;
 
     RobotModel model_{};
     ControllerParams params_{};
-    VecJ q_lo_ = VecJ::Zero(), q_hi_ = VecJ::Zero();
-    VecJ dq_true_ = VecJ::Zero();  ///< v_max T: the valid range of dq_prev (safe_state)
-    VecJ dq_max_ = VecJ::Zero(), ddq_max_ = VecJ::Zero(), free_dist_ = VecJ::Zero();
-    VecJ inv_dq_max_ = VecJ::Zero(), inv_ddq_max_ = VecJ::Zero();  ///< reciprocals (the limiter multiplies)
+    Limiter limiter_{};  ///< soft limits, speed, acceleration and braking bounds, quantiser
     VecJ band_inv_ = VecJ::Zero();
-    double inv_quantum_ = 0.0;
-    double quantum_w_ = 0.0;  ///< quantum (1 - 1e-9) (LimitBounds::widen)
-    bool trunc_i32_ = false;  ///< increments below 2^31 quanta (LimitBounds::trunc_i32)
     VecJ band_lo_ = VecJ::Zero(), band_hi_ = VecJ::Zero();  ///< inner edges of the avoidance bands
     VecJ null_k_ = VecJ::Zero();                           ///< mobility * nullspace_gain / limit_band
     /// the joint translations t_i and the tool's as (t_x, 0, t_y, 0, t_z, 0): the
@@ -194,7 +170,6 @@ private:
     double trans_pairs_[kJoints + 1][6] = {};
     bool zyyxyx_ = false;       ///< the KR16's axis pattern, no fixed rotations (the step's folded path)
     bool tool_about_y_ = false; ///< tool rotation about its y axis only
-    bool one_side_ = true;  ///< every range > 2 free distances (limit_pairs in controller.cpp)
     bool configured_ = false;
 };
 

@@ -1,0 +1,128 @@
+// The limiter (limiter.hpp): configuration, input validation and the limiter
+// on its own (Limiter::limit, Limiter::stop_increment).  The kernels it runs
+// are in limiter_pairs.hpp, which Controller::step inlines as well.
+#include "camtrack/limiter.hpp"
+
+#include <cmath>
+
+#include "limiter_pairs.hpp"
+
+namespace camtrack {
+
+LimiterError Limiter::configure(const JointLimits& limits, double cycle_s, double margin, double quantum) {
+    configured_ = false;
+    const double T = cycle_s;
+    bool one_side = true;
+    for (int i = 0; i < kJoints; ++i) {
+        const double lo = limits.q_min[i] + margin;
+        const double hi = limits.q_max[i] - margin;
+        if (!(margin >= 0.0) || !(hi - lo > 1e-3)) return LimiterError::BadMargin;
+        const double dqm = limits.v_max[i] * T;
+        const double ddq = limits.a_max[i] * T * T;
+        // (a quantum below 1e-9 rad: the rounding margin of the quantiser, 1e-9 of
+        // a quantum, no longer covers the rounding of the bounds, ~1e-18 rad)
+        if (!(quantum == 0.0 || quantum >= 1e-9) || !(quantum * 4.0 < ddq)) return LimiterError::BadQuantum;
+        q_lo_[i] = lo;
+        q_hi_[i] = hi;
+        // the limiter works with bounds one quantum tighter, so that quantising
+        // toward zero can never push a result across a true bound
+        dq_true_[i] = dqm;
+        dq_max_[i] = dqm - quantum;
+        ddq_max_[i] = ddq - quantum;
+        free_dist_[i] = (dq_max_[i] + ddq_max_[i]) * (dq_max_[i] + ddq_max_[i]) / (2.0 * ddq_max_[i]);
+        inv_dq_max_[i] = 1.0 / dq_max_[i];
+        inv_ddq_max_[i] = 1.0 / ddq_max_[i];
+        // a joint can be inside the free distance of at most one soft limit when its
+        // range exceeds twice the free distance (with room for the rounding of the
+        // two distances, which are computed separately)
+        one_side &= (hi - lo) > 2.0 * free_dist_[i] * (1.0 + 1e-12) + 1e-12;
+    }
+    one_side_ = one_side;
+    quantum_ = quantum;
+    inv_quantum_ = quantum > 0.0 ? 1.0 / quantum : 0.0;
+    // (the bounds are ~1e-2 rad: 1e-9 of a quantum is far above their rounding)
+    quantum_w_ = quantum * (1.0 - 1e-9);
+    bool small = quantum > 0.0;
+    for (int i = 0; i < kJoints; ++i) small &= (dq_max_[i] + 2.0 * quantum) * inv_quantum_ < 2147483000.0;
+    trunc_i32_ = small;
+    configured_ = true;
+    return LimiterError::Ok;
+}
+
+bool Limiter::safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ& dq_prev_safe) const {
+    bool ok = true;
+    for (int i = 0; i < kJoints; ++i) {
+        // q: finite and |q| < kMaxAngle (where the fast sine and cosine hold;
+        // the limiter's arithmetic stays finite for any finite q, the braking
+        // bounds being clamped at zero beyond a limit); else the middle of the
+        // soft range, where no braking bound binds
+        const bool q_ok = std::abs(q[i]) < kMaxAngle;  // (NaN fails)
+        q_safe[i] = q_ok ? q[i] : 0.5 * (q_lo_[i] + q_hi_[i]);
+        // dq_prev: inside the true speed box |dq_prev| <= v_max T, which every
+        // increment the limiter sends satisfies (NaN fails the comparison); else
+        // clamped into it, NaN to 0, so that the stop that follows is computed
+        // from a value a drive can have and is itself within v_max T
+        const bool d_ok = std::abs(dq_prev[i]) <= dq_true_[i];
+        dq_prev_safe[i] = d_ok ? dq_prev[i] : (dq_prev[i] > 0.0 ? dq_true_[i] : (dq_prev[i] < 0.0 ? -dq_true_[i] : 0.0));
+        ok = ok && q_ok && d_ok;
+    }
+    return ok;
+}
+
+VecJ Limiter::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
+                    double* speed_scale, VecJ* residue, VecJ* limited) const {
+    // 1. speed: one factor for the whole vector, so the direction is kept
+    // 2. acceleration: one factor for the change of increment
+    // 3. per joint: the intersection of the speed box, the acceleration box
+    //    around dq_prev and the braking bounds that keep the joint able to stop
+    //    inside its soft limits at a_max (recursively feasible; docs/controller.md),
+    //    then quantisation with the residue.  limit_pairs() does all four.
+    // Inputs first (limiter.hpp): an invalid state or a non-finite desired
+    // increment is flagged, and the limiter decelerates from the state made safe.
+    VecJ dq, r_out, qs, dps;
+    const bool state_ok = safe_state(q, dq_prev, qs, dps);
+    // the desired increment finite, and not so large that its ratio to the speed
+    // bound overflows (1e307 would make the speed factor infinite and the
+    // limited increment NaN, clamped to the top of the box); the residue finite
+    const bool des_ok = dq_des.allFinite() && (dq_des.cwiseAbs().cwiseProduct(inv_dq_max_).array() < 1e300).all() &&
+                        (residue == nullptr || residue->allFinite());
+    if (!configured_ || !state_ok || !des_ok) {
+        flags |= kFlagInputInvalid;
+        VecJ lim;
+        if (configured_) {
+            const VecJ zero = VecJ::Zero();
+            double s = 1.0;
+            std::uint16_t f = 0;
+            const LimitBounds L = bounds();
+            JointBox B;
+            joint_box(L, qs.data(), dps.data(), B);
+            limit_pairs(L, B, zero.data(), zero.data(), dq.data(), r_out.data(), lim.data(), f, s);
+            flags |= f;
+        } else {
+            dq = lim = VecJ::Zero();
+        }
+        if (residue) *residue = VecJ::Zero();
+        if (limited) *limited = lim;
+        if (speed_scale) *speed_scale = 1.0;
+        return dq;
+    }
+    const VecJ r_in = residue ? *residue : VecJ::Zero();
+    double s = 1.0;
+    const LimitBounds L = bounds();
+    JointBox B;
+    joint_box(L, q.data(), dq_prev.data(), B);
+    limit_pairs(L, B, dq_des.data(), r_in.data(), dq.data(), r_out.data(), limited ? limited->data() : nullptr, flags,
+                s);
+    if (residue) *residue = r_out;
+    if (speed_scale) *speed_scale = s;
+    return dq;
+}
+
+VecJ Limiter::stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags) const {
+    std::uint16_t f = 0;
+    VecJ dq = limit(q, dq_prev, VecJ::Zero(), f);
+    if (flags) *flags |= f;
+    return dq;
+}
+
+}  // namespace camtrack
