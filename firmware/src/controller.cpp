@@ -11,7 +11,6 @@
 
 namespace camtrack {
 
-
 const char* to_string(ParamError e) {
     switch (e) {
         case ParamError::Ok: return "ok";
