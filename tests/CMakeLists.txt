@@ -30,6 +30,10 @@ endfunction()
 
 add_library(camtrack_catch_main STATIC catch_main.cpp)
 target_link_libraries(camtrack_catch_main PUBLIC Catch2::Catch2)
+# catch_main.cpp compiles Catch2's implementation, and with it libstdc++'s
+# <regex>: under the sanitizers GCC 12 reports a false -Wmaybe-uninitialized
+# inside std::function there (the sanitizer build is -Werror in CI).
+set_source_files_properties(catch_main.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
 
 # Host unit and property tests of the firmware.
 set(CAMTRACK_UNIT_TESTS
