@@ -66,8 +66,9 @@ bool load_fault_file(const std::string& path, std::vector<std::string>& args, st
 }  // namespace
 
 int main(int argc, char** argv) {
-    CLI::App app{"camtrack-bus-sim: simulate the six drives and the leader on a CAN interface (vcan) for "
-                 "closed-loop tests of camtrack-follower; inject faults; write DIR/NAME.csv and DIR/NAME.json"};
+    CLI::App app{
+        "camtrack-bus-sim: simulate the six drives and the leader on a CAN interface (vcan) for "
+        "closed-loop tests of camtrack-follower; inject faults; write DIR/NAME.csv and DIR/NAME.json"};
     app.set_version_flag("--version", std::string("camtrack-bus-sim ") + CAMTRACK_VERSION);
     std::string iface, scenario = "tracking", out_dir = "results", config_path, fault_file;
     double duration = -1, wait_s = 30, leader_period = -1, leader_delay = -1, servo_tau = -1;
@@ -88,12 +89,14 @@ int main(int argc, char** argv) {
     app.add_option("--leader-period", leader_period, "leader publishing period, s");
     app.add_option("--leader-delay", leader_delay, "age of each leader sample when published, s");
     app.add_option("--servo-tau", servo_tau, "drive servo lag time constant, s");
-    app.add_option("--priority", priority, "SCHED_FIFO priority 1..99 (0 = normal scheduling)")->check(CLI::Range(0, 99));
+    app.add_option("--priority", priority, "SCHED_FIFO priority 1..99 (0 = normal scheduling)")
+        ->check(CLI::Range(0, 99));
     app.add_option("--cpu", cpu, "pin to this CPU (-1 = no pinning)")->check(CLI::Range(-1, 1023));
     auto* g = app.add_option_group("faults", "fault injection (also from --faults FILE with key = value lines)");
     g->add_option("--faults", fault_file, "fault plan file");
     g->add_option("--seed", fp.seed, "random seed of the fault plan");
-    g->add_option("--drop-feedback", fp.drop_feedback, "share of DRIVE_FB frames not sent")->check(CLI::Range(0.0, 1.0));
+    g->add_option("--drop-feedback", fp.drop_feedback, "share of DRIVE_FB frames not sent")
+        ->check(CLI::Range(0.0, 1.0));
     g->add_option("--drop-leader", fp.drop_leader, "share of LEADER frames not sent")->check(CLI::Range(0.0, 1.0));
     g->add_option("--corrupt-feedback", fp.corrupt_feedback, "share of DRIVE_FB frames sent with a flipped bit")
         ->check(CLI::Range(0.0, 1.0));
@@ -107,19 +110,27 @@ int main(int argc, char** argv) {
                   "FROM:TO seconds: the drop, corrupt and duplicate shares apply only then (default: always)");
     g->add_option("--leader-stop", leader_stop, "FROM:TO seconds: the leader is silent");
     g->add_option("--silent-drive", silent_drive, "N:FROM:TO: drive N (1..6) does not answer");
-    g->add_option("--fault-drive", fault_drive, "N:AT: drive N (1..6) reports a fault once, at AT s, until the SYNC fault-reset bit (an acknowledge)");
+    g->add_option(
+        "--fault-drive", fault_drive,
+        "N:AT: drive N (1..6) reports a fault once, at AT s, until the SYNC fault-reset bit (an acknowledge)");
     g->add_option("--leader-jump", fp.jump_at_s, "AT: one leader sample 1 m off");
     std::string profile_opt, emcy_drive, hb_stop, sdo_abort, reboot_drive;
     int stuck_drive = 0, silent_node = 0;
     sim::Cia402Faults cf;
-    app.add_option("--profile", profile_opt,
-                   "drive bus protocol: camtrack-v1 or cia402 (default: bus.profile from the configuration, else camtrack-v1)")
+    app.add_option(
+           "--profile", profile_opt,
+           "drive bus protocol: camtrack-v1 or cia402 (default: bus.profile from the configuration, else camtrack-v1)")
         ->check(CLI::IsMember({"camtrack-v1", "cia402"}));
-    auto* gc = app.add_option_group("cia402 faults", "fault injection of the emulated CiA 402 drives (--profile cia402)");
-    gc->add_option("--emcy-drive", emcy_drive, "N:AT[:CODE]: drive N (1..6) faults with an EMCY (CODE hex, default 0x2310) at AT s");
+    auto* gc =
+        app.add_option_group("cia402 faults", "fault injection of the emulated CiA 402 drives (--profile cia402)");
+    gc->add_option("--emcy-drive", emcy_drive,
+                   "N:AT[:CODE]: drive N (1..6) faults with an EMCY (CODE hex, default 0x2310) at AT s");
     gc->add_option("--heartbeat-stop", hb_stop, "N:AT: drive N's heartbeat stops at AT s (its PDOs go on)");
-    gc->add_option("--sdo-abort", sdo_abort, "N:INDEX[:CODE]: drive N refuses SDO writes to object INDEX (hex) with abort CODE (hex, default 0x06090030)");
-    gc->add_option("--stuck-drive", stuck_drive, "N: drive N stays in switch on disabled (remote bit clear)")->check(CLI::Range(1, 6));
+    gc->add_option(
+        "--sdo-abort", sdo_abort,
+        "N:INDEX[:CODE]: drive N refuses SDO writes to object INDEX (hex) with abort CODE (hex, default 0x06090030)");
+    gc->add_option("--stuck-drive", stuck_drive, "N: drive N stays in switch on disabled (remote bit clear)")
+        ->check(CLI::Range(1, 6));
     gc->add_option("--reboot-drive", reboot_drive, "N:AT: drive N power-cycles at AT s");
     gc->add_option("--silent-node", silent_node, "N: drive N never boots and never answers")->check(CLI::Range(1, 6));
     std::string tpdo_stop;
@@ -146,7 +157,8 @@ int main(int argc, char** argv) {
         return app.exit(e);
     }
     if (list) {
-        for (const sim::Scenario& s : sim::scenarios()) std::printf("%-22s %s\n", s.name.c_str(), s.description.c_str());
+        for (const sim::Scenario& s : sim::scenarios())
+            std::printf("%-22s %s\n", s.name.c_str(), s.description.c_str());
         return 0;
     }
     if (!shares_window.empty() && !parse_window(shares_window, fp.shares_from_s, fp.shares_to_s)) {
@@ -246,8 +258,8 @@ int main(int argc, char** argv) {
                 cf.sdo_abort_code = x;
             }
         }
-        if (!tpdo_stop.empty() && (!drive_arg(tpdo_stop, "--tpdo-stop", cf.tpdo_stop_drive, rest) ||
-                                   rest.size() != 1 || !time_arg(rest[0], "--tpdo-stop", cf.tpdo_stop_at_s)))
+        if (!tpdo_stop.empty() && (!drive_arg(tpdo_stop, "--tpdo-stop", cf.tpdo_stop_drive, rest) || rest.size() != 1 ||
+                                   !time_arg(rest[0], "--tpdo-stop", cf.tpdo_stop_at_s)))
             return 2;
         cf.stuck_drive = stuck_drive - 1;
         cf.silent_drive = silent_node - 1;
@@ -267,7 +279,8 @@ int main(int argc, char** argv) {
         for (const std::string& n : cfg.notes) std::fprintf(stderr, "camtrack-bus-sim: note: %s\n", n.c_str());
     }
     if (!iface.empty()) cfg.can_interface = iface;
-    if (!profile_opt.empty()) config::select_profile(cfg, profile_opt == "cia402" ? BusProfile::Cia402 : BusProfile::CamtrackV1);
+    if (!profile_opt.empty())
+        config::select_profile(cfg, profile_opt == "cia402" ? BusProfile::Cia402 : BusProfile::CamtrackV1);
     const bool cia402 = cfg.follower.profile == BusProfile::Cia402;
     if (!cia402 && cf.any()) {
         std::fprintf(stderr, "camtrack-bus-sim: the cia402 fault options need --profile cia402\n");
@@ -316,7 +329,8 @@ int main(int argc, char** argv) {
     if (cia402) {
         filters.push_back({canopen::kIdNmt, 0x7FF});
         filters.push_back({canopen::kIdSync, 0x7FF});
-        filters.push_back({static_cast<std::uint32_t>(canopen::kIdHeartbeat + cfg.follower.canopen.master_node), 0x7FF});
+        filters.push_back(
+            {static_cast<std::uint32_t>(canopen::kIdHeartbeat + cfg.follower.canopen.master_node), 0x7FF});
         for (int i = 0; i < kJoints; ++i) {
             filters.push_back({static_cast<std::uint32_t>(canopen::kIdRpdo1 + po.node[i]), 0x7FF});
             filters.push_back({static_cast<std::uint32_t>(canopen::kIdSdoRx + po.node[i]), 0x7FF});
@@ -466,11 +480,12 @@ int main(int argc, char** argv) {
         std::perror(("camtrack-bus-sim: cannot write " + json).c_str());
         return 1;
     }
-    std::printf("%s over %s: max error %.4f deg, rms %.4f deg, final %.4f deg, max speed ratio %.3f, "
-                "SYNCs %llu, commands missing %llu, invariant violations %llu\n  wrote %s and %s\n",
-                sc->name.c_str(), cfg.can_interface.c_str(), s.max_error_deg, s.rms_error_deg, s.final_error_deg,
-                s.max_joint_speed_ratio, static_cast<unsigned long long>(ps.syncs),
-                static_cast<unsigned long long>(ps.commands_missing),
-                static_cast<unsigned long long>(ps.invariant_violations), csv.c_str(), json.c_str());
+    std::printf(
+        "%s over %s: max error %.4f deg, rms %.4f deg, final %.4f deg, max speed ratio %.3f, "
+        "SYNCs %llu, commands missing %llu, invariant violations %llu\n  wrote %s and %s\n",
+        sc->name.c_str(), cfg.can_interface.c_str(), s.max_error_deg, s.rms_error_deg, s.final_error_deg,
+        s.max_joint_speed_ratio, static_cast<unsigned long long>(ps.syncs),
+        static_cast<unsigned long long>(ps.commands_missing), static_cast<unsigned long long>(ps.invariant_violations),
+        csv.c_str(), json.c_str());
     return 0;
 }

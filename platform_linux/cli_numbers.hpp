@@ -55,8 +55,9 @@ inline void strict_numbers(CLI::App& app, const std::set<std::string>& except = 
         o->check(CLI::Validator(
             [](std::string& s) -> std::string {
                 return plain_decimal(s) ? std::string()
-                                        : "'" + s + "' is not a plain decimal number (hexadecimal, inf, nan and "
-                                                    "overflow are refused)";
+                                        : "'" + s +
+                                              "' is not a plain decimal number (hexadecimal, inf, nan and "
+                                              "overflow are refused)";
             },
             "DECIMAL"));
     }

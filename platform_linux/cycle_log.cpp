@@ -49,8 +49,8 @@ void CycleLog::close() {
     if (!file_) return;
     stop_.store(true);
     if (thread_.joinable()) thread_.join();
-    if (dropped_.load() > 0) std::fprintf(file_, "# %llu records dropped (ring full)\n",
-                                          static_cast<unsigned long long>(dropped_.load()));
+    if (dropped_.load() > 0)
+        std::fprintf(file_, "# %llu records dropped (ring full)\n", static_cast<unsigned long long>(dropped_.load()));
     std::fclose(file_);
     file_ = nullptr;
 }

@@ -19,7 +19,7 @@ template <typename T, std::size_t N>
 class SpscRing {
     static_assert((N & (N - 1)) == 0, "capacity must be a power of two");
 
-public:
+  public:
     /// Producer side.  false (and nothing stored) when full.
     bool push(const T& v) noexcept {
         const std::size_t h = head_.load(std::memory_order_relaxed);
@@ -38,14 +38,14 @@ public:
     }
     static constexpr std::size_t capacity() { return N; }
 
-private:
+  private:
     T buf_[N];
     alignas(64) std::atomic<std::size_t> head_{0};
     alignas(64) std::atomic<std::size_t> tail_{0};
 };
 
 class CycleLog {
-public:
+  public:
     static constexpr std::size_t kCapacity = 4096;  ///< 16 s at 4 ms before anything is dropped
 
     /// Open `path` for writing (header line included) and start the drain
@@ -65,7 +65,7 @@ public:
     std::uint64_t dropped() const { return dropped_.load(); }
     std::uint64_t written() const { return written_.load(); }
 
-private:
+  private:
     void run();
     void drain();
     std::FILE* file_ = nullptr;

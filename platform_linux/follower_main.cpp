@@ -19,9 +19,10 @@ void on_signal(int) { g_stop = 1; }
 }  // namespace
 
 int main(int argc, char** argv) {
-    CLI::App app{"camtrack-follower: the camera-tracking follower.  Runs the control cycle on a SocketCAN "
-                 "interface: reads drive feedback and leader positions, sends joint increments and SYNC.  "
-                 "SIGINT/SIGTERM stop it in a controlled way (ramp to rest) before it exits."};
+    CLI::App app{
+        "camtrack-follower: the camera-tracking follower.  Runs the control cycle on a SocketCAN "
+        "interface: reads drive feedback and leader positions, sends joint increments and SYNC.  "
+        "SIGINT/SIGTERM stop it in a controlled way (ramp to rest) before it exits."};
     app.set_version_flag("--version", std::string("camtrack-follower ") + CAMTRACK_VERSION);
     std::string iface, config_path, log_path, summary_path;
     double duration = 0;
@@ -40,8 +41,9 @@ int main(int argc, char** argv) {
     app.add_flag("--no-mlock", no_mlock, "do not lock memory");
     app.add_flag("--no-feedforward", no_ff, "the paper's variant: no leader velocity feedforward");
     std::string profile_opt;
-    app.add_option("--profile", profile_opt,
-                   "drive bus protocol: camtrack-v1 or cia402 (default: bus.profile from the configuration, else camtrack-v1)")
+    app.add_option(
+           "--profile", profile_opt,
+           "drive bus protocol: camtrack-v1 or cia402 (default: bus.profile from the configuration, else camtrack-v1)")
         ->check(CLI::IsMember({"camtrack-v1", "cia402"}));
     platform::strict_numbers(app);
     CLI11_PARSE(app, argc, argv);
@@ -60,7 +62,8 @@ int main(int argc, char** argv) {
     if (cpu >= -1) cfg.cpu = cpu;
     if (no_mlock) cfg.lock_memory = false;
     if (no_ff) cfg.follower.estimator.feedforward = false;
-    if (!profile_opt.empty()) config::select_profile(cfg, profile_opt == "cia402" ? BusProfile::Cia402 : BusProfile::CamtrackV1);
+    if (!profile_opt.empty())
+        config::select_profile(cfg, profile_opt == "cia402" ? BusProfile::Cia402 : BusProfile::CamtrackV1);
 
     RobotModel model;
     int bad = -1;
@@ -98,7 +101,8 @@ int main(int argc, char** argv) {
     if (cia402) {
         // every drive's EMCY, TPDO1, SDO answers and heartbeat / boot-up
         for (const canopen::DriveNode& d : cfg.follower.canopen.drives)
-            for (std::uint32_t base : {canopen::kIdEmcyBase, canopen::kIdTpdo1, canopen::kIdSdoTx, canopen::kIdHeartbeat})
+            for (std::uint32_t base :
+                 {canopen::kIdEmcyBase, canopen::kIdTpdo1, canopen::kIdSdoTx, canopen::kIdHeartbeat})
                 filters.push_back({base + d.node, 0x7FF});
     } else if ((fb_lo & ~0x7u) == (fb_hi & ~0x7u)) {
         filters.push_back({fb_lo & ~0x7u, 0x7F8});  // the feedback window: unused ids in it reach us as "unknown"
@@ -149,12 +153,16 @@ int main(int argc, char** argv) {
                  static_cast<double>(period) * 1e-6, to_string(cfg.follower.profile));
     int startup_failed_cycles = -1;  // cia402: bring-up failed; quick stop for a few cycles, then exit
     if (cfg.follower.watchdog.auto_recovery)
-        std::fprintf(stderr, "camtrack-follower: AUTOMATIC FAULT RECOVERY IS ON (watchdog.auto_recovery): after %d "
-                             "healthy cycles a fault restarts by itself, drive faults are reset without an "
-                             "acknowledge\n", cfg.follower.watchdog.recovery_cycles);
+        std::fprintf(stderr,
+                     "camtrack-follower: AUTOMATIC FAULT RECOVERY IS ON (watchdog.auto_recovery): after %d "
+                     "healthy cycles a fault restarts by itself, drive faults are reset without an "
+                     "acknowledge\n",
+                     cfg.follower.watchdog.recovery_cycles);
     else
-        std::fprintf(stderr, "camtrack-follower: faults latch; restart with an acknowledge (OPERATOR_CMD 0x%03X, "
-                             "e.g. camtrack-ack --can %s)\n", cfg.follower.ids.operator_cmd, cfg.can_interface.c_str());
+        std::fprintf(stderr,
+                     "camtrack-follower: faults latch; restart with an acknowledge (OPERATOR_CMD 0x%03X, "
+                     "e.g. camtrack-ack --can %s)\n",
+                     cfg.follower.ids.operator_cmd, cfg.can_interface.c_str());
     for (;;) {
         clock.sleep_until(deadline);
         const bool want_stop = g_stop || (stop_at && deadline >= stop_at);

@@ -42,8 +42,9 @@ nlohmann::ordered_json jmat(const M& m) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    CLI::App app{"camtrack-kin: forward kinematics, Jacobian, camera task and the controller's joint velocity for "
-                 "one state, as JSON in SI units (row-major matrices)"};
+    CLI::App app{
+        "camtrack-kin: forward kinematics, Jacobian, camera task and the controller's joint velocity for "
+        "one state, as JSON in SI units (row-major matrices)"};
     app.set_version_flag("--version", std::string("camtrack-kin ") + CAMTRACK_VERSION);
     std::string qs, ts;
     app.add_option("--q", qs, "joint angles q1,...,q6 in rad")->required();
@@ -72,13 +73,17 @@ int main(int argc, char** argv) {
 
     double qa[6], ta[3];
     if (!parse_list(qs, qa, 6)) {
-        std::fprintf(stderr, "camtrack-kin: --q needs 6 comma-separated plain decimal numbers (rad; no hex, inf or nan), "
-                             "got '%s'\n", qs.c_str());
+        std::fprintf(stderr,
+                     "camtrack-kin: --q needs 6 comma-separated plain decimal numbers (rad; no hex, inf or nan), "
+                     "got '%s'\n",
+                     qs.c_str());
         return 2;
     }
     if (!parse_list(ts, ta, 3)) {
-        std::fprintf(stderr, "camtrack-kin: --target needs 3 comma-separated plain decimal numbers (m; no hex, inf or nan), "
-                             "got '%s'\n", ts.c_str());
+        std::fprintf(stderr,
+                     "camtrack-kin: --target needs 3 comma-separated plain decimal numbers (m; no hex, inf or nan), "
+                     "got '%s'\n",
+                     ts.c_str());
         return 2;
     }
     RobotSpec spec = kr16_spec();
@@ -111,7 +116,8 @@ int main(int argc, char** argv) {
             if (ranges[static_cast<std::size_t>(i)].continuous)
                 std::fprintf(stderr, "camtrack-kin: note: %s: %s\n", urdf.c_str(),
                              config::range_note(i, names[static_cast<std::size_t>(i)], spec.joints[i],
-                                                ranges[static_cast<std::size_t>(i)]).c_str());
+                                                ranges[static_cast<std::size_t>(i)])
+                                 .c_str());
     }
 #endif
     p.nullspace_gain = 0.0;
@@ -133,13 +139,14 @@ int main(int argc, char** argv) {
     // the joint range of whichever robot was loaded (built-in, --urdf, --config)
     for (int i = 0; i < 6; ++i) {
         if (!(qa[i] >= m.limits.q_min[i] && qa[i] <= m.limits.q_max[i])) {
-            std::fprintf(stderr, "camtrack-kin: --q joint %d = %.17g rad is outside its range [%.17g, %.17g] (%s)\n", i + 1,
-                         qa[i], m.limits.q_min[i], m.limits.q_max[i], source.c_str());
+            std::fprintf(stderr, "camtrack-kin: --q joint %d = %.17g rad is outside its range [%.17g, %.17g] (%s)\n",
+                         i + 1, qa[i], m.limits.q_min[i], m.limits.q_max[i], source.c_str());
             return 2;
         }
     }
     if (!(std::abs(ta[0]) <= 1e3 && std::abs(ta[1]) <= 1e3 && std::abs(ta[2]) <= 1e3)) {
-        std::fprintf(stderr, "camtrack-kin: --target must be within 1000 m of the base in each axis, got '%s'\n", ts.c_str());
+        std::fprintf(stderr, "camtrack-kin: --target must be within 1000 m of the base in each axis, got '%s'\n",
+                     ts.c_str());
         return 2;
     }
     VecJ q;

@@ -55,7 +55,8 @@ void tell_once(std::atomic<bool>& told, hal::DiagOut* diag, const char* text) {
     char buf[StderrDiag::kLineMax + 2];
     const int n = std::snprintf(buf, sizeof buf, "%s\n", text);
     if (n > 0) {
-        ssize_t w = ::write(2, buf, static_cast<std::size_t>(n) < sizeof buf ? static_cast<std::size_t>(n) : sizeof buf - 1);
+        ssize_t w =
+            ::write(2, buf, static_cast<std::size_t>(n) < sizeof buf ? static_cast<std::size_t>(n) : sizeof buf - 1);
         (void)w;
     }
 }
@@ -167,10 +168,12 @@ RtStatus apply_rt(const RtOptions& o, hal::DiagOut* diag) {
         } else {
             st.fifo_errno = e;
             if (e == EINVAL)
-                std::snprintf(msg, sizeof msg, "camtrack: SCHED_FIFO %d invalid (EINVAL; allowed %d..%d); running SCHED_OTHER",
+                std::snprintf(msg, sizeof msg,
+                              "camtrack: SCHED_FIFO %d invalid (EINVAL; allowed %d..%d); running SCHED_OTHER",
                               o.priority, lo, hi);
             else
-                std::snprintf(msg, sizeof msg, "camtrack: SCHED_FIFO %d not permitted (%s; RLIMIT_RTPRIO %s); running SCHED_OTHER",
+                std::snprintf(msg, sizeof msg,
+                              "camtrack: SCHED_FIFO %d not permitted (%s; RLIMIT_RTPRIO %s); running SCHED_OTHER",
                               o.priority, err_name(e), limit_text(RLIMIT_RTPRIO, "", 1).c_str());
             tell_once(g_told_fifo, diag, msg);
         }

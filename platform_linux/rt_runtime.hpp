@@ -31,7 +31,7 @@ namespace camtrack::platform {
 
 /// CLOCK_MONOTONIC; the time base of SocketCanBus's receive timestamps.
 class MonotonicClock final : public hal::Clock {
-public:
+  public:
     std::uint64_t now_ns() noexcept override { return now(); }
     /// clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME), resumed after signals
     /// (EINTR).  Returns now_ns() at wake-up (>= deadline_ns).
@@ -49,7 +49,7 @@ struct RtOptions {
 
 /// What apply_rt() achieved.  `*_errno` is 0 on success or when not requested.
 struct RtStatus {
-    bool fifo = false;             ///< the thread runs SCHED_FIFO at the priority
+    bool fifo = false;  ///< the thread runs SCHED_FIFO at the priority
     bool memory_locked = false;
     bool affinity = false;
     std::size_t stack_prefaulted = 0;  ///< bytes
@@ -80,7 +80,7 @@ void reset_rt_notices() noexcept;
 /// Construct it before apply_rt(): threads inherit their creator's policy
 /// (the drainer also resets its own scheduling and affinity to be safe).
 class StderrDiag final : public hal::DiagOut {
-public:
+  public:
     static constexpr std::size_t kSlots = 64;     ///< power of two
     static constexpr std::size_t kLineMax = 200;  ///< bytes per line including the terminating 0
 
@@ -99,7 +99,7 @@ public:
     std::uint64_t dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
     std::uint64_t written() const noexcept { return written_.load(std::memory_order_relaxed); }
 
-private:
+  private:
     struct Slot {
         std::atomic<std::size_t> seq{0};
         char text[kLineMax];
@@ -108,8 +108,8 @@ private:
 
     int fd_;
     Slot slots_[kSlots];
-    alignas(64) std::atomic<std::size_t> head_{0};   // next slot to fill (producers)
-    alignas(64) std::size_t tail_ = 0;               // next slot to drain (under drain_mu_)
+    alignas(64) std::atomic<std::size_t> head_{0};  // next slot to fill (producers)
+    alignas(64) std::size_t tail_ = 0;              // next slot to drain (under drain_mu_)
     std::atomic<std::uint64_t> dropped_{0};
     std::uint64_t reported_dropped_ = 0;
     std::atomic<std::uint64_t> written_{0};

@@ -66,10 +66,12 @@ void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus&
     std::fprintf(f, "  cycles %llu, deadline overruns %u, missed periods %llu\n",
                  static_cast<unsigned long long>(t.cycles), t.overruns,
                  static_cast<unsigned long long>(info.missed_cycles));
-    std::fprintf(f, "  step execution time: max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n", static_cast<double>(t.step_ns_hwm) * 1e-3,
-                 histogram_quantile_ns(t.step_hist, 0.5) * 1e-3, histogram_quantile_ns(t.step_hist, 0.999) * 1e-3);
-    std::fprintf(f, "  receive-to-send time: max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n", static_cast<double>(t.cycle_ns_hwm) * 1e-3,
-                 histogram_quantile_ns(t.cycle_hist, 0.5) * 1e-3, histogram_quantile_ns(t.cycle_hist, 0.999) * 1e-3);
+    std::fprintf(f, "  step execution time: max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n",
+                 static_cast<double>(t.step_ns_hwm) * 1e-3, histogram_quantile_ns(t.step_hist, 0.5) * 1e-3,
+                 histogram_quantile_ns(t.step_hist, 0.999) * 1e-3);
+    std::fprintf(f, "  receive-to-send time: max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n",
+                 static_cast<double>(t.cycle_ns_hwm) * 1e-3, histogram_quantile_ns(t.cycle_hist, 0.5) * 1e-3,
+                 histogram_quantile_ns(t.cycle_hist, 0.999) * 1e-3);
     std::fprintf(f, "  wake-up latency (cycle jitter): max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n",
                  static_cast<double>(t.wake_late_ns_hwm) * 1e-3, histogram_quantile_ns(t.wake_hist, 0.5) * 1e-3,
                  histogram_quantile_ns(t.wake_hist, 0.999) * 1e-3);
@@ -85,8 +87,9 @@ void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus&
         canopen::describe(m.fault(), d, sizeof d);
         std::fprintf(f, "  cia402: %s, bring-up %.3f s, CANopen fault: %s\n", to_string(m.phase()),
                      static_cast<double>(m.bringup_ns()) * 1e-9, d);
-        std::fprintf(f, "  cia402: SDO transfers %u, retries %u, EMCY %u (last: node %u, code 0x%04X, register 0x%02X), "
-                        "heartbeats %u, bring-ups %u\n",
+        std::fprintf(f,
+                     "  cia402: SDO transfers %u, retries %u, EMCY %u (last: node %u, code 0x%04X, register 0x%02X), "
+                     "heartbeats %u, bring-ups %u\n",
                      m.counters().sdo_transfers, m.counters().sdo_retries, m.counters().emcy,
                      static_cast<unsigned>(m.last_emcy().node), m.last_emcy().error_code, m.last_emcy().error_register,
                      m.counters().heartbeats, m.counters().bringups);
@@ -141,8 +144,10 @@ std::string follower_json(const Follower& fw, const hal::CanBus& bus, const Foll
     nlohmann::ordered_json lower = nlohmann::ordered_json::array();
     for (int i = 0; i < Histogram::kBins; ++i) lower.push_back(static_cast<std::uint64_t>(Histogram::lower_ns(i)));
     j["histogram_bin_lower_ns"] = std::move(lower);
-    const struct { const char* name; const Histogram* h; } hs[] = {
-        {"step_hist", &t.step_hist}, {"cycle_hist", &t.cycle_hist}, {"wake_late_hist", &t.wake_hist}};
+    const struct {
+        const char* name;
+        const Histogram* h;
+    } hs[] = {{"step_hist", &t.step_hist}, {"cycle_hist", &t.cycle_hist}, {"wake_late_hist", &t.wake_hist}};
     for (const auto& x : hs) {
         nlohmann::ordered_json a = nlohmann::ordered_json::array();
         for (int i = 0; i < Histogram::kBins; ++i) a.push_back(x.h->count[i]);

@@ -12,7 +12,7 @@ namespace camtrack::platform {
 double histogram_quantile_ns(const Histogram& h, double q);
 
 struct FollowerRunInfo {
-    std::uint64_t missed_cycles = 0;   ///< periods skipped because the loop fell behind by a whole cycle
+    std::uint64_t missed_cycles = 0;  ///< periods skipped because the loop fell behind by a whole cycle
     std::uint64_t log_dropped = 0;
     std::string iface;
     bool rt_fifo = false, rt_locked = false;

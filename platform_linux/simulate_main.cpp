@@ -11,8 +11,9 @@
 using namespace camtrack;
 
 int main(int argc, char** argv) {
-    CLI::App app{"camtrack-simulate: run a scenario of the camera-tracking controller against simulated drives "
-                 "(no bus) and write DIR/NAME.csv and DIR/NAME.json"};
+    CLI::App app{
+        "camtrack-simulate: run a scenario of the camera-tracking controller against simulated drives "
+        "(no bus) and write DIR/NAME.csv and DIR/NAME.json"};
     app.set_version_flag("--version", std::string("camtrack-simulate ") + CAMTRACK_VERSION);
     std::string scenario, out_dir = "results", task_name, config_path;
     bool list = false, no_ff = false;
@@ -70,8 +71,9 @@ int main(int argc, char** argv) {
     // the scenarios are scripted for the KR16-2: another robot must have their start inside its range
     for (int i = 0; i < kJoints; ++i) {
         if (!(s.q0[i] >= o.model.limits.q_min[i] && s.q0[i] <= o.model.limits.q_max[i])) {
-            std::fprintf(stderr, "camtrack-simulate: scenario '%s' starts joint %d at %.6g rad, outside the configured "
-                                 "robot's range [%.10g, %.10g] rad (the scenarios start from KR16-2 poses)\n",
+            std::fprintf(stderr,
+                         "camtrack-simulate: scenario '%s' starts joint %d at %.6g rad, outside the configured "
+                         "robot's range [%.10g, %.10g] rad (the scenarios start from KR16-2 poses)\n",
                          s.name.c_str(), i + 1, s.q0[i], o.model.limits.q_min[i], o.model.limits.q_max[i]);
             return 2;
         }
@@ -130,10 +132,11 @@ int main(int argc, char** argv) {
         std::perror(("camtrack-simulate: cannot write " + json).c_str());
         return 1;
     }
-    std::printf("%s (%s, feedforward %s): max error %.4f deg, rms %.4f deg, settle %s s, final %.4f deg, "
-                "max speed ratio %.3f\n  wrote %s and %s\n",
-                s.name.c_str(), to_string(task), no_ff ? "off" : "on", r.summary.max_error_deg, r.summary.rms_error_deg,
-                r.summary.settle_time_s < 0 ? "never" : std::to_string(r.summary.settle_time_s).c_str(),
-                r.summary.final_error_deg, r.summary.max_joint_speed_ratio, csv.c_str(), json.c_str());
+    std::printf(
+        "%s (%s, feedforward %s): max error %.4f deg, rms %.4f deg, settle %s s, final %.4f deg, "
+        "max speed ratio %.3f\n  wrote %s and %s\n",
+        s.name.c_str(), to_string(task), no_ff ? "off" : "on", r.summary.max_error_deg, r.summary.rms_error_deg,
+        r.summary.settle_time_s < 0 ? "never" : std::to_string(r.summary.settle_time_s).c_str(),
+        r.summary.final_error_deg, r.summary.max_joint_speed_ratio, csv.c_str(), json.c_str());
     return 0;
 }

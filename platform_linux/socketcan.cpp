@@ -25,7 +25,8 @@ struct SocketCanBus::RxBatch {
     mmsghdr msgs[kRxBatch];
     iovec iov[kRxBatch];
     can_frame frames[kRxBatch];
-    alignas(cmsghdr) unsigned char control[kRxBatch][CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t)) + 64];
+    alignas(
+        cmsghdr) unsigned char control[kRxBatch][CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t)) + 64];
     int count = 0;
     int next = 0;
 };
@@ -91,7 +92,8 @@ int configure(int fd, const KernelFilter* f, std::size_t n, const SocketCanOptio
         kf[i].can_id = f[i].can_id;
         kf[i].can_mask = f[i].can_mask;
     }
-    if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, n ? kf : nullptr, static_cast<socklen_t>(n * sizeof(can_filter))) < 0) {
+    if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, n ? kf : nullptr, static_cast<socklen_t>(n * sizeof(can_filter))) <
+        0) {
         *what = "setsockopt(CAN_RAW_FILTER)";
         return errno;
     }
@@ -119,8 +121,7 @@ int configure(int fd, const KernelFilter* f, std::size_t n, const SocketCanOptio
         *what = "setsockopt(SO_RXQ_OVFL)";
         return errno;
     }
-    if (o.rcvbuf_bytes > 0 &&
-        setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &o.rcvbuf_bytes, sizeof o.rcvbuf_bytes) < 0) {
+    if (o.rcvbuf_bytes > 0 && setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &o.rcvbuf_bytes, sizeof o.rcvbuf_bytes) < 0) {
         *what = "setsockopt(SO_RCVBUF)";
         return errno;
     }
@@ -227,8 +228,8 @@ BusState bus_state_after(BusState current, const ErrorFrameEvent& e) noexcept {
 std::uint64_t realtime_to_monotonic_ns(std::int64_t realtime_ns, std::int64_t offset_ns,
                                        std::uint64_t now_monotonic_ns) noexcept {
     // Subtract in unsigned arithmetic to avoid signed overflow on nonsense input.
-    const std::int64_t mono = static_cast<std::int64_t>(static_cast<std::uint64_t>(realtime_ns) -
-                                                        static_cast<std::uint64_t>(offset_ns));
+    const std::int64_t mono =
+        static_cast<std::int64_t>(static_cast<std::uint64_t>(realtime_ns) - static_cast<std::uint64_t>(offset_ns));
     if (mono <= 0) return 0;
     const auto m = static_cast<std::uint64_t>(mono);
     return m > now_monotonic_ns ? now_monotonic_ns : m;
@@ -289,8 +290,8 @@ void SocketCanBus::close() noexcept {
     state_ = BusState::Down;
 }
 
-int SocketCanBus::open(const char* ifname, const Filter* filters, std::size_t n, SocketCanBus& out,
-                       std::string& error, const SocketCanOptions& options) {
+int SocketCanBus::open(const char* ifname, const Filter* filters, std::size_t n, SocketCanBus& out, std::string& error,
+                       const SocketCanOptions& options) {
     out.close();
     error.clear();
     if (!out.rx_) out.rx_.reset(new RxBatch);  // not real-time: before the loop
@@ -324,7 +325,8 @@ int SocketCanBus::open(const char* ifname, const Filter* filters, std::size_t n,
     if (fd < 0) {
         const int e = -fd;
         if (e == EAFNOSUPPORT)
-            error = describe(ifname, "this kernel has no CAN support (socket(PF_CAN)); load the can and can-raw modules", e);
+            error = describe(ifname,
+                             "this kernel has no CAN support (socket(PF_CAN)); load the can and can-raw modules", e);
         else if (e == EPROTONOSUPPORT)
             error = describe(ifname, "this kernel has no CAN_RAW protocol; load the can-raw module", e);
         else if (e == EPERM || e == EACCES)
@@ -340,8 +342,10 @@ int SocketCanBus::open(const char* ifname, const Filter* filters, std::size_t n,
     if (ioctl(fd, SIOCGIFINDEX, &ifr) < 0) {
         const int e = errno;
         if (e != ENODEV || !options.allow_down) {
-            error = e == ENODEV ? describe(ifname, "no such network interface (SIOCGIFINDEX); check the name with 'ip link show'", e)
-                                : describe(ifname, "SIOCGIFINDEX failed", e);
+            error = e == ENODEV
+                        ? describe(ifname,
+                                   "no such network interface (SIOCGIFINDEX); check the name with 'ip link show'", e)
+                        : describe(ifname, "SIOCGIFINDEX failed", e);
             ::close(fd);
             return -e;
         }
@@ -385,8 +389,9 @@ int SocketCanBus::open(const char* ifname, const Filter* filters, std::size_t n,
         }
         down = (ifr.ifr_flags & IFF_UP) == 0;
         if (down && !options.allow_down) {
-            error = std::string("socketcan: ") + ifname + ": interface is down (ENETDOWN); bring it up with 'ip link set " +
-                    ifname + " up' (a real CAN controller needs 'type can bitrate 1000000' first)";
+            error = std::string("socketcan: ") + ifname +
+                    ": interface is down (ENETDOWN); bring it up with 'ip link set " + ifname +
+                    " up' (a real CAN controller needs 'type can bitrate 1000000' first)";
             ::close(fd);
             return -ENETDOWN;
         }
@@ -519,8 +524,8 @@ void SocketCanBus::refresh_offset() noexcept {
     // A step of the wall clock, found by the periodic or the per-frame check
     // (a false alarm of the cheap check, e.g. preemption between its two
     // readings, re-samples without counting).
-    const bool stepped = stats_.offset_samples > 0 &&
-                         static_cast<std::uint64_t>(moved < 0 ? -moved : moved) > opt_.offset_step_ns;
+    const bool stepped =
+        stats_.offset_samples > 0 && static_cast<std::uint64_t>(moved < 0 ? -moved : moved) > opt_.offset_step_ns;
     offset_ns_ = o.realtime_minus_monotonic_ns;
     offset_at_ns_ = o.sampled_at_ns;
     ++stats_.offset_samples;

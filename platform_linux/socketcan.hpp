@@ -90,8 +90,8 @@ struct CanFilter {
 namespace filters {
 inline constexpr CanFilter kController[] = {{0x180, 0x7F8}, {0x200, 0x7FE}};  ///< DRIVE_FB window, LEADER_A/B
 inline constexpr CanFilter kDrive[] = {{0x080, 0x7FF}, {0x100, 0x7FE}};       ///< SYNC, CMD_A/B
-inline constexpr CanFilter kMonitor[] = {{0x300, 0x7FE}};                      ///< CTRL_STATUS, CTRL_DIAG
-inline constexpr CanFilter kAll[] = {{0x000, 0x000}};                          ///< every standard data frame
+inline constexpr CanFilter kMonitor[] = {{0x300, 0x7FE}};                     ///< CTRL_STATUS, CTRL_DIAG
+inline constexpr CanFilter kAll[] = {{0x000, 0x000}};                         ///< every standard data frame
 }  // namespace filters
 
 /// Layout of the kernel's struct can_filter (checked in socketcan.cpp).
@@ -120,20 +120,20 @@ enum class ControllerLevel : std::uint8_t { None, Active, Warning, Passive };
 
 /// One error frame, decoded (linux/can/error.h).
 struct ErrorFrameEvent {
-    std::uint32_t classes = 0;       ///< can_id & CAN_ERR_MASK
-    bool tx_timeout = false;         ///< CAN_ERR_TX_TIMEOUT
-    bool lost_arbitration = false;   ///< CAN_ERR_LOSTARB
-    bool controller = false;         ///< CAN_ERR_CRTL
-    bool protocol = false;           ///< CAN_ERR_PROT
-    bool transceiver = false;        ///< CAN_ERR_TRX
-    bool no_ack = false;             ///< CAN_ERR_ACK
-    bool bus_off = false;            ///< CAN_ERR_BUSOFF
-    bool bus_error = false;          ///< CAN_ERR_BUSERROR
-    bool restarted = false;          ///< CAN_ERR_RESTARTED
+    std::uint32_t classes = 0;                      ///< can_id & CAN_ERR_MASK
+    bool tx_timeout = false;                        ///< CAN_ERR_TX_TIMEOUT
+    bool lost_arbitration = false;                  ///< CAN_ERR_LOSTARB
+    bool controller = false;                        ///< CAN_ERR_CRTL
+    bool protocol = false;                          ///< CAN_ERR_PROT
+    bool transceiver = false;                       ///< CAN_ERR_TRX
+    bool no_ack = false;                            ///< CAN_ERR_ACK
+    bool bus_off = false;                           ///< CAN_ERR_BUSOFF
+    bool bus_error = false;                         ///< CAN_ERR_BUSERROR
+    bool restarted = false;                         ///< CAN_ERR_RESTARTED
     ControllerLevel level = ControllerLevel::None;  ///< from data[1] when controller
-    bool controller_rx_overflow = false;  ///< data[1] & CAN_ERR_CRTL_RX_OVERFLOW
-    bool controller_tx_overflow = false;  ///< data[1] & CAN_ERR_CRTL_TX_OVERFLOW
-    bool has_error_counts = false;   ///< CAN_ERR_CNT: data[6] TX, data[7] RX error counter
+    bool controller_rx_overflow = false;            ///< data[1] & CAN_ERR_CRTL_RX_OVERFLOW
+    bool controller_tx_overflow = false;            ///< data[1] & CAN_ERR_CRTL_TX_OVERFLOW
+    bool has_error_counts = false;                  ///< CAN_ERR_CNT: data[6] TX, data[7] RX error counter
     std::uint8_t tx_errors = 0;
     std::uint8_t rx_errors = 0;
 };
@@ -162,8 +162,8 @@ std::uint64_t realtime_to_monotonic_ns(std::int64_t realtime_ns, std::int64_t of
 /// realtime - monotonic, measured now.
 struct ClockOffset {
     std::int64_t realtime_minus_monotonic_ns = 0;
-    std::uint64_t sampled_at_ns = 0;   ///< CLOCK_MONOTONIC time of the sample
-    std::uint64_t window_ns = 0;       ///< the bracketing monotonic readings' distance (uncertainty)
+    std::uint64_t sampled_at_ns = 0;  ///< CLOCK_MONOTONIC time of the sample
+    std::uint64_t window_ns = 0;      ///< the bracketing monotonic readings' distance (uncertainty)
 };
 /// Best (narrowest window) of `tries` readings monotonic/realtime/monotonic.
 ClockOffset sample_clock_offset(int tries = 3) noexcept;
@@ -173,38 +173,38 @@ const char* to_string(hal::IoResult r) noexcept;
 
 struct SocketCanOptions {
     std::uint32_t error_mask = kDefaultErrorMask;  ///< CAN_RAW_ERR_FILTER classes; 0 = none
-    int rcvbuf_bytes = 0;         ///< SO_RCVBUF request (the kernel doubles it, min ~4.6 KB); 0 = default
-    unsigned probe_every = 16;    ///< while Down/BusOff: probe the interface every N-th call (>= 1)
+    int rcvbuf_bytes = 0;       ///< SO_RCVBUF request (the kernel doubles it, min ~4.6 KB); 0 = default
+    unsigned probe_every = 16;  ///< while Down/BusOff: probe the interface every N-th call (>= 1)
     std::uint64_t offset_refresh_ns = 100'000'000;  ///< re-sample realtime - monotonic this often
     std::uint64_t offset_step_ns = 500'000;         ///< re-sample at once if it moved more than this
-    bool allow_down = false;      ///< open() succeeds on a down or missing interface (state Down)
-    bool loopback = true;         ///< CAN_RAW_LOOPBACK: other sockets on this host see our frames
+    bool allow_down = false;                        ///< open() succeeds on a down or missing interface (state Down)
+    bool loopback = true;                           ///< CAN_RAW_LOOPBACK: other sockets on this host see our frames
 };
 
 /// Diagnostics of the Linux backend beyond hal::BusCounters.
 struct SocketCanStats {
-    std::uint32_t probes = 0;             ///< interface probes (ioctl) made
-    std::uint32_t reopened = 0;           ///< sockets re-created after the interface came back
-    std::uint32_t tx_timeout = 0;         ///< CAN_ERR_TX_TIMEOUT error frames
-    std::uint32_t restarted = 0;          ///< CAN_ERR_RESTARTED error frames
-    std::uint32_t carrier_restarts = 0;   ///< BusOff ended by the carrier-regained fallback
-    std::uint32_t lost_arbitration = 0;   ///< CAN_ERR_LOSTARB error frames
-    std::uint32_t bus_errors = 0;         ///< CAN_ERR_BUSERROR / PROT / ACK error frames
+    std::uint32_t probes = 0;                  ///< interface probes (ioctl) made
+    std::uint32_t reopened = 0;                ///< sockets re-created after the interface came back
+    std::uint32_t tx_timeout = 0;              ///< CAN_ERR_TX_TIMEOUT error frames
+    std::uint32_t restarted = 0;               ///< CAN_ERR_RESTARTED error frames
+    std::uint32_t carrier_restarts = 0;        ///< BusOff ended by the carrier-regained fallback
+    std::uint32_t lost_arbitration = 0;        ///< CAN_ERR_LOSTARB error frames
+    std::uint32_t bus_errors = 0;              ///< CAN_ERR_BUSERROR / PROT / ACK error frames
     std::uint32_t controller_rx_overflow = 0;  ///< CAN_ERR_CRTL_RX_OVERFLOW error frames
-    std::uint32_t rx_skipped = 0;         ///< non-classic / extended / remote frames ignored
-    std::uint32_t rx_no_timestamp = 0;    ///< frames without a kernel stamp (read time used)
-    std::uint32_t offset_samples = 0;     ///< realtime - monotonic samples taken
-    std::uint32_t offset_steps = 0;       ///< of which after a detected wall-clock step
-    std::uint32_t kernel_drops = 0;       ///< last SO_RXQ_OVFL value seen (cumulative, this socket)
-    std::uint8_t tx_error_counter = 0;    ///< last CAN_ERR_CNT values seen
+    std::uint32_t rx_skipped = 0;              ///< non-classic / extended / remote frames ignored
+    std::uint32_t rx_no_timestamp = 0;         ///< frames without a kernel stamp (read time used)
+    std::uint32_t offset_samples = 0;          ///< realtime - monotonic samples taken
+    std::uint32_t offset_steps = 0;            ///< of which after a detected wall-clock step
+    std::uint32_t kernel_drops = 0;            ///< last SO_RXQ_OVFL value seen (cumulative, this socket)
+    std::uint8_t tx_error_counter = 0;         ///< last CAN_ERR_CNT values seen
     std::uint8_t rx_error_counter = 0;
-    int rcvbuf_bytes = 0;                 ///< SO_RCVBUF as the kernel set it
+    int rcvbuf_bytes = 0;  ///< SO_RCVBUF as the kernel set it
     std::int64_t realtime_minus_monotonic_ns = 0;
     std::uint64_t offset_window_ns = 0;
 };
 
 class SocketCanBus final : public hal::CanBus {
-public:
+  public:
     using Filter = CanFilter;
     static constexpr int kMaxFramesPerReceive = 16;
     static constexpr int kRxBatch = 16;  ///< frames fetched per recvmmsg() system call
@@ -224,8 +224,8 @@ public:
     ///   -EINVAL  bad name, bad filter (names the filter), bad option
     /// With options.allow_down a down or missing interface is not an error: the
     /// bus opens in state Down and comes up by itself.
-    static int open(const char* ifname, const Filter* filters, std::size_t n, SocketCanBus& out,
-                    std::string& error, const SocketCanOptions& options = {});
+    static int open(const char* ifname, const Filter* filters, std::size_t n, SocketCanBus& out, std::string& error,
+                    const SocketCanOptions& options = {});
 
     void close() noexcept;
     bool is_open() const noexcept { return fd_ >= 0; }
@@ -246,10 +246,10 @@ public:
     /// The socket, for poll()/epoll (POLLIN).  It changes after a re-open.
     int fd() const noexcept { return fd_; }
 
-private:
+  private:
     struct RxBatch;  // socketcan.cpp: recvmmsg() storage (allocated by open(), before the loop)
     bool probe_due() noexcept;
-    bool probe_recover() noexcept;   // Down: true once the interface is usable again
+    bool probe_recover() noexcept;  // Down: true once the interface is usable again
     void probe_busoff() noexcept;
     bool reopen(int ifindex) noexcept;
     void enter_down(bool binding_lost) noexcept;

@@ -19,18 +19,18 @@ namespace camtrack::test {
 
 /// A clock that moves `step_ns` every time it is read (to provoke overruns).
 class CreepingClock final : public hal::Clock {
-public:
+  public:
     std::uint64_t now_ns() override { return now_ += step_; }
     std::uint64_t sleep_until(std::uint64_t d) override { return now_ = std::max(now_, d); }
     void set(std::uint64_t t) { now_ = t; }
     std::uint64_t step_ = 0;
 
-private:
+  private:
     std::uint64_t now_ = 0;
 };
 
 struct Rig {
-    CreepingClock clock;      ///< the follower's clock (creeps on each read when told to)
+    CreepingClock clock;         ///< the follower's clock (creeps on each read when told to)
     hal::ManualClock bus_clock;  ///< stamps frames: nominal cycle time (the peers run on it)
     hal::LoopbackBus fbus{&bus_clock}, pbus{&bus_clock};
     Follower follower;

@@ -87,9 +87,10 @@ void every_class_agrees(const std::string& model_name) {
     for (int k = 0; k < kClasses; ++k) {
         const InputClass c = static_cast<InputClass>(k);
         const Agreement a = compare(ctl, peer, ctl, c);
-        std::printf("  %-10s max rel diff %.3e, %d inputs above 1e-9 (conditioning allowance), worst %.3e of the "
-                    "allowance (input %d)\n",
-                    to_string(c), a.max_rel_diff, a.conditioned, a.worst_ratio, a.worst_input);
+        std::printf(
+            "  %-10s max rel diff %.3e, %d inputs above 1e-9 (conditioning allowance), worst %.3e of the "
+            "allowance (input %d)\n",
+            to_string(c), a.max_rel_diff, a.conditioned, a.worst_ratio, a.worst_input);
         INFO("model " << model_name << ", class " << to_string(c) << ", seed " << kSeed << ", worst input "
                       << a.worst_input << ", max relative qdot difference " << a.max_rel_diff);
         CHECK(a.inputs == kInputs);

@@ -64,8 +64,7 @@ TEST_CASE("SDO expedited requests: the bytes CiA 301 prescribes", "[canopen][sdo
     CHECK(hex(f) == "8060600000000405");
 }
 
-TEST_CASE("SDO replies: done, expedited upload of each size, abort by its CiA 301 name, malformed",
-          "[canopen][sdo]") {
+TEST_CASE("SDO replies: done, expedited upload of each size, abort by its CiA 301 name, malformed", "[canopen][sdo]") {
     SdoReply r;
     REQUIRE(decode_sdo_reply(frame(0x581, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0}), r));
     CHECK(r.kind == SdoReplyKind::DownloadDone);
@@ -147,8 +146,7 @@ TEST_CASE("EMCY: error code, error register and vendor bytes", "[canopen][emcy]"
     CHECK_FALSE(decode_emcy(frame(0x083, {0x10, 0x23}), e));
 }
 
-TEST_CASE("CiA 402 power state from the statusword: the standard masks over all 65,536 values",
-          "[canopen][cia402]") {
+TEST_CASE("CiA 402 power state from the statusword: the standard masks over all 65,536 values", "[canopen][cia402]") {
     CHECK(power_state(0x0000) == PowerState::NotReadyToSwitchOn);
     CHECK(power_state(0x0250) == PowerState::SwitchOnDisabled);
     CHECK(power_state(0x0231) == PowerState::ReadyToSwitchOn);

@@ -61,9 +61,10 @@ TEST_CASE("cia402: bring-up from power-on to operation enabled on all six in und
     REQUIRE(m.running());
     const sim::Cia402Drives& d = *r.peers.cia402();
     REQUIRE(d.all_enabled_s() > 0.0);
-    std::printf("cia402 bring-up (host, loopback): drives enabled %.3f s after power-on, %u SDO transfers, "
-                "%.3f s from reset communication\n",
-                d.all_enabled_s(), m.counters().sdo_transfers, static_cast<double>(m.bringup_ns()) * 1e-9);
+    std::printf(
+        "cia402 bring-up (host, loopback): drives enabled %.3f s after power-on, %u SDO transfers, "
+        "%.3f s from reset communication\n",
+        d.all_enabled_s(), m.counters().sdo_transfers, static_cast<double>(m.bringup_ns()) * 1e-9);
     CHECK(d.all_enabled_s() < 1.0);
     CHECK(m.counters().sdo_transfers == 6u * 40u);  // 21 writes + 18 read-backs + the device type, per drive
     CHECK(m.counters().sdo_retries == 0u);
@@ -75,8 +76,9 @@ TEST_CASE("cia402: bring-up from power-on to operation enabled on all six in und
     CHECK(d.stats().sdo_aborts == 0u);
 }
 
-TEST_CASE("cia402: closed-loop tracking with feedforward within 10 % of protocol v1's, invariants on the targets, no heap",
-          "[cia402]") {
+TEST_CASE(
+    "cia402: closed-loop tracking with feedforward within 10 % of protocol v1's, invariants on the targets, no heap",
+    "[cia402]") {
     Rig v1("tracking", FollowerConfig{});
     v1.run(7500);
     Rig co(cia402_peers("tracking"), cia402_config());
@@ -103,8 +105,7 @@ TEST_CASE("cia402: the invariant check on the bus and the drive both catch a tar
     Rig r(cia402_peers("tracking"), cia402_config());
     const std::uint32_t rpdo1 = canopen::kIdRpdo1 + 1;
     const double jump = 1.5 * r.follower.controller().max_increment()[0];
-    const std::int32_t jump_counts =
-        static_cast<std::int32_t>(jump * canopen::counts_per_rad(canopen::DriveScaling{}));
+    const std::int32_t jump_counts = static_cast<std::int32_t>(jump * canopen::counts_per_rad(canopen::DriveScaling{}));
     r.tamper = [&](hal::CanFrame& f, long k) {
         if (k == 1000 && f.id == rpdo1) {  // node 1's target, 1.5 x its largest step further
             std::int32_t t;
@@ -254,7 +255,7 @@ TEST_CASE("cia402: a drive's heartbeat lost is a fault within its bound", "[cia4
     // the last heartbeat went out at most 20 ms before 4 s; lost after 60 ms without one
     const double t = static_cast<double>(w.at) * r.T;
     std::printf("heartbeat lost at 4.0 s: fault at %.3f s\n", t);
-    CHECK(t <= 4.0 + 0.060 + r.T);           // 60 ms after the last heartbeat (sent at most 20 ms before 4 s), + 1 cycle
+    CHECK(t <= 4.0 + 0.060 + r.T);  // 60 ms after the last heartbeat (sent at most 20 ms before 4 s), + 1 cycle
     CHECK(t >= 4.0 + 0.060 - 0.020);
     CHECK(r.follower.state() == ControllerState::Fault);
     CHECK(r.peers.stats().invariant_violations == 0u);
@@ -276,7 +277,8 @@ TEST_CASE("cia402: the master's heartbeat lost: the drives quick-stop on their o
     CHECK(r.peers.stats().invariant_violations == 0u);
 }
 
-TEST_CASE("cia402: the controller dies: the drives stop on their SYNC watchdog, then on the lost heartbeat", "[cia402]") {
+TEST_CASE("cia402: the controller dies: the drives stop on their SYNC watchdog, then on the lost heartbeat",
+          "[cia402]") {
     Rig r(cia402_peers("tracking"), cia402_config());
     r.run(1000);
     REQUIRE(r.follower.state() == ControllerState::Tracking);
@@ -486,7 +488,8 @@ TEST_CASE("cia402 emulator: the SDO server's abort codes, identity, and PDOs onl
     CHECK(upload(0x6060, 0).value == 8u);  // an application object keeps its value
 }
 
-TEST_CASE("cia402: after a stall the drives stay stopped: no enable from a stale statusword (transition 16)", "[cia402]") {
+TEST_CASE("cia402: after a stall the drives stay stopped: no enable from a stale statusword (transition 16)",
+          "[cia402]") {
     Rig r(cia402_peers("tracking"), cia402_config());
     r.run(1000);
     REQUIRE(r.follower.state() == ControllerState::Tracking);

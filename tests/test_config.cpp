@@ -61,13 +61,16 @@ bool same(const AppConfig& a, const AppConfig& b) {
     const WatchdogParams &w = a.follower.watchdog, &v = b.follower.watchdog;
     bool ranges = a.notes == b.notes;
     for (int i = 0; i < kJoints; ++i)
-        ranges = ranges && a.joint_ranges[static_cast<std::size_t>(i)].continuous == b.joint_ranges[static_cast<std::size_t>(i)].continuous &&
-                 a.joint_ranges[static_cast<std::size_t>(i)].source == b.joint_ranges[static_cast<std::size_t>(i)].source;
+        ranges =
+            ranges &&
+            a.joint_ranges[static_cast<std::size_t>(i)].continuous ==
+                b.joint_ranges[static_cast<std::size_t>(i)].continuous &&
+            a.joint_ranges[static_cast<std::size_t>(i)].source == b.joint_ranges[static_cast<std::size_t>(i)].source;
     return same_robot(a.robot, b.robot) && ranges && a.joint_names == b.joint_names && a.urdf == b.urdf &&
            a.base_link == b.base_link && a.tip_link == b.tip_link &&
            // control
-           c.cycle_s == d.cycle_s && c.kp == d.kp && c.task_decel == d.task_decel && c.task == d.task && c.mobility == d.mobility &&
-           c.damping_sigma == d.damping_sigma && c.damping_max == d.damping_max &&
+           c.cycle_s == d.cycle_s && c.kp == d.kp && c.task_decel == d.task_decel && c.task == d.task &&
+           c.mobility == d.mobility && c.damping_sigma == d.damping_sigma && c.damping_max == d.damping_max &&
            c.nullspace_gain == d.nullspace_gain && c.limit_band == d.limit_band && c.limit_margin == d.limit_margin &&
            c.increment_quantum == d.increment_quantum && c.geometry.min_distance == d.geometry.min_distance &&
            c.geometry.escape_rho == d.geometry.escape_rho && c.geometry.singular_eps == d.geometry.singular_eps &&
@@ -85,9 +88,10 @@ bool same(const AppConfig& a, const AppConfig& b) {
            w.drive_sync_timeout_cycles == v.drive_sync_timeout_cycles &&
            w.feedback_jump_margin_rad == v.feedback_jump_margin_rad && w.counter_max_step == v.counter_max_step &&
            // can, realtime, simulator
-           same_ids(a.follower.ids, b.follower.ids) && same_canopen(a.follower, b.follower) && a.follower.status_period_cycles == b.follower.status_period_cycles &&
-           a.can_interface == b.can_interface && a.rt_priority == b.rt_priority && a.cpu == b.cpu &&
-           a.lock_memory == b.lock_memory && a.simulator.servo_tau_s == b.simulator.servo_tau_s &&
+           same_ids(a.follower.ids, b.follower.ids) && same_canopen(a.follower, b.follower) &&
+           a.follower.status_period_cycles == b.follower.status_period_cycles && a.can_interface == b.can_interface &&
+           a.rt_priority == b.rt_priority && a.cpu == b.cpu && a.lock_memory == b.lock_memory &&
+           a.simulator.servo_tau_s == b.simulator.servo_tau_s &&
            a.simulator.leader_period_s == b.simulator.leader_period_s &&
            a.simulator.leader_delay_s == b.simulator.leader_delay_s;
 }
@@ -265,9 +269,10 @@ simulator: {servo_tau_s: 0.01, leader_period_s: 0.01, leader_delay_s: 0.02}
 #ifdef CAMTRACK_HAVE_URDF  // platform_linux/config/config.cmake: CAMTRACK_CONFIG_URDF
 TEST_CASE("a URDF robot from the configuration, relative to its directory", "[config]") {
     SECTION("other tip link, camera mount and accelerations") {
-        const AppConfig c = load_ok("robot:\n  urdf: kuka_kr16_2.urdf\n  tip_link: link_6\n"
-                                    "  camera: {xyz: [0.2, 0, 0]}\n  acceleration: [5, 5, 5, 10, 10, 20]\n",
-                                    kData);
+        const AppConfig c = load_ok(
+            "robot:\n  urdf: kuka_kr16_2.urdf\n  tip_link: link_6\n"
+            "  camera: {xyz: [0.2, 0, 0]}\n  acceleration: [5, 5, 5, 10, 10, 20]\n",
+            kData);
         CHECK(c.urdf == kData + "/kuka_kr16_2.urdf");
         CHECK(c.tip_link == "link_6");
         CHECK(c.joint_names[0] == "joint_a1");
@@ -344,7 +349,8 @@ can:
 realtime:
   priority: 80.0
 )");
-    CHECK_THAT(message_for(e, "control.kp"), Contains("must be a number in 1/s, got 'fast'") && Contains("test.yaml:3"));
+    CHECK_THAT(message_for(e, "control.kp"),
+               Contains("must be a number in 1/s, got 'fast'") && Contains("test.yaml:3"));
     CHECK_THAT(message_for(e, "control.cycle_s"), Contains("must be a number in s, got the quoted string '0.004'"));
     CHECK_THAT(message_for(e, "control.mobility"), Contains("must be a list of 6 numbers"));
     CHECK_THAT(message_for(e, "control.task"), Contains("must be a non-empty string, got a list"));
@@ -369,7 +375,8 @@ watchdog:
 )");
     CHECK_THAT(message_for(e, "watchdog.leader_min_interval_s"), Contains("must be in [1e-06, 1] s, got 0"));
     CHECK_THAT(message_for(e, "watchdog.leader_max_extrapolation_s"), Contains("must be in [0.001, 1] s, got 2"));
-    CHECK_THAT(message_for(e, "watchdog.leader_workspace_max_m"), Contains("must exceed watchdog.leader_workspace_min_m in z"));
+    CHECK_THAT(message_for(e, "watchdog.leader_workspace_max_m"),
+               Contains("must exceed watchdog.leader_workspace_min_m in z"));
     CHECK_THAT(message_for(e, "watchdog.drive_sync_timeout_cycles"), Contains("got 0.5"));
     CHECK_THAT(message_for(e, "watchdog.counter_max_step"), Contains("9"));
     CHECK(e.size() == 5);
@@ -399,8 +406,8 @@ robot:
 )");
     CHECK_THAT(message_for(e, "control.kp"), Contains("control.kp: must be > 0 and <= 0.5/cycle_s = 125 1/s, got -3"));
     CHECK_THAT(message_for(e, "control.mobility[4]"), Contains("must be in [0, 1], got 2"));
-    CHECK_THAT(message_for(e, "control.limit_margin"), Contains("must be in [0, 0.5] rad, got 5") &&
-                                                           Contains("did you mean 0.0872664626, i.e. 5 deg?"));
+    CHECK_THAT(message_for(e, "control.limit_margin"),
+               Contains("must be in [0, 0.5] rad, got 5") && Contains("did you mean 0.0872664626, i.e. 5 deg?"));
     CHECK_THAT(message_for(e, "control.task"), Contains("unknown task 'fancy'") && Contains("stereographic"));
     CHECK_THAT(message_for(e, "estimator.window"), Contains("must be an integer in [2, 16] samples, got 40"));
     CHECK_THAT(message_for(e, "estimator.lead_s"), Contains("no unit suffixes: write 0.004"));
@@ -416,13 +423,14 @@ robot:
 TEST_CASE("rules across keys", "[config]") {
     SECTION("cycle_s in ms") {
         const auto e = errors_of("control:\n  cycle_s: 4\n");
-        CHECK_THAT(message_for(e, "control.cycle_s"), Contains("must be in [0.0005, 0.1] s, got 4") &&
-                                                          Contains("did you mean 0.004, i.e. 4 ms?"));
+        CHECK_THAT(message_for(e, "control.cycle_s"),
+                   Contains("must be in [0.0005, 0.1] s, got 4") && Contains("did you mean 0.004, i.e. 4 ms?"));
     }
     SECTION("kp bound follows cycle_s") {
         load_ok("control:\n  cycle_s: 0.01\n  kp: 50\n");
         const auto e = errors_of("control:\n  cycle_s: 0.01\n  kp: 51\n");
-        CHECK_THAT(message_for(e, "control.kp"), Contains("<= 0.5/cycle_s = 50 1/s, got 51") && Contains("test.yaml:3"));
+        CHECK_THAT(message_for(e, "control.kp"),
+                   Contains("<= 0.5/cycle_s = 50 1/s, got 51") && Contains("test.yaml:3"));
     }
     SECTION("a cycle too long for a CMD frame") {
         const auto e = errors_of("control:\n  cycle_s: 0.05\n  kp: 5\n");
@@ -463,18 +471,19 @@ can:
 )");
     CHECK_THAT(message_for(e, "can.interface"), Contains("not a valid network interface name"));
     CHECK_THAT(message_for(e, "can.status_period_cycles"), Contains("[1, 10000]"));
-    CHECK_THAT(message_for(e, "can.ids.cmd_b"), Contains("duplicate CAN id 0x100, also used by can.ids.cmd_a") &&
-                                                    Contains("test.yaml:6"));
+    CHECK_THAT(message_for(e, "can.ids.cmd_b"),
+               Contains("duplicate CAN id 0x100, also used by can.ids.cmd_a") && Contains("test.yaml:6"));
     CHECK_THAT(message_for(e, "can.ids.leader_a"), Contains("[0, 0x7FF], got 0x800"));
     CHECK_THAT(message_for(e, "can.ids.ctrl_status"), Contains("ambiguous integer '0300'"));
-    CHECK_THAT(message_for(e, "can.ids.drive_fb[5]"), Contains("duplicate CAN id 0x181, also used by can.ids.drive_fb[0]") &&
-                                                          Contains("test.yaml:9"));
+    CHECK_THAT(message_for(e, "can.ids.drive_fb[5]"),
+               Contains("duplicate CAN id 0x181, also used by can.ids.drive_fb[0]") && Contains("test.yaml:9"));
     CHECK(e.size() == 6);
 
     // 0x083 and 0x100 have the same CRC over the data ID (docs/protocol.md)
     const auto a = errors_of("can:\n  ids:\n    sync: 0x083\n");
     CHECK_THAT(message_for(a, "can.ids.sync"), Contains("CAN id 0x083 has the same CRC-8 over its data ID as "
-                                                        "can.ids.cmd_a (0x100)") && Contains("test.yaml:3"));
+                                                        "can.ids.cmd_a (0x100)") &&
+                                                   Contains("test.yaml:3"));
 }
 
 #ifdef CAMTRACK_HAVE_URDF
@@ -527,8 +536,9 @@ TEST_CASE("continuous joints: the protocol's range by default, told in the notes
 
 TEST_CASE("robot.position_limits: the configured range wins, named and checked per joint", "[config]") {
     SECTION("continuous joints anywhere in the protocol range, revolute ones narrowed") {
-        const AppConfig c = load_ok(kKinovaYaml + "  position_limits:\n    j2s6s200_joint_4: [-3, 3.5]\n"
-                                                  "    j2s6s200_joint_2: [1, 5]\n    j2s6s200_joint_6: [-7, 7]\n",
+        const AppConfig c = load_ok(kKinovaYaml +
+                                        "  position_limits:\n    j2s6s200_joint_4: [-3, 3.5]\n"
+                                        "    j2s6s200_joint_2: [1, 5]\n    j2s6s200_joint_6: [-7, 7]\n",
                                     kData);
         CHECK(c.robot.joints[3].lower == -3.0);
         CHECK(c.robot.joints[3].upper == 3.5);
@@ -555,7 +565,8 @@ TEST_CASE("robot.position_limits: the configured range wins, named and checked p
         // continuous_6r.urdf's joint_6 with lower/upper from the file
         const AppConfig a = load_ok("robot:\n  urdf: continuous_6r.urdf\n", kData);
         CHECK(a.joint_ranges[5].source == RangeSource::Protocol);
-        const AppConfig b = load_ok("robot:\n  urdf: continuous_6r.urdf\n  position_limits: {joint_6: [-0.5, 6.5]}\n", kData);
+        const AppConfig b =
+            load_ok("robot:\n  urdf: continuous_6r.urdf\n  position_limits: {joint_6: [-0.5, 6.5]}\n", kData);
         CHECK(b.robot.joints[5].lower == -0.5);
         CHECK(b.robot.joints[5].upper == 6.5);
         CHECK(b.joint_ranges[5].source == RangeSource::Config);
@@ -571,13 +582,14 @@ TEST_CASE("robot.position_limits: the configured range wins, named and checked p
                    Contains("joint 1 'A1': [-4, 1] rad is wider than its built-in limits") && Contains("test.yaml:3"));
     }
     SECTION("out of the protocol range, empty, or wider than a revolute joint: refused") {
-        const auto e = errors_of(kKinovaYaml + "  position_limits:\n"
-                                               "    j2s6s200_joint_1: [-7.5, 7]\n"
-                                               "    j2s6s200_joint_4: [2, 2]\n"
-                                               "    j2s6s200_joint_5: [3, -3]\n"
-                                               "    j2s6s200_joint_6: [-180, 180]\n"
-                                               "    j2s6s200_joint_2: [0.5, 5]\n"
-                                               "    j2s6s200_joint_3: [1, 9]\n",
+        const auto e = errors_of(kKinovaYaml +
+                                     "  position_limits:\n"
+                                     "    j2s6s200_joint_1: [-7.5, 7]\n"
+                                     "    j2s6s200_joint_4: [2, 2]\n"
+                                     "    j2s6s200_joint_5: [3, -3]\n"
+                                     "    j2s6s200_joint_6: [-180, 180]\n"
+                                     "    j2s6s200_joint_2: [0.5, 5]\n"
+                                     "    j2s6s200_joint_3: [1, 9]\n",
                                  kData);
         CHECK(e.size() == 6);
         CHECK_THAT(message_for(e, "robot.position_limits.j2s6s200_joint_1"),
@@ -597,11 +609,12 @@ TEST_CASE("robot.position_limits: the configured range wins, named and checked p
         CHECK_THAT(message_for(e, "robot.position_limits.j2s6s200_joint_3"), Contains("outside the drive protocol's"));
     }
     SECTION("unknown joints, wrong shapes and types") {
-        const auto e = errors_of(kKinovaYaml + "  position_limits:\n"
-                                               "    j2s6s200_joint_44: [-1, 1]\n"
-                                               "    j2s6s200_joint_1: 3\n"
-                                               "    j2s6s200_joint_4: [-1, 1, 2]\n"
-                                               "    j2s6s200_joint_5: [-1 rad, 1]\n",
+        const auto e = errors_of(kKinovaYaml +
+                                     "  position_limits:\n"
+                                     "    j2s6s200_joint_44: [-1, 1]\n"
+                                     "    j2s6s200_joint_1: 3\n"
+                                     "    j2s6s200_joint_4: [-1, 1, 2]\n"
+                                     "    j2s6s200_joint_5: [-1 rad, 1]\n",
                                  kData);
         CHECK(e.size() == 4);
         CHECK_THAT(message_for(e, "robot.position_limits.j2s6s200_joint_44"),
@@ -614,7 +627,8 @@ TEST_CASE("robot.position_limits: the configured range wins, named and checked p
         CHECK_THAT(message_for(m, "robot.position_limits"), Contains("must be a mapping"));
     }
     SECTION("a URDF that does not load: no second message") {
-        const auto e = errors_of("robot:\n  urdf: broken_prismatic.urdf\n  position_limits: {joint_1: [-9, 9]}\n", kData);
+        const auto e =
+            errors_of("robot:\n  urdf: broken_prismatic.urdf\n  position_limits: {joint_1: [-9, 9]}\n", kData);
         CHECK(e.size() == 1);
         CHECK_THAT(e[0], Contains("robot.urdf: "));
     }
@@ -639,7 +653,8 @@ TEST_CASE("file-level problems", "[config]") {
     }
     {
         const auto e = errors_of("control:\n  kp: 10\n  kp: 12\n");
-        CHECK_THAT(message_for(e, "control.kp"), Contains("duplicate key (first at line 2)") && Contains("test.yaml:3"));
+        CHECK_THAT(message_for(e, "control.kp"),
+                   Contains("duplicate key (first at line 2)") && Contains("test.yaml:3"));
     }
     {
         const auto e = errors_of("version: 2\n");
@@ -675,9 +690,9 @@ simulator:
   servo_tau_s: .nan
 extra: true
 )");
-    for (const char* k : {"robot.acceleration", "control.cycle_s", "control.kp", "control.nullspace_gain",
-                          "estimator.window", "watchdog.recovery_cycles", "can.ids.sync", "realtime.lock_memory",
-                          "simulator.servo_tau_s", "extra"})
+    for (const char* k :
+         {"robot.acceleration", "control.cycle_s", "control.kp", "control.nullspace_gain", "estimator.window",
+          "watchdog.recovery_cycles", "can.ids.sync", "realtime.lock_memory", "simulator.servo_tau_s", "extra"})
         message_for(e, k);
     REQUIRE(e.size() == 10);
     CHECK_THAT(e[0], Contains("robot.acceleration") && Contains("test.yaml:3"));
@@ -689,12 +704,14 @@ extra: true
 TEST_CASE("bus.profile cia402: the CANopen keys, its own default ids, and every refusal named", "[config]") {
     AppConfig c;
     std::vector<std::string> errors;
-    const std::string base = "bus:\n  profile: cia402\n  cia402:\n    master_node: 120\n    drive_heartbeat_s: 0.01\n"
-                             "    drives:\n";
+    const std::string base =
+        "bus:\n  profile: cia402\n  cia402:\n    master_node: 120\n    drive_heartbeat_s: 0.01\n"
+        "    drives:\n";
     std::string drives;
     for (int i = 0; i < 6; ++i)
-        drives += "      - {node: " + std::to_string(10 + i) + ", counts_per_rev: 4096, gear_ratio: 160, sign: " +
-                  (i == 2 ? "-1" : "1") + ", zero_offset: " + std::to_string(1000 * i) + "}\n";
+        drives += "      - {node: " + std::to_string(10 + i) +
+                  ", counts_per_rev: 4096, gear_ratio: 160, sign: " + (i == 2 ? "-1" : "1") +
+                  ", zero_offset: " + std::to_string(1000 * i) + "}\n";
     REQUIRE(load_config_string(base + drives, "t.yaml", "", c, errors));
     CHECK(c.follower.profile == BusProfile::Cia402);
     CHECK(c.follower.canopen.master_node == 120);
@@ -722,8 +739,10 @@ TEST_CASE("bus.profile cia402: the CANopen keys, its own default ids, and every 
     CHECK_THAT(refused("bus:\n  cia402:\n    drives:\n" + std::string(5, ' ') + "- {node: 1, sign: 0}\n" +
                        "     - {}\n     - {}\n     - {}\n     - {}\n     - {}\n"),
                Contains("bus.cia402.drives[0].sign: must be 1 or -1"));
-    CHECK_THAT(refused("bus:\n  cia402:\n    drives:\n     - {nod: 1}\n     - {}\n     - {}\n     - {}\n     - {}\n     - {}\n"),
-               Contains("did you mean 'node'"));
+    CHECK_THAT(
+        refused(
+            "bus:\n  cia402:\n    drives:\n     - {nod: 1}\n     - {}\n     - {}\n     - {}\n     - {}\n     - {}\n"),
+        Contains("did you mean 'node'"));
     // two drives on one node id
     CHECK_THAT(refused("bus:\n  profile: cia402\n  cia402:\n    drives:\n     - {node: 2}\n     - {}\n     - {}\n"
                        "     - {}\n     - {}\n     - {}\n"),

@@ -195,8 +195,8 @@ TEST_CASE("a joint driven at its limit stops inside it, within the acceleration 
         peak = std::max(peak, dq[1]);
         REQUIRE(q[1] <= c.soft_max()[1]);
     }
-    CHECK(peak > 0.9 * c.max_increment()[1]);       // it did reach speed
-    CHECK(q[1] > c.soft_max()[1] - 1e-3);           // and came to rest at the soft limit
+    CHECK(peak > 0.9 * c.max_increment()[1]);  // it did reach speed
+    CHECK(q[1] > c.soft_max()[1] - 1e-3);      // and came to rest at the soft limit
     CHECK(std::abs(dq_prev[1]) < 1e-9);
 }
 
@@ -234,7 +234,7 @@ TEST_CASE("a joint whose range is shorter than two braking distances stops insid
             REQUIRE(q[4] <= c.soft_max()[4]);
             REQUIRE(q[4] >= c.soft_min()[4]);
         }
-        CHECK(peak < 0.9 * c.max_increment()[4]);   // it could not reach full speed in this range
+        CHECK(peak < 0.9 * c.max_increment()[4]);  // it could not reach full speed in this range
         CHECK(std::abs(q[4] - (dir > 0 ? c.soft_max()[4] : c.soft_min()[4])) < 1e-3);  // and rests at the far limit
         CHECK(std::abs(dq_prev[4]) < 1e-9);
     }
@@ -324,7 +324,7 @@ TEST_CASE("geometric inputs the law cannot use only decelerate", "[controller]")
     StepInput in;
     in.q = q;
     in.dq_prev = c.max_increment_change() * 3.0;  // moving
-    in.target.p = k.x + Vec3(0.001, 0, 0);       // at the lens
+    in.target.p = k.x + Vec3(0.001, 0, 0);        // at the lens
     StepOutput out;
     c.step(in, out);
     CHECK((out.flags & kFlagTaskUndefined) != 0);
@@ -389,7 +389,8 @@ VecJ escape_pose() {
 Target opposite_target(const Kinematics& k, double short_deg, double az) {
     const double a = kPi - short_deg * kPi / 180.0;
     Target t;
-    t.p = k.x + 1.5 * (std::cos(a) * k.R.col(2) + std::sin(a) * (std::cos(az) * k.R.col(0) + std::sin(az) * k.R.col(1)));
+    t.p =
+        k.x + 1.5 * (std::cos(a) * k.R.col(2) + std::sin(a) * (std::cos(az) * k.R.col(0) + std::sin(az) * k.R.col(1)));
     return t;
 }
 
@@ -438,7 +439,8 @@ Run run_fast_path(const Controller& c, const VecJ& q0, const Target& t, int step
 
 }  // namespace
 
-TEST_CASE("fast path: a static target exactly opposite the view is left and reached within 5 s", "[controller][escape]") {
+TEST_CASE("fast path: a static target exactly opposite the view is left and reached within 5 s",
+          "[controller][escape]") {
     const RobotModel m = kr16();
     Controller c;
     REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);  // default parameters
@@ -461,7 +463,9 @@ TEST_CASE("fast path: a static target exactly opposite the view is left and reac
         REQUIRE(y.z() < 0.0);
         const Run r = run_fast_path(c, q0, t, steps, variant != 1);
         std::printf("escape: exactly opposite (%s): below 0.5 deg from %.3f s, %.4f deg at 5 s\n",
-                    variant == 0 ? "point, residue fed back" : variant == 1 ? "point, no residue" : "direction",
+                    variant == 0   ? "point, residue fed back"
+                    : variant == 1 ? "point, no residue"
+                                   : "direction",
                     r.settle_s, r.final_deg);
         CAPTURE(variant);
         CHECK((r.first_flags & kFlagEscaped) != 0);
@@ -558,10 +562,10 @@ TEST_CASE("the quantiser's residue: the sent increments sum to the limited ones 
         q += dq;
         dq_prev = dq;
     }
-    std::printf("residue: 20000 steps, |sum sent - sum limited| max %.3g quanta, %ld speed-scaled, %ld accel-limited, "
-                "%ld box-clamped, %ld joint-steps slower than 1 quantum, %ld rounded away from trunc, max |q - mid| %.3f rad\n",
-                worst.maxCoeff() / qu, speed_scaled, accel_limited, box_clamped, slow, rounded_outward,
-                excursion.maxCoeff());
+    std::printf(
+        "residue: 20000 steps, |sum sent - sum limited| max %.3g quanta, %ld speed-scaled, %ld accel-limited, "
+        "%ld box-clamped, %ld joint-steps slower than 1 quantum, %ld rounded away from trunc, max |q - mid| %.3f rad\n",
+        worst.maxCoeff() / qu, speed_scaled, accel_limited, box_clamped, slow, rounded_outward, excursion.maxCoeff());
     CHECK(speed_scaled > 1000);  // the limits were active
     CHECK(accel_limited > 1000);
     CHECK(slow > 1000);
@@ -613,8 +617,9 @@ TEST_CASE("the quantiser's residue keeps every bound at the soft limits", "[cont
             dq_prev = dq;
         }
     }
-    std::printf("residue at the limits: %ld position-limited steps, %ld increments rounded away from trunc into the box\n",
-                limited_steps, rounded_inward);
+    std::printf(
+        "residue at the limits: %ld position-limited steps, %ld increments rounded away from trunc into the box\n",
+        limited_steps, rounded_inward);
     CHECK(limited_steps > 10000);
     CHECK(rounded_inward > 0);  // the arbitrary residues did reach across the box's edges
 }
@@ -695,8 +700,9 @@ TEST_CASE("step: the residue is carried, and any residue input is safe", "[contr
     }
 }
 
-TEST_CASE("step and limit validate dq_prev: outside the speed box, huge or non-finite is flagged and stays in the bounds",
-          "[controller][limits][input]") {
+TEST_CASE(
+    "step and limit validate dq_prev: outside the speed box, huge or non-finite is flagged and stays in the bounds",
+    "[controller][limits][input]") {
     const RobotModel m = kr16();
     Controller c;
     REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
@@ -780,7 +786,8 @@ TEST_CASE("limit: a non-finite desired increment decelerates, it does not accele
     CHECK((flags & kFlagInputInvalid) == 0);
 }
 
-TEST_CASE("limit and step: a desired increment so large that its speed ratio overflows decelerates", "[controller][limits][input]") {
+TEST_CASE("limit and step: a desired increment so large that its speed ratio overflows decelerates",
+          "[controller][limits][input]") {
     const RobotModel m = kr16();
     Controller c;
     REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);

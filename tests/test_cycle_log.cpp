@@ -148,8 +148,10 @@ struct FifoDrain {
             char buf[65536];
             for (;;) {
                 const ssize_t n = ::read(fd, buf, sizeof buf);
-                if (n > 0) text.append(buf, static_cast<std::size_t>(n));
-                else if (n == 0 || errno != EINTR) break;
+                if (n > 0)
+                    text.append(buf, static_cast<std::size_t>(n));
+                else if (n == 0 || errno != EINTR)
+                    break;
             }
         });
         log.close();  // drains everything that was accepted, closes the writer end: EOF
@@ -190,8 +192,8 @@ TEST_CASE("SpscRing: a full ring refuses, keeps its contents, and push returns a
     const auto t1 = std::chrono::steady_clock::now();
     CHECK(refused == 1000);
     // informational only: the code path is a load, a compare and a return
-    INFO("1000 pushes into a full ring took "
-         << std::chrono::duration_cast<std::chrono::microseconds>(t1 - t0).count() << " us");
+    INFO("1000 pushes into a full ring took " << std::chrono::duration_cast<std::chrono::microseconds>(t1 - t0).count()
+                                              << " us");
     std::uint32_t v = 0;
     std::size_t count = 0;
     while (ring.pop(v)) {
@@ -215,8 +217,10 @@ TEST_CASE("SpscRing: random push/pop sequences wrap around like a bounded queue"
         if (rng() % 2 == 0) {
             const bool ok = ring.push(next);
             REQUIRE(ok == (model.size() < 8));
-            if (ok) model.push_back(next);
-            else ++refused;
+            if (ok)
+                model.push_back(next);
+            else
+                ++refused;
             ++next;
         } else {
             std::uint64_t v = 0;
@@ -229,7 +233,7 @@ TEST_CASE("SpscRing: random push/pop sequences wrap around like a bounded queue"
             }
         }
     }
-    CHECK(refused > 0);  // the sequence did hit the full ring, many times over
+    CHECK(refused > 0);    // the sequence did hit the full ring, many times over
     CHECK(popped > 1000);  // and wrapped around the 8 slots many times
 }
 

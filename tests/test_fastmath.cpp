@@ -32,9 +32,16 @@ TEST_CASE("fastmath::sincos2 matches libm in both lanes over the joint range, an
 
 TEST_CASE("fast_sincos is exact at the quadrant points", "[fastmath]") {
     const double pi = 3.14159265358979323846;
-    struct Case { double x, s, c; };
-    const Case cases[] = {{0.0, 0.0, 1.0}, {pi / 2, 1.0, 0.0}, {pi, 0.0, -1.0}, {-pi / 2, -1.0, 0.0},
-                          {3 * pi / 2, -1.0, 0.0}, {pi / 6, 0.5, std::sqrt(3.0) / 2}, {-5 * pi / 6, -0.5, -std::sqrt(3.0) / 2}};
+    struct Case {
+        double x, s, c;
+    };
+    const Case cases[] = {{0.0, 0.0, 1.0},
+                          {pi / 2, 1.0, 0.0},
+                          {pi, 0.0, -1.0},
+                          {-pi / 2, -1.0, 0.0},
+                          {3 * pi / 2, -1.0, 0.0},
+                          {pi / 6, 0.5, std::sqrt(3.0) / 2},
+                          {-5 * pi / 6, -0.5, -std::sqrt(3.0) / 2}};
     for (const Case& c : cases) {
         const camtrack::SinCos sc = camtrack::fast_sincos(c.x);
         CHECK(sc.s == Approx(c.s).margin(1e-15));

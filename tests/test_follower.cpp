@@ -11,8 +11,8 @@
 #include "sim/bus_peers.hpp"
 
 using namespace camtrack;
-using camtrack::test::Rig;
 using camtrack::test::CreepingClock;
+using camtrack::test::Rig;
 
 namespace {
 
@@ -83,7 +83,7 @@ TEST_CASE("a silent drive: controlled stop within 2 cycles, fault latched until 
     fp.silent_to_s = 1.5;
     FollowerConfig c = defaults();
     Rig r("tracking", c, fp);
-    r.run(375);  // 1.5 s: the drive is silent until now
+    r.run(375);         // 1.5 s: the drive is silent until now
     r.send_operator();  // an acknowledge while the drive is still silent is refused
     r.run(1000);        // 4 s more: nothing restarts by itself
     const long first_missing = static_cast<long>(1.0 / r.T);  // the SYNC at 1.0 s gets no answer
@@ -148,7 +148,8 @@ TEST_CASE("automatic recovery (configured, off by default) counts cycles without
     CHECK(flag);  // CTRL_STATUS says so
 }
 
-TEST_CASE("a drive fault: controlled stop, fault, and the drive is reset only on the acknowledge", "[follower][faults][ack]") {
+TEST_CASE("a drive fault: controlled stop, fault, and the drive is reset only on the acknowledge",
+          "[follower][faults][ack]") {
     sim::FaultPlan fp;
     fp.fault_drive = 4;
     fp.fault_at_s = 1.0;

@@ -119,19 +119,21 @@ TEST_CASE("a leader whose clock stalls (age growing by almost one period per sam
     // while the measurement times do not advance, no sample is taken: holding, not chasing
     for (long k = static_cast<long>(1.1 / r.T); k < static_cast<long>(1.45 / r.T); ++k)
         CHECK(r.states[static_cast<std::size_t>(k)] == ControllerState::Holding);
-    std::printf("broken leader clock: max estimate speed %.3f m/s, max distance from the true leader %.3f m, "
-                "%u samples rejected for their time, %u as jumps\n",
-                max_speed, max_dist, rj.leader_time, rj.leader_jump);
+    std::printf(
+        "broken leader clock: max estimate speed %.3f m/s, max distance from the true leader %.3f m, "
+        "%u samples rejected for their time, %u as jumps\n",
+        max_speed, max_dist, rj.leader_time, rj.leader_jump);
     CHECK(max_speed <= c.watchdog.leader_max_speed_mps * (1 + 1e-12));
-    CHECK(max_dist < 0.5);  // was tens of metres
+    CHECK(max_dist < 0.5);        // was tens of metres
     CHECK(rj.leader_time > 100);  // counted under its own reason ...
     CHECK(rj.out_of_range == 0);  // ... not as out of range
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
-TEST_CASE("property: over random well-formed leader streams the estimate stays near a received sample and "
-          "within the speed bound",
-          "[hostile][leader][random]") {
+TEST_CASE(
+    "property: over random well-formed leader streams the estimate stays near a received sample and "
+    "within the speed bound",
+    "[hostile][leader][random]") {
     const unsigned seed = 20261216u;
     std::printf("leader stream property: seed %u\n", seed);
     std::mt19937_64 rng(seed);
@@ -189,8 +191,7 @@ TEST_CASE("property: over random well-formed leader streams the estimate stays n
         r.run(500);
         accepted_total += static_cast<long>(received.size());
     }
-    std::printf("leader stream property: %ld tracking cycles checked over %ld samples sent\n", checked,
-                accepted_total);
+    std::printf("leader stream property: %ld tracking cycles checked over %ld samples sent\n", checked, accepted_total);
     CHECK(checked > 5000);
 }
 
@@ -260,9 +261,10 @@ TEST_CASE("a late wake-up longer than the drives' SYNC watchdog is a stall too",
     CHECK(r.follower.timing().stalls == 1);
 }
 
-TEST_CASE("a wake-up just inside the SYNC watchdog whose receiving and supervising carry the SYNC past it is a "
-          "stall",
-          "[hostile][stall]") {
+TEST_CASE(
+    "a wake-up just inside the SYNC watchdog whose receiving and supervising carry the SYNC past it is a "
+    "stall",
+    "[hostile][stall]") {
     // the cycle at k starts 5.9 ms after the last SYNC left (below 1.5 T = 6 ms),
     // and each clock read advances 0.2 ms (receiving and supervising take time):
     // by the time the step runs, and the SYNC leaves, more than 6 ms have passed,
@@ -294,7 +296,7 @@ TEST_CASE("a wake-up just inside the SYNC watchdog whose receiving and supervisi
                 dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff(),
                 dq_after.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff());
     CHECK(r.follower.timing().stalls == 1);
-    CHECK(dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff() > 2.0);  // it was moving
+    CHECK(dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff() > 2.0);         // it was moving
     CHECK(dq_after.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff() <= 1.0 + 1e-9);  // and resumes from rest
 }
 
@@ -330,9 +332,10 @@ TEST_CASE("a DRIVE_FB replayed two cycles late is never used", "[hostile][replay
     };
     r.run(750);
     const RejectCounters& rj = r.follower.rejects();
-    std::printf("replay: %ld injected, %u rejected as not answering the last SYNC, max deviation of the used "
-                "position %.3g rad\n",
-                injected, rj.feedback_not_current, max_wrong);
+    std::printf(
+        "replay: %ld injected, %u rejected as not answering the last SYNC, max deviation of the used "
+        "position %.3g rad\n",
+        injected, rj.feedback_not_current, max_wrong);
     CHECK(rj.feedback_not_current == static_cast<std::uint32_t>(injected));
     CHECK(rj.counter_skipped == 0);
     CHECK(max_wrong < 1e-6);
@@ -416,12 +419,13 @@ TEST_CASE("a babbling node on drive 1's feedback id: tracking holds, every bad f
     r.run(2600);
     REQUIRE(injected == total);
     const RejectCounters& rj = r.follower.rejects();
-    const std::uint64_t counted = rj.crc_mismatch + rj.out_of_range + rj.counter_repeated +
-                                  rj.counter_out_of_window + rj.feedback_not_current + rj.feedback_implausible;
-    std::printf("babbler: %ld frames, %u CRC, %u range, %u repeated, %u out of window, %u not the last SYNC's, "
-                "%u implausible\n",
-                injected, rj.crc_mismatch, rj.out_of_range, rj.counter_repeated, rj.counter_out_of_window,
-                rj.feedback_not_current, rj.feedback_implausible);
+    const std::uint64_t counted = rj.crc_mismatch + rj.out_of_range + rj.counter_repeated + rj.counter_out_of_window +
+                                  rj.feedback_not_current + rj.feedback_implausible;
+    std::printf(
+        "babbler: %ld frames, %u CRC, %u range, %u repeated, %u out of window, %u not the last SYNC's, "
+        "%u implausible\n",
+        injected, rj.crc_mismatch, rj.out_of_range, rj.counter_repeated, rj.counter_out_of_window,
+        rj.feedback_not_current, rj.feedback_implausible);
     CHECK(counted == static_cast<std::uint64_t>(injected));  // none used, every one counted
     CHECK(rj.crc_mismatch > 39000);
     CHECK(r.follower.state() == ControllerState::Tracking);
@@ -463,9 +467,10 @@ void static_leader(Rig& r, const Vec3& p) {
 
 }  // namespace
 
-TEST_CASE("through the follower: a static target exactly opposite the view, and 1 deg short, ends below 0.5 deg "
-          "within 5 s, the stuck flag never raised",
-          "[hostile][escape]") {
+TEST_CASE(
+    "through the follower: a static target exactly opposite the view, and 1 deg short, ends below 0.5 deg "
+    "within 5 s, the stuck flag never raised",
+    "[hostile][escape]") {
     for (double short_deg : {0.0, 1.0}) {
         sim::PeerOptions po = tracking_peers(false);
         po.scenario.q0 << 0.0, -1.0, 0.3, 0.0, -0.8, 0.0;  // the camera can turn freely here
@@ -490,8 +495,8 @@ TEST_CASE("through the follower: a static target exactly opposite the view, and 
             }
         };
         r.run(1500);  // 6 s
-        std::printf("escape through the follower, %.0f deg short of opposite: below 0.5 deg after %.2f s\n",
-                    short_deg, first_below);
+        std::printf("escape through the follower, %.0f deg short of opposite: below 0.5 deg after %.2f s\n", short_deg,
+                    first_below);
         CHECK(first_below > 0.0);
         CHECK(first_below <= 5.0);
         CHECK_FALSE(stuck);
@@ -532,9 +537,10 @@ TEST_CASE("a camera held by its joint limits: ViewErrorStuck in CTRL_STATUS, not
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
-TEST_CASE("the simulated drives answer without allocating once the recorder is reserved (no latency step at "
-          "512, 1024, 2048, 4096 cycles)",
-          "[sim][noheap]") {
+TEST_CASE(
+    "the simulated drives answer without allocating once the recorder is reserved (no latency step at "
+    "512, 1024, 2048, 4096 cycles)",
+    "[sim][noheap]") {
     // 6000 cycles: past the vector's doublings at 4096 that made the reply
     // latency jump on the board (0.34 ms at 512 ... 1.4 ms at 4096)
     const long n = 6000;

@@ -23,9 +23,10 @@ using namespace camtrack;
 
 using camtrack::test::CreepingClock;  // tests/follower_rig.hpp
 
-TEST_CASE("motion invariants hold, and Follower::cycle allocates nothing, over 1,000,000 random cycles with random "
-          "faults in every state",
-          "[invariants][random][noheap]") {
+TEST_CASE(
+    "motion invariants hold, and Follower::cycle allocates nothing, over 1,000,000 random cycles with random "
+    "faults in every state",
+    "[invariants][random][noheap]") {
     const unsigned seed = 1000003u;
     std::printf("invariants seed %u\n", seed);
     std::mt19937_64 rng(seed);
@@ -40,7 +41,7 @@ TEST_CASE("motion invariants hold, and Follower::cycle allocates nothing, over 1
     long stuck_episodes = 0, following_errors = 0, following_without_stuck = 0;
     long outside_episodes = 0, outside_faults = 0, outside_wrong = 0, sto_episodes = 0, sto_faults = 0;
     long state_cycles[5] = {};
-    long cycle_allocs = 0;     // heap allocations inside Follower::cycle (alloc_counter.cpp)
+    long cycle_allocs = 0;         // heap allocations inside Follower::cycle (alloc_counter.cpp)
     long faults_by_code[11] = {};  // episodes in which each FaultCode was the follower's fault
     for (long e = 0; e < episodes; ++e) {
         FollowerConfig cfg = defaults;
@@ -79,7 +80,8 @@ TEST_CASE("motion invariants hold, and Follower::cycle allocates nothing, over 1
             v += Vec3(g(rng), g(rng), g(rng)) * 0.05;
             if (v.norm() > 2.0) v *= 2.0 / v.norm();
             p += v * T;
-            if (u(rng) < 0.002) p = k.x + (u(rng) < 0.2 ? 0.01 : 0.3 + 4.0 * u(rng)) * Vec3(g(rng), g(rng), g(rng)).normalized();
+            if (u(rng) < 0.002)
+                p = k.x + (u(rng) < 0.2 ? 0.01 : 0.3 + 4.0 * u(rng)) * Vec3(g(rng), g(rng), g(rng)).normalized();
             path->push_back(p);
         }
         s.leader = [path, T](double t) {
@@ -219,12 +221,15 @@ TEST_CASE("motion invariants hold, and Follower::cycle allocates nothing, over 1
             following_errors += fe || saw[static_cast<int>(FaultCode::DriveTimeout)] ||
                                         saw[static_cast<int>(FaultCode::DriveFault)] ||
                                         saw[static_cast<int>(FaultCode::DriveDisabled)]
-                                    ? 1 : 0;
+                                    ? 1
+                                    : 0;
         } else if (fe && !peers.stats().injected_stuck) {
             ++following_without_stuck;
-            std::printf("episode %ld: following error without a stuck drive (stall %ld+%ld overrun %ld busoff %ld "
-                        "replays %llu silent %d fault %d jump %.2f)\n", e, stall_at, stall_len, overrun_at, busoff_at,
-                        (unsigned long long)peers.stats().injected_replay, fp.silent_drive, fp.fault_drive, fp.jump_at_s);
+            std::printf(
+                "episode %ld: following error without a stuck drive (stall %ld+%ld overrun %ld busoff %ld "
+                "replays %llu silent %d fault %d jump %.2f)\n",
+                e, stall_at, stall_len, overrun_at, busoff_at, (unsigned long long)peers.stats().injected_replay,
+                fp.silent_drive, fp.fault_drive, fp.jump_at_s);
         }
         const bool jo = saw[static_cast<int>(FaultCode::JointOutsideLimits)];
         if (outside) {
@@ -233,8 +238,8 @@ TEST_CASE("motion invariants hold, and Follower::cycle allocates nothing, over 1
         } else if (jo) {
             ++outside_wrong;
         }
-        if (peers.stats().injected_sto && (sto_state == ControllerState::Tracking ||
-                                           sto_state == ControllerState::Holding)) {
+        if (peers.stats().injected_sto &&
+            (sto_state == ControllerState::Tracking || sto_state == ControllerState::Holding)) {
             ++sto_episodes;  // tripped while the drive had to follow
             sto_faults += saw[static_cast<int>(FaultCode::DriveDisabled)] ? 1 : 0;
         }
@@ -245,19 +250,21 @@ TEST_CASE("motion invariants hold, and Follower::cycle allocates nothing, over 1
         violations += static_cast<long>(peers.stats().invariant_violations);
         for (const std::string& n : peers.violation_notes()) std::printf("episode %ld: %s\n", e, n.c_str());
     }
-    std::printf("cycles %ld: startup %ld, tracking %ld, holding %ld, stopping %ld, fault %ld; "
-                "violations %ld, refused %ld\n",
-                total, state_cycles[0], state_cycles[1], state_cycles[2], state_cycles[3], state_cycles[4], violations,
-                refused);
-    std::printf("stalls %ld injected, %ld seen; replays %ld, refused %ld; stuck drives %ld, following error in %ld "
-                "(%ld without); joint outside limits %ld, refused %ld (%ld wrongly); safe torque off %ld, fault %ld\n",
-                stalls_injected, stalls_seen, replays, replays_refused, stuck_episodes, following_errors,
-                following_without_stuck, outside_episodes, outside_faults, outside_wrong, sto_episodes, sto_faults);
-    std::printf("episodes per fault: timeout %ld, drive fault %ld, following %ld, bus-off %ld, bus down %ld, "
-                "overrun %ld, outside %ld, stop request %ld, disabled %ld, operator stop %ld; allocations in cycle %ld\n",
-                faults_by_code[1], faults_by_code[2], faults_by_code[3], faults_by_code[4], faults_by_code[5],
-                faults_by_code[6], faults_by_code[7], faults_by_code[8], faults_by_code[9], faults_by_code[10],
-                cycle_allocs);
+    std::printf(
+        "cycles %ld: startup %ld, tracking %ld, holding %ld, stopping %ld, fault %ld; "
+        "violations %ld, refused %ld\n",
+        total, state_cycles[0], state_cycles[1], state_cycles[2], state_cycles[3], state_cycles[4], violations,
+        refused);
+    std::printf(
+        "stalls %ld injected, %ld seen; replays %ld, refused %ld; stuck drives %ld, following error in %ld "
+        "(%ld without); joint outside limits %ld, refused %ld (%ld wrongly); safe torque off %ld, fault %ld\n",
+        stalls_injected, stalls_seen, replays, replays_refused, stuck_episodes, following_errors,
+        following_without_stuck, outside_episodes, outside_faults, outside_wrong, sto_episodes, sto_faults);
+    std::printf(
+        "episodes per fault: timeout %ld, drive fault %ld, following %ld, bus-off %ld, bus down %ld, "
+        "overrun %ld, outside %ld, stop request %ld, disabled %ld, operator stop %ld; allocations in cycle %ld\n",
+        faults_by_code[1], faults_by_code[2], faults_by_code[3], faults_by_code[4], faults_by_code[5],
+        faults_by_code[6], faults_by_code[7], faults_by_code[8], faults_by_code[9], faults_by_code[10], cycle_allocs);
     // the whole cycle allocates nothing, in every state and through every fault,
     // acknowledge, automatic recovery, stall and replay above
     CHECK(cycle_allocs == 0);

@@ -74,9 +74,10 @@ TEST_CASE("run summary: an interface name with a quote, a backslash and control 
     CHECK(j.at("step_ns_p50").is_number_unsigned());  // whole nanoseconds, as %.0f wrote them
     CHECK(j.at("histogram_bin_lower_ns").size() == static_cast<std::size_t>(Histogram::kBins));
     CHECK(j.at("step_hist").size() == static_cast<std::size_t>(Histogram::kBins));
-    const std::vector<std::string> first = {"interface", "duration_s", "sched_fifo", "memory_locked", "final_state",
-                                            "active_fault", "last_fault", "fault_count", "acknowledges",
-                                            "state_changes", "cycles", "deadline_overruns", "missed_periods"};
+    const std::vector<std::string> first = {"interface",     "duration_s",    "sched_fifo", "memory_locked",
+                                            "final_state",   "active_fault",  "last_fault", "fault_count",
+                                            "acknowledges",  "state_changes", "cycles",     "deadline_overruns",
+                                            "missed_periods"};
     const std::vector<std::string> all = keys(j);
     REQUIRE(all.size() > first.size());
     CHECK(std::vector<std::string>(all.begin(), all.begin() + static_cast<long>(first.size())) == first);
@@ -127,9 +128,11 @@ TEST_CASE("simulation summary: string extras with quotes, backslashes and contro
     CHECK(j.at("leader_delay_s").is_null());  // infinity
     CHECK(j.at("syncs").get<std::uint64_t>() == 18446744073709551615ull);
     CHECK(j.at("invariants_ok") == true);
-    const std::vector<std::string> want = {"max_error_deg", "rms_error_deg", "settle_time_s", "settle_threshold_deg",
-                                           "final_error_deg", "max_joint_speed_ratio", "cycles", "scenario",
-                                           "interface", "servo_tau_s", "leader_delay_s", "syncs", "invariants_ok"};
+    const std::vector<std::string> want = {
+        "max_error_deg",   "rms_error_deg",         "settle_time_s",  "settle_threshold_deg",
+        "final_error_deg", "max_joint_speed_ratio", "cycles",         "scenario",
+        "interface",       "servo_tau_s",           "leader_delay_s", "syncs",
+        "invariants_ok"};
     CHECK(keys(j) == want);
 }
 

@@ -77,17 +77,25 @@ VecJ adversarial_des(std::mt19937_64& rng, const Bounds& b, const VecJ& q, int s
     const int k = kind(rng);
     for (int i = 0; i < kJoints; ++i) {
         const double toward = (b.hi[i] - q[i] < q[i] - b.lo[i]) ? 1.0 : -1.0;
-        if (k < 25) des[i] = u(rng) * 1e3 * b.v[i];                        // huge, random direction
-        else if (k < 55) des[i] = toward * (1.0 + 49.0 * std::fabs(u(rng))) * b.v[i];  // into the nearer limit
-        else if (k < 80) des[i] = ((step & 1) ? 1.0 : -1.0) * b.v[i];   // bang-bang at full speed
-        else if (k < 95) des[i] = u(rng) * 3.0 * kQuantum;              // below a few quanta
-        else des[i] = u(rng) * b.v[i];
+        if (k < 25)
+            des[i] = u(rng) * 1e3 * b.v[i];  // huge, random direction
+        else if (k < 55)
+            des[i] = toward * (1.0 + 49.0 * std::fabs(u(rng))) * b.v[i];  // into the nearer limit
+        else if (k < 80)
+            des[i] = ((step & 1) ? 1.0 : -1.0) * b.v[i];  // bang-bang at full speed
+        else if (k < 95)
+            des[i] = u(rng) * 3.0 * kQuantum;  // below a few quanta
+        else
+            des[i] = u(rng) * b.v[i];
     }
     std::uniform_int_distribution<int> joint(0, kJoints - 1);
     const int bad = kind(rng);
-    if (bad < 2) des[joint(rng)] = kNaN;
-    else if (bad < 3) des[joint(rng)] = (bad & 1) ? kInf : -kInf;
-    else if (bad < 4) des[joint(rng)] = 1e305;  // ratio to the speed bound overflows
+    if (bad < 2)
+        des[joint(rng)] = kNaN;
+    else if (bad < 3)
+        des[joint(rng)] = (bad & 1) ? kInf : -kInf;
+    else if (bad < 4)
+        des[joint(rng)] = 1e305;  // ratio to the speed bound overflows
     return des;
 }
 
@@ -147,7 +155,8 @@ TEST_CASE("limiter: the Controller's limiter is the same limiter", "[limiter]") 
     }
 }
 
-TEST_CASE("limiter: 150 trajectories of 400 steps under adversarial desired increments keep every bound", "[limiter][random]") {
+TEST_CASE("limiter: 150 trajectories of 400 steps under adversarial desired increments keep every bound",
+          "[limiter][random]") {
     const RobotModel m = kr16();
     Limiter l;
     REQUIRE(l.configure(m.limits, kT, kMargin, kQuantum) == LimiterError::Ok);
@@ -196,9 +205,10 @@ TEST_CASE("limiter: 150 trajectories of 400 steps under adversarial desired incr
             res = r;
         }
     }
-    std::printf("test_limiter: trajectories: %ld invalid, %ld position-limited, %ld accel-limited steps, "
-                "%ld residues of one quantum to rounding\n",
-                invalid, braked, accel, rounded);
+    std::printf(
+        "test_limiter: trajectories: %ld invalid, %ld position-limited, %ld accel-limited steps, "
+        "%ld residues of one quantum to rounding\n",
+        invalid, braked, accel, rounded);
     // the mixture reached every case it is meant to
     CHECK(invalid > 100);
     CHECK(braked > 1000);
@@ -337,8 +347,10 @@ TEST_CASE("limiter: an invalid state is made valid, the stop from it keeps the b
             des[i] = u(rng) * 2.0 * b.v[i];
         }
         const int i0 = joint(rng);
-        if (n & 1) dp[i0] = bad_dp[(n / 2) % 5];
-        else q[i0] = bad_q[(n / 2) % 5];
+        if (n & 1)
+            dp[i0] = bad_dp[(n / 2) % 5];
+        else
+            q[i0] = bad_q[(n / 2) % 5];
         VecJ qs, dps;
         REQUIRE_FALSE(l.safe_state(q, dp, qs, dps));
         std::uint16_t f = 0;

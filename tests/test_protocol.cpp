@@ -497,8 +497,8 @@ TEST_CASE("decode rejects out-of-range values and set reserved bits", "[protocol
     CHECK(reject(with_field(f, 16, 24, 8000001)) == DecodeResult::OutOfRange);
     CHECK(accept(with_field(f, 40, 16, 50000)) == DecodeResult::Ok);
     CHECK(reject(with_field(f, 40, 16, 50001)) == DecodeResult::OutOfRange);
-    CHECK(reject(with_field(f, 12, 4, 1)) == DecodeResult::OutOfRange);   // reserved
-    CHECK(reject(with_field(f, 56, 8, 1)) == DecodeResult::OutOfRange);   // reserved
+    CHECK(reject(with_field(f, 12, 4, 1)) == DecodeResult::OutOfRange);  // reserved
+    CHECK(reject(with_field(f, 56, 8, 1)) == DecodeResult::OutOfRange);  // reserved
 
     REQUIRE(encode_ctrl_status(kIds, {}, 0, f) == EncodeResult::Ok);
     CHECK(reject(with_field(f, 12, 4, 5)) == DecodeResult::OutOfRange);
@@ -675,7 +675,7 @@ TEST_CASE("alive counter window: steps 1 .. max_step accepted, every other step 
     AliveResult g = a.check(4, 12);  // 2 -> 12: beyond the window, but after a timeout
     CHECK(g.status == AliveStatus::Skipped);
     CHECK(g.missed == 9);
-    CHECK(a.check(4, 12).status == AliveStatus::Repeated);  // and the window is back
+    CHECK(a.check(4, 12).status == AliveStatus::Repeated);    // and the window is back
     CHECK(a.check(4, 5).status == AliveStatus::OutOfWindow);  // 12 -> 5: 9 ahead, beyond the window of 8
     a.resync(4);
     CHECK(a.check(4, 13).status == AliveStatus::Accepted);  // step 1: nothing lost

@@ -37,8 +37,8 @@ constexpr std::uint32_t CAN_EFF_FLAG = 0x80000000u, CAN_RTR_FLAG = 0x40000000u, 
 constexpr std::uint32_t TX_TIMEOUT = 0x001, LOSTARB = 0x002, CRTL = 0x004, PROT = 0x008, BUSOFF = 0x040,
                         BUSERROR = 0x080, RESTARTED = 0x100, CNT = 0x200;
 // data[1] of CAN_ERR_CRTL
-constexpr std::uint8_t RX_OVERFLOW = 0x01, TX_OVERFLOW = 0x02, RX_WARNING = 0x04, TX_WARNING = 0x08,
-                       RX_PASSIVE = 0x10, TX_PASSIVE = 0x20, CRTL_ACTIVE = 0x40;
+constexpr std::uint8_t RX_OVERFLOW = 0x01, TX_OVERFLOW = 0x02, RX_WARNING = 0x04, TX_WARNING = 0x08, RX_PASSIVE = 0x10,
+                       TX_PASSIVE = 0x20, CRTL_ACTIVE = 0x40;
 
 ErrorFrameEvent crtl(std::uint8_t d1) {
     const std::uint8_t d[8] = {0, d1, 0, 0, 0, 0, 0, 0};
@@ -103,7 +103,8 @@ TEST_CASE("kernel filters: what passes (the kernel's rule, applied to the built 
     for (std::uint32_t id = 0x180; id <= 0x187; ++id) CHECK(passes(id));
     CHECK(passes(0x200));
     CHECK(passes(0x201));
-    for (std::uint32_t id : {0x17Fu, 0x188u, 0x100u, 0x101u, 0x080u, 0x202u, 0x1FFu, 0x300u, 0x381u}) CHECK_FALSE(passes(id));
+    for (std::uint32_t id : {0x17Fu, 0x188u, 0x100u, 0x101u, 0x080u, 0x202u, 0x1FFu, 0x300u, 0x381u})
+        CHECK_FALSE(passes(id));
     CHECK_FALSE(passes(0x181u | CAN_EFF_FLAG));  // extended frame with the same low bits
     CHECK_FALSE(passes(0x181u | CAN_RTR_FLAG));  // remote frame
     CHECK_FALSE(passes(0x200u | CAN_EFF_FLAG | CAN_RTR_FLAG));
@@ -157,7 +158,8 @@ TEST_CASE("error frames: decoding", "[socketcan][errors]") {
     CHECK(c.rx_errors == 7);
     CHECK_FALSE(decode_error_frame(CAN_ERR_FLAG | CRTL, cnt, 8).has_error_counts);
 
-    const ErrorFrameEvent m = decode_error_frame(CAN_ERR_FLAG | TX_TIMEOUT | LOSTARB | PROT | BUSERROR | RESTARTED, z, 8);
+    const ErrorFrameEvent m =
+        decode_error_frame(CAN_ERR_FLAG | TX_TIMEOUT | LOSTARB | PROT | BUSERROR | RESTARTED, z, 8);
     CHECK(m.tx_timeout);
     CHECK(m.lost_arbitration);
     CHECK(m.protocol);
@@ -186,7 +188,7 @@ TEST_CASE("error frames: bus-state mapping", "[socketcan][errors]") {
         CHECK(bus_state_after(s, passive) == BusState::ErrorPassive);
         CHECK(bus_state_after(s, warning) == BusState::ErrorWarning);
         CHECK(bus_state_after(s, active) == BusState::ErrorActive);
-        CHECK(bus_state_after(s, timeout) == s);   // no state information
+        CHECK(bus_state_after(s, timeout) == s);  // no state information
         CHECK(bus_state_after(s, overflow) == s);
     }
     // The kernel's can_change_state() reports a way down as well: passive -> warning.
@@ -204,7 +206,7 @@ TEST_CASE("error frames: bus-state mapping", "[socketcan][errors]") {
 // ---------------------------------------------------------------------------
 TEST_CASE("timestamps: realtime -> monotonic conversion", "[socketcan][time]") {
     const std::int64_t offset = 1'700'000'000'000'000'000LL;  // realtime - monotonic, ~2023
-    const std::uint64_t now = 5'000'000'000ull;                // monotonic now: 5 s after boot
+    const std::uint64_t now = 5'000'000'000ull;               // monotonic now: 5 s after boot
     CHECK(realtime_to_monotonic_ns(offset + 4'999'000'000LL, offset, now) == 4'999'000'000ull);
     CHECK(realtime_to_monotonic_ns(offset + 5'000'000'000LL, offset, now) == now);
     CHECK(realtime_to_monotonic_ns(offset + 6'000'000'000LL, offset, now) == now);  // future: clamped

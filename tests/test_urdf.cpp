@@ -104,24 +104,24 @@ constexpr double kHalfPi = kPi / 2.0;
 
 // tests/data/general_axes.urdf, world -> tcp
 const std::vector<Row> kGeneralRows = {
-    {false, {0.5, -0.2, 0.1}, {0, 0, 0.7}, {}},                       // world_to_base
-    {true, {0, 0, 0.4}, {0.1, 0, 0}, {0, 0, 1}},                      // j1
-    {false, {0.05, 0.01, 0.2}, {0.2, -0.3, 0.4}, {}},                 // j1_offset
-    {true, {0.15, 0, 0}, {0, 0, 0}, {0.3, -0.5, 0.81}},               // j2
-    {true, {0.6, 0.02, -0.01}, {kHalfPi, 0, 0}, {0, 0, -1}},          // j3
-    {true, {0.1, 0, 0.55}, {0, -0.25, 0.1}, {1, 1, 0}},               // j4
-    {true, {0, 0, 0.12}, {0, kHalfPi, 0}, {0, 1, 0}},                 // j5
-    {false, {0, 0, 0.01}, {3.14159, 0.5, -2}, {}},                    // wrist_fixed
-    {true, {0.08, 0, 0}, {0, 0, 0}, {-1, 0, 0}},                      // j6
-    {false, {0.02, 0, 0}, {0, kHalfPi, 0}, {}},                       // j6_flange
-    {false, {0, 0.01, 0.05}, {0, 0, 0.3}, {}},                        // flange_tcp
+    {false, {0.5, -0.2, 0.1}, {0, 0, 0.7}, {}},               // world_to_base
+    {true, {0, 0, 0.4}, {0.1, 0, 0}, {0, 0, 1}},              // j1
+    {false, {0.05, 0.01, 0.2}, {0.2, -0.3, 0.4}, {}},         // j1_offset
+    {true, {0.15, 0, 0}, {0, 0, 0}, {0.3, -0.5, 0.81}},       // j2
+    {true, {0.6, 0.02, -0.01}, {kHalfPi, 0, 0}, {0, 0, -1}},  // j3
+    {true, {0.1, 0, 0.55}, {0, -0.25, 0.1}, {1, 1, 0}},       // j4
+    {true, {0, 0, 0.12}, {0, kHalfPi, 0}, {0, 1, 0}},         // j5
+    {false, {0, 0, 0.01}, {3.14159, 0.5, -2}, {}},            // wrist_fixed
+    {true, {0.08, 0, 0}, {0, 0, 0}, {-1, 0, 0}},              // j6
+    {false, {0.02, 0, 0}, {0, kHalfPi, 0}, {}},               // j6_flange
+    {false, {0, 0.01, 0.05}, {0, 0, 0.3}, {}},                // flange_tcp
 };
 
 // tests/data/abb_irb2400.urdf, base_link -> tool0 (published numbers)
 const std::vector<Row> kAbbRows = {
-    {true, {0, 0, 0}, {0, 0, 0}, {0, 0, 1}},       {true, {0.1, 0, 0.615}, {0, 0, 0}, {0, 1, 0}},
-    {true, {0, 0, 0.705}, {0, 0, 0}, {0, 1, 0}},   {true, {0.258, 0, 0.135}, {0, 0, 0}, {1, 0, 0}},
-    {true, {0.497, 0, 0}, {0, 0, 0}, {0, 1, 0}},   {true, {0.085, 0, 0}, {0, 0, 0}, {1, 0, 0}},
+    {true, {0, 0, 0}, {0, 0, 0}, {0, 0, 1}},     {true, {0.1, 0, 0.615}, {0, 0, 0}, {0, 1, 0}},
+    {true, {0, 0, 0.705}, {0, 0, 0}, {0, 1, 0}}, {true, {0.258, 0, 0.135}, {0, 0, 0}, {1, 0, 0}},
+    {true, {0.497, 0, 0}, {0, 0, 0}, {0, 1, 0}}, {true, {0.085, 0, 0}, {0, 0, 0}, {1, 0, 0}},
     {false, {0, 0, 0}, {0, 0, 0}, {}},
 };
 
@@ -257,9 +257,10 @@ TEST_CASE("general axes, rpy everywhere and fixed joints before, between and aft
     for (int k = 0; k < 500; ++k) {
         const VecJ q = random_q(rng, m, 1.0);
         d = std::max(d, (camera_transform(m, q) - reference_fk(kGeneralRows, q, Eigen::Matrix4d::Identity()))
-                            .cwiseAbs().maxCoeff());
-        dm = std::max(dm, (camera_transform(mm, q) - reference_fk(kGeneralRows, q, trans(0, 0, 0.10)))
-                              .cwiseAbs().maxCoeff());
+                            .cwiseAbs()
+                            .maxCoeff());
+        dm = std::max(
+            dm, (camera_transform(mm, q) - reference_fk(kGeneralRows, q, trans(0, 0, 0.10))).cwiseAbs().maxCoeff());
     }
     CHECK(d < 1e-12);
     CHECK(dm < 1e-12);
@@ -300,7 +301,8 @@ TEST_CASE("broken URDFs are refused with the file, the joint and the reason", "[
     expect_refused("broken_five_joints.urdf", "base_link", "tool0", {"5 movable joints", "joint_5", "exactly 6"});
     expect_refused("broken_seven_joints.urdf", "base_link", "tool0", {"7 movable joints", "joint_7", "exactly 6"});
     expect_refused("broken_no_limits.urdf", "base_link", "tool0", {"joint_2", "limits"});
-    expect_refused("broken_zero_velocity.urdf", "base_link", "tool0", {"joint 'joint_5'", "velocity limit must be > 0"});
+    expect_refused("broken_zero_velocity.urdf", "base_link", "tool0",
+                   {"joint 'joint_5'", "velocity limit must be > 0"});
     expect_refused("broken_inverted_limits.urdf", "base_link", "tool0", {"joint 'joint_4'", "lower < upper"});
     expect_refused("broken_missing_link.urdf", "base_link", "tool0", {"joint_4", "link_33"});
     expect_refused("broken_malformed.urdf", "base_link", "tool0", {"not a valid URDF"});
@@ -356,8 +358,9 @@ TEST_CASE("other joint types and degenerate values on the chain are refused", "[
     CHECK_FALSE(load_urdf_string(variant("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"0 0 0\"/>"), "zero_axis.urdf",
                                  "base_link", "tool0", s, err));
     CHECK_THAT(err, Contains("zero_axis.urdf: joint 'joint_2': axis"));
-    CHECK_FALSE(load_urdf_string(variant("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"0 1 0\"/>\n    <mimic joint=\"joint_1\"/>"),
-                                 "mimic.urdf", "base_link", "tool0", s, err));
+    CHECK_FALSE(
+        load_urdf_string(variant("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"0 1 0\"/>\n    <mimic joint=\"joint_1\"/>"),
+                         "mimic.urdf", "base_link", "tool0", s, err));
     CHECK_THAT(err, Contains("mimic.urdf: joint 'joint_2': mimic"));
     CHECK_FALSE(load_urdf_string("", "empty.urdf", "base_link", "tool0", s, err));
     CHECK_THAT(err, Contains("empty.urdf: not a valid URDF"));
@@ -372,8 +375,9 @@ TEST_CASE("other joint types and degenerate values on the chain are refused", "[
     REQUIRE(at6 != std::string::npos);
     two.replace(at6, lim6.size(), "<limit lower=\"-6\" effort=\"100\" velocity=\"6\"/>");
     CHECK_FALSE(load_urdf_string(two, "two.urdf", "base_link", "tool0", s, err));
-    CHECK_THAT(err, Contains("two.urdf: joint 'joint_2': prismatic") &&
-                        Contains("\ntwo.urdf: joint 'joint_6': continuous joint whose <limit> gives lower but no upper"));
+    CHECK_THAT(err,
+               Contains("two.urdf: joint 'joint_2': prismatic") &&
+                   Contains("\ntwo.urdf: joint 'joint_6': continuous joint whose <limit> gives lower but no upper"));
 }
 
 // ------------------------------------------------------------ continuous joints
@@ -442,7 +446,8 @@ TEST_CASE("Kinova j2s6s200 URDF loads: its continuous joints get the drive proto
     for (int i = 0; i < kJoints; ++i) {
         INFO("joint " << i + 1);
         CHECK(ranges[static_cast<std::size_t>(i)].continuous == continuous[i]);
-        CHECK(ranges[static_cast<std::size_t>(i)].source == (continuous[i] ? RangeSource::Protocol : RangeSource::Model));
+        CHECK(ranges[static_cast<std::size_t>(i)].source ==
+              (continuous[i] ? RangeSource::Protocol : RangeSource::Model));
         if (continuous[i]) {
             CHECK(s.joints[i].lower == protocol_min());
             CHECK(s.joints[i].upper == protocol_max());
@@ -536,11 +541,15 @@ TEST_CASE("a continuous joint whose <limit> gives lower and upper gets that rang
     SECTION("half a range, an empty one or no limit at all: refused") {
         const std::string base = read_text(data("continuous_6r.urdf"));
         const std::pair<std::string, std::string> cases[] = {
-            {"<limit lower=\"-4\" effort=\"10\" velocity=\"6\"/>", "joint 'joint_6': continuous joint whose <limit> gives lower but no upper"},
-            {"<limit upper=\"4\" effort=\"10\" velocity=\"6\"/>", "joint 'joint_6': continuous joint whose <limit> gives upper but no lower"},
+            {"<limit lower=\"-4\" effort=\"10\" velocity=\"6\"/>",
+             "joint 'joint_6': continuous joint whose <limit> gives lower but no upper"},
+            {"<limit upper=\"4\" effort=\"10\" velocity=\"6\"/>",
+             "joint 'joint_6': continuous joint whose <limit> gives upper but no lower"},
             // 0 and 0 written out is a range (empty), not "no range"
-            {"<limit lower=\"0\" upper=\"0\" effort=\"10\" velocity=\"6\"/>", "joint 'joint_6': position limits need finite lower < upper"},
-            {"<limit lower=\"3\" upper=\"-3\" effort=\"10\" velocity=\"6\"/>", "joint 'joint_6': position limits need finite lower < upper"},
+            {"<limit lower=\"0\" upper=\"0\" effort=\"10\" velocity=\"6\"/>",
+             "joint 'joint_6': position limits need finite lower < upper"},
+            {"<limit lower=\"3\" upper=\"-3\" effort=\"10\" velocity=\"6\"/>",
+             "joint 'joint_6': position limits need finite lower < upper"},
             {"<limit effort=\"10\" velocity=\"0\"/>", "joint 'joint_6': velocity limit must be > 0"},
             {"", "joint 'joint_6': continuous joint without <limit>"},
         };
@@ -561,8 +570,9 @@ namespace {
 config::AppConfig kinova_config(const std::string& extra_robot_keys = "") {
     config::AppConfig cfg;
     std::vector<std::string> errors;
-    const std::string yaml = "robot:\n  urdf: kinova_j2s6s200.urdf\n  base_link: root\n  tip_link: j2s6s200_end_effector\n" +
-                             extra_robot_keys;
+    const std::string yaml =
+        "robot:\n  urdf: kinova_j2s6s200.urdf\n  base_link: root\n  tip_link: j2s6s200_end_effector\n" +
+        extra_robot_keys;
     const bool ok = config::load_config_string(yaml, "kinova.yaml", kData, cfg, errors);
     INFO(Catch::Detail::stringify(errors));
     REQUIRE(ok);
@@ -596,7 +606,8 @@ const VecJ kKinovaStart = (VecJ() << 0.0, 2.6, 1.9, kPi, 2.4, 0.0).finished();
 
 }  // namespace
 
-TEST_CASE("closed loop on the Kinova j2s6s200: it tracks a moving target and every joint stays in its range", "[urdf]") {
+TEST_CASE("closed loop on the Kinova j2s6s200: it tracks a moving target and every joint stays in its range",
+          "[urdf]") {
     const config::AppConfig cfg = kinova_config();
     RobotModel m;
     REQUIRE(build_model(cfg.robot, m) == ModelError::Ok);
@@ -630,7 +641,8 @@ TEST_CASE("closed loop on the Kinova j2s6s200: it tracks a moving target and eve
     }
     // the target moved: the arm did too
     double travelled = 0.0;
-    for (const sim::Sample& x : r.recorder.samples()) travelled = std::max(travelled, (x.q - kKinovaStart).cwiseAbs().maxCoeff());
+    for (const sim::Sample& x : r.recorder.samples())
+        travelled = std::max(travelled, (x.q - kKinovaStart).cwiseAbs().maxCoeff());
     CHECK(travelled > 0.3);
 }
 
@@ -671,8 +683,9 @@ TEST_CASE("Kinova adversarial: a target circling the base would wind joint 1 pas
     }
     SECTION("a narrower range for joint 1 from robot.position_limits") {
         // joints 4 and 6 held (mobility 0): joint 1 has to turn the camera round the base
-        const config::AppConfig cfg = kinova_config("  position_limits:\n    j2s6s200_joint_1: [-1.0, 1.0]\n"
-                                                    "control:\n  mobility: [1, 1, 1, 0, 1, 0]\n");
+        const config::AppConfig cfg = kinova_config(
+            "  position_limits:\n    j2s6s200_joint_1: [-1.0, 1.0]\n"
+            "control:\n  mobility: [1, 1, 1, 0, 1, 0]\n");
         REQUIRE(cfg.joint_ranges[0].source == RangeSource::Config);
         RobotModel m;
         REQUIRE(build_model(cfg.robot, m) == ModelError::Ok);

@@ -27,7 +27,7 @@ namespace {
 /// A tick counter standing in for a hardware timer: every read moves it on by
 /// 100 ns, so the follower's timing paths see time pass.
 class ImageClock final : public hal::Clock {
-public:
+  public:
     std::uint64_t now_ns() override { return now_ += 100u; }
     std::uint64_t sleep_until(std::uint64_t deadline_ns) override {
         if (deadline_ns > now_) now_ = deadline_ns;
@@ -38,13 +38,13 @@ public:
     // so from free()); it is unreachable.
     static void operator delete(void*, std::size_t) {}
 
-private:
+  private:
     std::uint64_t now_ = 0;
 };
 
 /// A receive queue that the image fills itself, and a transmit counter.
 class ImageBus final : public hal::CanBus {
-public:
+  public:
     static constexpr int kCapacity = 16;
 
     hal::IoResult send(const hal::CanFrame& frame) override {
@@ -70,7 +70,7 @@ public:
     }
     const hal::CanFrame& last_tx() const { return last_tx_; }
 
-private:
+  private:
     hal::CanFrame rx_[kCapacity];
     int head_ = 0, count_ = 0;
     hal::CanFrame last_tx_{};

@@ -41,17 +41,20 @@ void SysTick_Handler(void) __attribute__((weak, alias("Default_Handler")));
 typedef void (*vector_t)(void);
 
 __attribute__((section(".isr_vector"), used)) const vector_t g_vector_table[16 + CAMTRACK_EXTERNAL_IRQS] = {
-    (vector_t)(uintptr_t)&_estack,  /* initial main stack pointer */
+    (vector_t)(uintptr_t)&_estack, /* initial main stack pointer */
     Reset_Handler,
     NMI_Handler,
     HardFault_Handler,
     MemManage_Handler,
     BusFault_Handler,
     UsageFault_Handler,
-    0, 0, 0, 0,                     /* reserved */
+    0,
+    0,
+    0,
+    0, /* reserved */
     SVC_Handler,
     DebugMon_Handler,
-    0,                              /* reserved */
+    0, /* reserved */
     PendSV_Handler,
     SysTick_Handler,
     [16 ... 16 + CAMTRACK_EXTERNAL_IRQS - 1] = Default_Handler,
@@ -74,8 +77,7 @@ void Reset_Handler(void) {
     for (uintptr_t i = 0; i < bss_words; ++i) _sbss[i] = 0u;
 
     typedef void (*ctor_t)(void);
-    const uintptr_t npre =
-        ((uintptr_t)__preinit_array_end - (uintptr_t)__preinit_array_start) / sizeof(ctor_t);
+    const uintptr_t npre = ((uintptr_t)__preinit_array_end - (uintptr_t)__preinit_array_start) / sizeof(ctor_t);
     for (uintptr_t i = 0; i < npre; ++i) __preinit_array_start[i]();
     const uintptr_t ninit = ((uintptr_t)__init_array_end - (uintptr_t)__init_array_start) / sizeof(ctor_t);
     for (uintptr_t i = 0; i < ninit; ++i) __init_array_start[i]();

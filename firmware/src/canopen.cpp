@@ -31,8 +31,8 @@ std::uint8_t node_of(std::uint32_t id, std::uint16_t base) {
     if (id <= base || id > static_cast<std::uint32_t>(base) + kMaxNode) return 0;
     return static_cast<std::uint8_t>(id - base);
 }
-bool sdo_request(std::uint8_t node, std::uint8_t command, std::uint16_t index, std::uint8_t sub,
-                 std::uint32_t data, hal::CanFrame& f) {
+bool sdo_request(std::uint8_t node, std::uint8_t command, std::uint16_t index, std::uint8_t sub, std::uint32_t data,
+                 hal::CanFrame& f) {
     if (!node_ok(node)) return false;
     clear(f, static_cast<std::uint32_t>(kIdSdoRx + node), 8);
     f.data[0] = command;
@@ -54,10 +54,10 @@ PredefinedUse predefined_use(std::uint16_t id, std::uint8_t node) {
         PredefinedUse use;
     };
     static constexpr Slot kSlots[] = {
-        {0x080, PredefinedUse::Emcy},  {0x180, PredefinedUse::Tpdo1},     {0x200, PredefinedUse::Rpdo1},
-        {0x280, PredefinedUse::Tpdo2}, {0x300, PredefinedUse::Rpdo2},     {0x380, PredefinedUse::Tpdo3},
-        {0x400, PredefinedUse::Rpdo3}, {0x480, PredefinedUse::Tpdo4},     {0x500, PredefinedUse::Rpdo4},
-        {0x580, PredefinedUse::SdoTx}, {0x600, PredefinedUse::SdoRx},     {0x700, PredefinedUse::Heartbeat},
+        {0x080, PredefinedUse::Emcy},  {0x180, PredefinedUse::Tpdo1}, {0x200, PredefinedUse::Rpdo1},
+        {0x280, PredefinedUse::Tpdo2}, {0x300, PredefinedUse::Rpdo2}, {0x380, PredefinedUse::Tpdo3},
+        {0x400, PredefinedUse::Rpdo3}, {0x480, PredefinedUse::Tpdo4}, {0x500, PredefinedUse::Rpdo4},
+        {0x580, PredefinedUse::SdoTx}, {0x600, PredefinedUse::SdoRx}, {0x700, PredefinedUse::Heartbeat},
     };
     for (const Slot& s : kSlots)
         if (id == static_cast<std::uint32_t>(s.base) + node) return s.use;
@@ -136,8 +136,7 @@ bool encode_sdo_upload(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
     return sdo_request(node, 0x40, index, sub, 0, f);  // ccs 2 (initiate upload)
 }
 
-bool encode_sdo_abort(std::uint16_t id, std::uint16_t index, std::uint8_t sub, std::uint32_t code,
-                      hal::CanFrame& f) {
+bool encode_sdo_abort(std::uint16_t id, std::uint16_t index, std::uint8_t sub, std::uint32_t code, hal::CanFrame& f) {
     if (node_of(id, kIdSdoRx) == 0 && node_of(id, kIdSdoTx) == 0) return false;
     clear(f, id, 8);
     f.data[0] = 0x80;  // cs 4
@@ -287,7 +286,8 @@ void describe_not_enabled(std::uint16_t statusword, char* out, unsigned n) {
     const PowerState s = power_state(w);
     const char* missing = nullptr;
     if (s == PowerState::SwitchOnDisabled || s == PowerState::ReadyToSwitchOn || s == PowerState::SwitchedOn) {
-        if (!(w & sw::kRemote)) missing = "remote bit not set";
+        if (!(w & sw::kRemote))
+            missing = "remote bit not set";
         else if ((s == PowerState::SwitchedOn || s == PowerState::ReadyToSwitchOn) && !(w & sw::kVoltageEnabled))
             missing = "voltage not enabled";
     }

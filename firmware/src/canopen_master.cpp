@@ -4,7 +4,7 @@ namespace camtrack::canopen {
 
 namespace {
 
-constexpr std::uint32_t kDeviceTypeCia402 = 402;  ///< 0x1000 bits 0-15: the device profile number
+constexpr std::uint32_t kDeviceTypeCia402 = 402;      ///< 0x1000 bits 0-15: the device profile number
 constexpr std::uint32_t kCobIdInvalid = 0x80000000u;  ///< 0x14xx/0x18xx sub 1 bit 31: PDO not valid
 
 /// A bounded text builder for describe() (no stdio in firmware/).
@@ -43,11 +43,14 @@ const char* to_string(MasterConfigError e) {
     switch (e) {
         case MasterConfigError::Ok: return "ok";
         case MasterConfigError::NodeId: return "CANopen node ids must be 1..127 and distinct (the master's included)";
-        case MasterConfigError::Scaling: return "drive scaling refused (counts_per_rev, gear_ratio > 0, sign +-1, range fits int32)";
+        case MasterConfigError::Scaling:
+            return "drive scaling refused (counts_per_rev, gear_ratio > 0, sign +-1, range fits int32)";
         case MasterConfigError::CyclePeriod: return "the cycle cannot be written to 0x60C2 (1..255 x 10^-3..10^-6 s)";
-        case MasterConfigError::Heartbeat: return "heartbeat times: producers 1..65535 ms and each lost time above its producer's";
+        case MasterConfigError::Heartbeat:
+            return "heartbeat times: producers 1..65535 ms and each lost time above its producer's";
         case MasterConfigError::Timeouts: return "SDO, boot and enable timeouts must be above 0";
-        case MasterConfigError::FollowingWindow: return "following error window must be in (0, 2 pi] rad and fit 32 bits of counts";
+        case MasterConfigError::FollowingWindow:
+            return "following error window must be in (0, 2 pi] rad and fit 32 bits of counts";
     }
     return "unknown";
 }
@@ -388,7 +391,8 @@ bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
             ++counters_.heartbeats;
             hb_seen_[i] = true;
             hb_rx_ns_[i] = rx;
-            if (phase_ == MasterPhase::Running && s != NmtState::Operational && rx > running_since_ns_ + ms(c_.drive_heartbeat_ms)) {
+            if (phase_ == MasterPhase::Running && s != NmtState::Operational &&
+                rx > running_since_ns_ + ms(c_.drive_heartbeat_ms)) {
                 if (fault_.kind == MasterFault::None) {
                     fail(MasterFault::NmtState, i);
                     fault_.nmt_state = static_cast<std::uint8_t>(s);
@@ -555,7 +559,8 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
         }
         if (reset_on_ack_[i] && demand == Demand::Enable) {
             // after an acknowledged restart: a drive still in fault gets its one reset
-            if (!v.seen || !answered_[i]) cw = cw::kDisableVoltage;  // (its state not known this cycle)
+            if (!v.seen || !answered_[i])
+                cw = cw::kDisableVoltage;  // (its state not known this cycle)
             else {
                 if (ps == PowerState::Fault) cw = cw::kFaultReset;
                 reset_on_ack_[i] = false;

@@ -125,8 +125,8 @@ constexpr std::uint8_t kAxesZYYXYX[kJoints] = {2, 1, 1, 0, 1, 0};
 /// joint frame, u_i = Rot_i^T Rfix_i^T (u_{i-1} - t_i) (translations move the
 /// point, not its rate); P[i] = lane 0 in frame i.  Ends in the last joint frame.
 template <typename Ax>
-inline void point_forward(const Ax& ax, const RobotModel& M, const double* tz, const d2* C, const d2* S, d2& X,
-                          d2& Y, d2& Z, double (*P)[3]) {
+inline void point_forward(const Ax& ax, const RobotModel& M, const double* tz, const d2* C, const d2* S, d2& X, d2& Y,
+                          d2& Z, double (*P)[3]) {
 #pragma GCC unroll 6
     for (int i = 0; i < kJoints; ++i) {
         // (t, 0) pairs: one subtraction per component, no lane insert
@@ -150,9 +150,12 @@ inline void point_columns(const Ax& ax, const RobotModel& M, const d2* C, const 
     for (int i = kJoints - 1; i >= 0; --i) {
         const double* Pi = P[i];
         const int a = ax.axis(i);
-        if (a == 0) Jc[i] = splat(Pi[1]) * Z - splat(Pi[2]) * Y;
-        else if (a == 1) Jc[i] = splat(Pi[2]) * X - splat(Pi[0]) * Z;
-        else Jc[i] = splat(Pi[0]) * Y - splat(Pi[1]) * X;
+        if (a == 0)
+            Jc[i] = splat(Pi[1]) * Z - splat(Pi[2]) * Y;
+        else if (a == 1)
+            Jc[i] = splat(Pi[2]) * X - splat(Pi[0]) * Z;
+        else
+            Jc[i] = splat(Pi[0]) * Y - splat(Pi[1]) * X;
         if (i > 0) {
             rot_axis(a, C[i], S[i], X, Y, Z);
             if (ax.rot(i)) mul3(M.Rfix[i], false, X, Y, Z);
@@ -163,8 +166,7 @@ inline void point_columns(const Ax& ax, const RobotModel& M, const d2* C, const 
 /// Pass 1 for a direction target: lane 0 = the direction, lane 1 = its rate,
 /// into every joint frame, u_i = Rot_i^T Rfix_i^T u_{i-1} (a direction does not
 /// move with the translations); P is not used and set to zero.
-inline void direction_forward(const RobotModel& M, const d2* C, const d2* S, d2& X, d2& Y, d2& Z,
-                              double (*P)[3]) {
+inline void direction_forward(const RobotModel& M, const d2* C, const d2* S, d2& X, d2& Y, d2& Z, double (*P)[3]) {
     for (int i = 0; i < kJoints; ++i) {
         if (M.has_rot[i]) mul3(M.Rfix[i], true, X, Y, Z);
         rot_axis_t(M.axis[i], C[i], S[i], X, Y, Z);

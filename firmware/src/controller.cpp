@@ -20,7 +20,8 @@ const char* to_string(ParamError e) {
         case ParamError::BadDamping: return "damping parameters must be >= 0";
         case ParamError::BadNullspace: return "nullspace gain must be >= 0 and limit band > 0";
         case ParamError::BadMargin: return "limit margin must be >= 0 and leave room between the soft limits";
-        case ParamError::BadQuantum: return "increment quantum must be 0 or >= 1e-9 rad, and below a quarter of a_max T^2";
+        case ParamError::BadQuantum:
+            return "increment quantum must be 0 or >= 1e-9 rad, and below a quarter of a_max T^2";
         case ParamError::BadGeometry: return "min distance must be > 0 and escape rho in (0, 0.5]";
         case ParamError::BadTaskDecel: return "task deceleration must be >= 0";
     }
@@ -178,7 +179,8 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
             out.flags |= kFlagTaskUndefined;
         }
         out.residue = in.residue;
-        out.dq = limiter_.limit(in.q, in.dq_prev, out.qdot * params_.cycle_s, out.flags, &out.speed_scale, &out.residue);
+        out.dq =
+            limiter_.limit(in.q, in.dq_prev, out.qdot * params_.cycle_s, out.flags, &out.speed_scale, &out.residue);
         return;
     }
 
@@ -229,8 +231,10 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     const bool zyyxyx = zyyxyx_;
     if (point) {
         const double* tz = &trans_pairs_[0][0];
-        if (zyyxyx) point_forward(AxesZYYXYX{}, M, tz, C, S, X, Y, Z, P);
-        else point_forward(ModelAxes{M}, M, tz, C, S, X, Y, Z, P);
+        if (zyyxyx)
+            point_forward(AxesZYYXYX{}, M, tz, C, S, X, Y, Z, P);
+        else
+            point_forward(ModelAxes{M}, M, tz, C, S, X, Y, Z, P);
         X -= load2(tz + 6 * kJoints);
         Y -= load2(tz + 6 * kJoints + 2);
         Z -= load2(tz + 6 * kJoints + 4);
@@ -238,8 +242,10 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         direction_forward(M, C, S, X, Y, Z, P);
     }
     const bool tool_y = tool_about_y_;
-    if (tool_y) mul3_y(M.tool.R, true, X, Z);
-    else mul3(M.tool.R, true, X, Y, Z);
+    if (tool_y)
+        mul3_y(M.tool.R, true, X, Z);
+    else
+        mul3(M.tool.R, true, X, Y, Z);
     // camera frame: lane 0 = z = R^T (p - x) (point) or y = R^T d (direction),
     // lane 1 = R^T p'.  y = z / n; the tangent basis needs y_k^2 a etc. with
     // a = 1 / (1 + y3) in front, (1 - y3) / rho^2 behind (no cancellation at
@@ -310,12 +316,16 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     X = d2{v1x, v2x};
     Y = d2{v1y, v2y};
     Z = d2{v1z, v2z};
-    if (tool_y) mul3_y(M.tool.R, false, X, Z);
-    else mul3(M.tool.R, false, X, Y, Z);
+    if (tool_y)
+        mul3_y(M.tool.R, false, X, Z);
+    else
+        mul3(M.tool.R, false, X, Y, Z);
     d2 Jc[kJoints];
     if (point) {
-        if (zyyxyx) point_columns(AxesZYYXYX{}, M, C, S, X, Y, Z, P, Jc);
-        else point_columns(ModelAxes{M}, M, C, S, X, Y, Z, P, Jc);
+        if (zyyxyx)
+            point_columns(AxesZYYXYX{}, M, C, S, X, Y, Z, P, Jc);
+        else
+            point_columns(ModelAxes{M}, M, C, S, X, Y, Z, P, Jc);
     } else {
         direction_columns(M, C, S, X, Y, Z, Jc);  // direction: only the angular terms
     }

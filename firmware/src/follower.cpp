@@ -55,7 +55,8 @@ const char* to_string(ConfigError e) {
         case ConfigError::Canopen: return "CANopen configuration refused";
         case ConfigError::IdCollision: return "a camtrack frame's identifier collides with a CANopen node's";
         case ConfigError::AutoRecovery:
-            return "watchdog.auto_recovery is not available with the cia402 profile: its faults need the operator's acknowledge";
+            return "watchdog.auto_recovery is not available with the cia402 profile: its faults need the operator's "
+                   "acknowledge";
     }
     return "unknown";
 }
@@ -114,15 +115,14 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
     if (!(w.leader_stale_cycles >= 1 && w.leader_stale_cycles <= 10000) || !(w.leader_max_speed_mps > 0.0) ||
         !(w.leader_jump_margin_m >= 0.0) || !within(w.hold_predict_s, 0.0, 10.0) ||
         !(w.drive_timeout_cycles >= 1 && w.drive_timeout_cycles <= 1000) || !(w.following_error_rad > 0.0) ||
-        !within(w.following_error_lag_s, 0.0, 10.0) || !(w.deadline_budget_s > 0.0) ||
-        !(w.overrun_fault_cycles >= 1) || !(w.recovery_cycles >= 1) ||
-        !(w.ack_timeout_cycles >= 1 && w.ack_timeout_cycles <= 100000) || !within(w.view_stuck_deg, 0.0, 180.0) ||
-        !within(w.view_stuck_window_s, 0.1, 6.0) || !within(w.view_stuck_progress_deg, 0.0, 180.0) ||
-        !(w.view_stuck_target_speed_mps >= 0.0) || !within(w.leader_min_interval_s, 1e-6, 1.0) ||
-        !within(w.leader_max_extrapolation_s, 1e-3, 1.0) || !within(w.drive_sync_timeout_cycles, 1.0, 100.0) ||
-        !within(w.feedback_jump_margin_rad, 0.0, 1.0) || !(w.counter_max_step >= 1 && w.counter_max_step <= 8) ||
-        !w.leader_workspace_min.allFinite() || !w.leader_workspace_max.allFinite() ||
-        !(w.leader_workspace_min.array() < w.leader_workspace_max.array()).all())
+        !within(w.following_error_lag_s, 0.0, 10.0) || !(w.deadline_budget_s > 0.0) || !(w.overrun_fault_cycles >= 1) ||
+        !(w.recovery_cycles >= 1) || !(w.ack_timeout_cycles >= 1 && w.ack_timeout_cycles <= 100000) ||
+        !within(w.view_stuck_deg, 0.0, 180.0) || !within(w.view_stuck_window_s, 0.1, 6.0) ||
+        !within(w.view_stuck_progress_deg, 0.0, 180.0) || !(w.view_stuck_target_speed_mps >= 0.0) ||
+        !within(w.leader_min_interval_s, 1e-6, 1.0) || !within(w.leader_max_extrapolation_s, 1e-3, 1.0) ||
+        !within(w.drive_sync_timeout_cycles, 1.0, 100.0) || !within(w.feedback_jump_margin_rad, 0.0, 1.0) ||
+        !(w.counter_max_step >= 1 && w.counter_max_step <= 8) || !w.leader_workspace_min.allFinite() ||
+        !w.leader_workspace_max.allFinite() || !(w.leader_workspace_min.array() < w.leader_workspace_max.array()).all())
         return ConfigError::Watchdog;
     if (!(c.status_period_cycles >= 1 && c.status_period_cycles <= 10000)) return ConfigError::StatusPeriod;
     const double qmax = static_cast<double>(proto::kIncrementScale.raw_max) / proto::kIncrementScale.counts_per_unit;
@@ -193,8 +193,8 @@ void Follower::enter(ControllerState s, FaultCode f) {
     if (s == ControllerState::Startup) {
         fault_ = FaultCode::None;
         for (bool& e : enabled_in_startup_) e = false;
-    }
-    else if (f != FaultCode::None) raise_fault(f);
+    } else if (f != FaultCode::None)
+        raise_fault(f);
     healthy_cycles_ = 0;
     ack_wait_ = 0;
 }
@@ -307,8 +307,10 @@ bool Follower::handle(const proto::Message& m, const hal::CanFrame& f) {
             return true;
         }
         case proto::Kind::OperatorCmd:
-            if (m.operator_cmd.action == proto::OperatorAction::Acknowledge) ack_received_ = true;
-            else op_stop_received_ = true;
+            if (m.operator_cmd.action == proto::OperatorAction::Acknowledge)
+                ack_received_ = true;
+            else
+                op_stop_received_ = true;
             return true;
         default: return true;
     }
@@ -341,13 +343,15 @@ void Follower::take_master_feedback() {
         if (!master_.take_fresh(i)) continue;
         const canopen::DriveView& v = master_.drive(i);
         const canopen::PowerState ps = canopen::power_state(v.statusword);
-        const proto::DriveStatus s = ps == canopen::PowerState::OperationEnabled ? proto::DriveStatus::Enabled
-                                     : ps == canopen::PowerState::Fault || ps == canopen::PowerState::FaultReactionActive
-                                         ? proto::DriveStatus::Fault
-                                         : proto::DriveStatus::Disabled;
+        const proto::DriveStatus s =
+            ps == canopen::PowerState::OperationEnabled ? proto::DriveStatus::Enabled
+            : ps == canopen::PowerState::Fault || ps == canopen::PowerState::FaultReactionActive
+                ? proto::DriveStatus::Fault
+                : proto::DriveStatus::Disabled;
         const double q = canopen::to_rad(config_.canopen.drives[i].scaling, v.actual);
         if (take_feedback(i, q, s, 0, v.rx_ns))
-            following_bit_[i] = ps == canopen::PowerState::OperationEnabled && (v.statusword & canopen::sw::kFollowingError);
+            following_bit_[i] =
+                ps == canopen::PowerState::OperationEnabled && (v.statusword & canopen::sw::kFollowingError);
     }
 }
 
@@ -375,8 +379,10 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     bool timeout = false, drive_fault = false, drive_disabled = false, any_missing = false;
     for (int i = 0; i < kJoints; ++i) {
         if (!drives_expected) fb_fresh_[i] = true;  // (not counted as missing; fb_seen_ stays false)
-        if (fb_fresh_[i]) fb_missing_[i] = 0;
-        else if (fb_missing_[i] < 1000000) ++fb_missing_[i];
+        if (fb_fresh_[i])
+            fb_missing_[i] = 0;
+        else if (fb_missing_[i] < 1000000)
+            ++fb_missing_[i];
         fb_fresh_[i] = false;
         if (fb_missing_[i] > 0) any_missing = true;
         if (fb_missing_[i] >= w.drive_timeout_cycles) {
@@ -399,8 +405,10 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
         }
     }
     // leader
-    if (leader_fresh_) leader_missing_ = 0;
-    else if (leader_missing_ < 1000000) ++leader_missing_;
+    if (leader_fresh_)
+        leader_missing_ = 0;
+    else if (leader_missing_ < 1000000)
+        ++leader_missing_;
     leader_fresh_ = false;
     if (leader_missing_ > w.leader_stale_cycles) {
         alive_.resync(9);  // take LEADER_A and LEADER_B up again when the leader returns
@@ -429,7 +437,8 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
     // reactions, most severe first
     if (off || down) {
         // nothing reaches the drives: their own watchdog stops them (docs/safety.md)
-        if (state_ != ControllerState::Fault) enter(ControllerState::Fault, off ? FaultCode::BusOff : FaultCode::BusDown);
+        if (state_ != ControllerState::Fault)
+            enter(ControllerState::Fault, off ? FaultCode::BusOff : FaultCode::BusDown);
         at_rest_ = true;
         dq_prev_ = VecJ::Zero();
         healthy_cycles_ = 0;
@@ -457,15 +466,15 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
         }
     }
     const FaultCode mcode = master_fault();
-    const FaultCode drive_code = timeout ? FaultCode::DriveTimeout
-                                 : mcode != FaultCode::None ? mcode
-                                 : drive_fault ? FaultCode::DriveFault
-                                 : drive_disabled && state_ != ControllerState::Startup &&
-                                           state_ != ControllerState::Fault
-                                     ? FaultCode::DriveDisabled
-                                 : following ? FaultCode::FollowingError
-                                 : overrun ? FaultCode::DeadlineOverrun
-                                           : FaultCode::None;
+    const FaultCode drive_code =
+        timeout                    ? FaultCode::DriveTimeout
+        : mcode != FaultCode::None ? mcode
+        : drive_fault              ? FaultCode::DriveFault
+        : drive_disabled && state_ != ControllerState::Startup && state_ != ControllerState::Fault
+            ? FaultCode::DriveDisabled
+        : following ? FaultCode::FollowingError
+        : overrun   ? FaultCode::DeadlineOverrun
+                    : FaultCode::None;
     switch (state_) {
         case ControllerState::Startup: {
             if (stop_requested_) return;
@@ -483,7 +492,8 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
                 // itself) is not walked up again without the operator
                 for (int i = 0; i < kJoints; ++i) {
                     if (!fb_seen_[i] || fb_missing_[i] != 0) continue;  // only a status that answers this cycle
-                    if (drive_status_[i] == proto::DriveStatus::Enabled) enabled_in_startup_[i] = true;
+                    if (drive_status_[i] == proto::DriveStatus::Enabled)
+                        enabled_in_startup_[i] = true;
                     else if (enabled_in_startup_[i]) {
                         enter(ControllerState::Fault, FaultCode::DriveDisabled);
                         return;
@@ -531,8 +541,10 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
             if (drive_code != FaultCode::None && !is_fault(fault_)) raise_fault(drive_code);
             if (op_stop && !is_fault(fault_)) raise_fault(FaultCode::OperatorStop);
             if (at_rest_) {
-                if (fault_ == FaultCode::StopRequested) enter(ControllerState::Startup);
-                else enter(ControllerState::Fault, fault_);
+                if (fault_ == FaultCode::StopRequested)
+                    enter(ControllerState::Startup);
+                else
+                    enter(ControllerState::Fault, fault_);
             }
             return;
         case ControllerState::Fault: {
@@ -612,9 +624,7 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
             dq_prev_ = VecJ::Zero();
             enable_ = !stop_requested_;
             break;
-        case ControllerState::Fault:
-            dq_prev_ = VecJ::Zero();
-            break;
+        case ControllerState::Fault: dq_prev_ = VecJ::Zero(); break;
         case ControllerState::Tracking:
         case ControllerState::Holding: {
             enable_ = true;
@@ -655,7 +665,8 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
     // integrate exactly what crosses the bus
     for (int i = 0; i < kJoints; ++i) {
         std::int32_t raw = 0;
-        if (proto::quantize_increment(dq[i], raw) != proto::EncodeResult::Ok) raw = 0;  // unreachable: configure() checked
+        if (proto::quantize_increment(dq[i], raw) != proto::EncodeResult::Ok)
+            raw = 0;  // unreachable: configure() checked
         dq[i] = proto::increment_from_raw(raw);
     }
     q_cmd_ += dq;
@@ -700,8 +711,10 @@ void Follower::send_cia402(hal::CanBus& bus) {
     // that left it is never re-enabled behind the follower's back (its target
     // would jump from where it stopped to the commanded position)
     canopen::Demand d = canopen::Demand::Run;
-    if (state_ == ControllerState::Fault) d = fault_reset_ ? canopen::Demand::FaultReset : canopen::Demand::QuickStop;
-    else if (state_ == ControllerState::Startup) d = stop_requested_ ? canopen::Demand::QuickStop : canopen::Demand::Enable;
+    if (state_ == ControllerState::Fault)
+        d = fault_reset_ ? canopen::Demand::FaultReset : canopen::Demand::QuickStop;
+    else if (state_ == ControllerState::Startup)
+        d = stop_requested_ ? canopen::Demand::QuickStop : canopen::Demand::Enable;
     std::int32_t targets[kJoints];
     for (int i = 0; i < kJoints; ++i) {
         const canopen::DriveScaling& sc = config_.canopen.drives[i].scaling;
@@ -727,10 +740,14 @@ void Follower::send_all(hal::CanBus& bus) {
         ca.dq[i] = dq_[i];
         cb.dq[i] = dq_[i + 3];
     }
-    if (proto::encode_command(config_.ids, proto::CommandGroup::A, ca, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
-    else ++rejects_.tx_failed;
-    if (proto::encode_command(config_.ids, proto::CommandGroup::B, cb, ctr, f) == proto::EncodeResult::Ok) send(bus, f);
-    else ++rejects_.tx_failed;
+    if (proto::encode_command(config_.ids, proto::CommandGroup::A, ca, ctr, f) == proto::EncodeResult::Ok)
+        send(bus, f);
+    else
+        ++rejects_.tx_failed;
+    if (proto::encode_command(config_.ids, proto::CommandGroup::B, cb, ctr, f) == proto::EncodeResult::Ok)
+        send(bus, f);
+    else
+        ++rejects_.tx_failed;
     proto::Sync s;
     s.state = state_;
     s.cycle = static_cast<std::uint16_t>(cycle_index_ & 0xFFFFu);
@@ -763,13 +780,26 @@ void Follower::send_status(hal::CanBus& bus) {
         d.page = diag_page_;
         const RejectCounters& r = rejects_;
         switch (diag_page_) {
-            case 0: d.value[0] = r.unknown_id; d.value[1] = r.wrong_length; d.value[2] = r.crc_mismatch; break;
-            case 1: d.value[0] = r.counter_repeated; d.value[1] = r.counter_skipped; d.value[2] = r.out_of_range; break;
-            case 2: d.value[0] = r.leader_jump; d.value[1] = r.drive_timeouts; d.value[2] = r.bus_errors; break;
+            case 0:
+                d.value[0] = r.unknown_id;
+                d.value[1] = r.wrong_length;
+                d.value[2] = r.crc_mismatch;
+                break;
+            case 1:
+                d.value[0] = r.counter_repeated;
+                d.value[1] = r.counter_skipped;
+                d.value[2] = r.out_of_range;
+                break;
+            case 2:
+                d.value[0] = r.leader_jump;
+                d.value[1] = r.drive_timeouts;
+                d.value[2] = r.bus_errors;
+                break;
             case 3:
                 d.value[0] = r.rx_overflow;
                 d.value[1] = r.tx_failed;
-                d.value[2] = static_cast<std::uint32_t>(timing_.step_ns_hwm > 0xFFFFFFFFu ? 0xFFFFFFFFu : timing_.step_ns_hwm);
+                d.value[2] =
+                    static_cast<std::uint32_t>(timing_.step_ns_hwm > 0xFFFFFFFFu ? 0xFFFFFFFFu : timing_.step_ns_hwm);
                 break;
             case 4:
                 d.value[0] = timing_.overruns;
@@ -778,7 +808,11 @@ void Follower::send_status(hal::CanBus& bus) {
                                                             ? 0xFFFFFFFFu
                                                             : (timing_.step_ns_hwm + 999u) / 1000u);
                 break;
-            case 5: d.value[0] = r.counter_out_of_window; d.value[1] = r.feedback_not_current; d.value[2] = r.feedback_implausible; break;
+            case 5:
+                d.value[0] = r.counter_out_of_window;
+                d.value[1] = r.feedback_not_current;
+                d.value[2] = r.feedback_implausible;
+                break;
             default:
                 d.value[0] = r.leader_time;
                 d.value[1] = r.leader_outside_workspace;
@@ -808,7 +842,8 @@ void Follower::cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock) {
         const std::uint64_t gap_nominal = t_ns - last_cycle_ns_;
         const std::uint64_t gap_actual = start > last_sync_sent_ns_ ? start - last_sync_sent_ns_ : 0;
         const std::uint64_t gap = gap_nominal > gap_actual ? gap_nominal : gap_actual;
-        stalled_ = static_cast<double>(gap) > config_.watchdog.drive_sync_timeout_cycles * config_.control.cycle_s * 1e9;
+        stalled_ =
+            static_cast<double>(gap) > config_.watchdog.drive_sync_timeout_cycles * config_.control.cycle_s * 1e9;
     }
     if (stalled_) {
         ++timing_.stalls;

@@ -63,14 +63,15 @@ bool Limiter::safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ&
         // clamped into it, NaN to 0, so that the stop that follows is computed
         // from a value a drive can have and is itself within v_max T
         const bool d_ok = std::abs(dq_prev[i]) <= dq_true_[i];
-        dq_prev_safe[i] = d_ok ? dq_prev[i] : (dq_prev[i] > 0.0 ? dq_true_[i] : (dq_prev[i] < 0.0 ? -dq_true_[i] : 0.0));
+        dq_prev_safe[i] =
+            d_ok ? dq_prev[i] : (dq_prev[i] > 0.0 ? dq_true_[i] : (dq_prev[i] < 0.0 ? -dq_true_[i] : 0.0));
         ok = ok && q_ok && d_ok;
     }
     return ok;
 }
 
-VecJ Limiter::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
-                    double* speed_scale, VecJ* residue, VecJ* limited) const {
+VecJ Limiter::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags, double* speed_scale,
+                    VecJ* residue, VecJ* limited) const {
     // 1. speed: one factor for the whole vector, so the direction is kept
     // 2. acceleration: one factor for the change of increment
     // 3. per joint: the intersection of the speed box, the acceleration box

@@ -37,9 +37,8 @@ struct LimitBounds {
 }  // namespace detail
 
 inline detail::LimitBounds Limiter::bounds() const {
-    return {dq_max_.data(), ddq_max_.data(), inv_dq_max_.data(), inv_ddq_max_.data(), free_dist_.data(),
-            q_lo_.data(),   q_hi_.data(),    quantum_,          inv_quantum_,        quantum_w_,
-            trunc_i32_,     one_side_};
+    return {dq_max_.data(), ddq_max_.data(), inv_dq_max_.data(), inv_ddq_max_.data(), free_dist_.data(), q_lo_.data(),
+            q_hi_.data(),   quantum_,        inv_quantum_,       quantum_w_,          trunc_i32_,        one_side_};
 }
 
 namespace {
@@ -134,8 +133,7 @@ inline void joint_box(const LimitBounds& L, const double* q, const double* dq_pr
 /// res_in / res_out: the quantiser's residue (controller.hpp, StepInput; limiter.hpp);
 /// limited (may be nullptr): the increment before quantisation.
 inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* dq_des, const double* res_in,
-                        double* dq_out, double* res_out, double* limited, std::uint16_t& flags,
-                        double& speed_scale) {
+                        double* dq_out, double* res_out, double* limited, std::uint16_t& flags, double& speed_scale) {
     d2 des[3];
     for (int j = 0; j < 3; ++j) des[j] = load2(dq_des + 2 * j);
     // 1. speed: s = 1 / max(1, m_s), m_s = max_i |des_i| / dq_max_i: one factor

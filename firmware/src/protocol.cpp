@@ -118,8 +118,8 @@ std::uint8_t frame_crc(const hal::CanFrame& frame) {
 EncodeResult quantize(const Scale& scale, double value, std::int32_t& raw) {
     const double scaled = value * scale.counts_per_unit;
     if (!(scaled > -1e9 && scaled < 1e9)) return EncodeResult::OutOfRange;  // also NaN, inf
-    std::int64_t r = static_cast<std::int64_t>(scaled);                      // toward zero
-    const double frac = scaled - static_cast<double>(r);                     // exact here
+    std::int64_t r = static_cast<std::int64_t>(scaled);                     // toward zero
+    const double frac = scaled - static_cast<double>(r);                    // exact here
     if (frac >= 0.5) ++r;
     if (frac <= -0.5) --r;
     if (r < scale.raw_min || r > scale.raw_max) return EncodeResult::OutOfRange;
@@ -158,8 +158,7 @@ EncodeResult encode_command(const Ids& ids, CommandGroup group, const Command& m
     return finish(group == CommandGroup::A ? ids.cmd_a : ids.cmd_b, kLenCommand, v, counter, out);
 }
 
-EncodeResult encode_drive_feedback(const Ids& ids, const DriveFeedback& msg, std::uint8_t counter,
-                                   hal::CanFrame& out) {
+EncodeResult encode_drive_feedback(const Ids& ids, const DriveFeedback& msg, std::uint8_t counter, hal::CanFrame& out) {
     // Drive-state nibble: 0 disabled, 1 enabled, 2..15 fault with code = nibble - 1.
     std::uint32_t state = 0;
     switch (msg.status) {
@@ -238,10 +237,10 @@ EncodeResult encode_ctrl_diag(const Ids& ids, const CtrlDiag& msg, std::uint8_t 
     return finish(ids.ctrl_diag, kLenCtrlDiag, v, counter, out);
 }
 
-EncodeResult encode_operator_cmd(const Ids& ids, const OperatorCommand& msg, std::uint8_t counter,
-                                 hal::CanFrame& out) {
+EncodeResult encode_operator_cmd(const Ids& ids, const OperatorCommand& msg, std::uint8_t counter, hal::CanFrame& out) {
     const auto a = static_cast<std::uint8_t>(msg.action);
-    if (a != static_cast<std::uint8_t>(OperatorAction::Acknowledge) && a != static_cast<std::uint8_t>(OperatorAction::Stop))
+    if (a != static_cast<std::uint8_t>(OperatorAction::Acknowledge) &&
+        a != static_cast<std::uint8_t>(OperatorAction::Stop))
         return EncodeResult::OutOfRange;
     std::uint64_t v = 0;
     put(v, 12, 4, a);

@@ -22,9 +22,8 @@ Mat3 rot_rpy(double roll, double pitch, double yaw) {
     const double cp = std::cos(pitch), sp = std::sin(pitch);
     const double cy = std::cos(yaw), sy = std::sin(yaw);
     Mat3 R;
-    R << cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
-         sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
-         -sp, cp * sr, cp * cr;
+    R << cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr, sy * cp, sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr, -sp, cp * sr, cp * cr;
     return R;
 }
 

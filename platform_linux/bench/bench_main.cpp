@@ -90,9 +90,11 @@ __attribute__((noinline)) void control_cycle(const Controller& c, const proto::I
     proto::Command cmd;
     cmd.enable = true;
     for (int j = 0; j < 3; ++j) cmd.dq[j] = co.step.dq[j];
-    if (proto::encode_command(ids, proto::CommandGroup::A, cmd, counter, co.tx[0]) != proto::EncodeResult::Ok) ++co.rejected;
+    if (proto::encode_command(ids, proto::CommandGroup::A, cmd, counter, co.tx[0]) != proto::EncodeResult::Ok)
+        ++co.rejected;
     for (int j = 0; j < 3; ++j) cmd.dq[j] = co.step.dq[3 + j];
-    if (proto::encode_command(ids, proto::CommandGroup::B, cmd, counter, co.tx[1]) != proto::EncodeResult::Ok) ++co.rejected;
+    if (proto::encode_command(ids, proto::CommandGroup::B, cmd, counter, co.tx[1]) != proto::EncodeResult::Ok)
+        ++co.rejected;
     proto::Sync sync;
     sync.state = proto::ControllerState::Tracking;
     sync.cycle = counter;
@@ -104,7 +106,8 @@ __attribute__((noinline)) void control_cycle(const Controller& c, const proto::I
 namespace {
 
 #ifdef CAMTRACK_BENCH_HAVE_KDL
-__attribute__((noinline)) void peer_step(PeerKdl& peer, const StepInput& in, Eigen::VectorXd& qdot, Eigen::VectorXd& dq) {
+__attribute__((noinline)) void peer_step(PeerKdl& peer, const StepInput& in, Eigen::VectorXd& qdot,
+                                         Eigen::VectorXd& dq) {
     peer.step(in, qdot, dq);
 }
 #endif
@@ -128,14 +131,18 @@ struct Options {
 /// The command line (CLI11, as the other programs): false with the exit code
 /// in `rc` when the program is to stop (0 after --help or --version, 2 on an error).
 bool parse(int argc, char** argv, Options& o, int& rc) {
-    CLI::App app{"camtrack-bench: host benchmark of the control step, of the whole cycle (decode 8 frames, step, "
-                 "encode 3) and of the KDL + dynamic Eigen + JacobiSVD peer (docs/performance.md)"};
+    CLI::App app{
+        "camtrack-bench: host benchmark of the control step, of the whole cycle (decode 8 frames, step, "
+        "encode 3) and of the KDL + dynamic Eigen + JacobiSVD peer (docs/performance.md)"};
     app.set_version_flag("--version", std::string("camtrack-bench ") + CAMTRACK_VERSION);
-    app.add_option("--steps", o.steps, "timed calls per class and mode")->capture_default_str()
+    app.add_option("--steps", o.steps, "timed calls per class and mode")
+        ->capture_default_str()
         ->check(CLI::Range(1L, 1000000000L));
-    app.add_option("--reps", o.reps, "repetitions per input for the min-of-K worst case")->capture_default_str()
+    app.add_option("--reps", o.reps, "repetitions per input for the min-of-K worst case")
+        ->capture_default_str()
         ->check(CLI::Range(1, 1000000));
-    app.add_option("--inputs", o.inputs, "distinct inputs per class")->capture_default_str()
+    app.add_option("--inputs", o.inputs, "distinct inputs per class")
+        ->capture_default_str()
         ->check(CLI::Range(1, 100000000));
     std::vector<std::string> classes;
     app.add_option("--class", classes, "only this class (repeatable): random projection singular limits saturated")
@@ -144,7 +151,9 @@ bool parse(int argc, char** argv, Options& o, int& rc) {
     app.add_option("--seed", o.seed, "input seed")->capture_default_str();
     app.add_option("--json", o.json, "write the results as JSON to this file");
     app.add_option("--ir", o.ir_file, "instruction counts from callgrind.sh (class mode ir lines) to add to the table");
-    app.add_option("--cpu", o.cpu, "pin to this CPU (-1 = no pinning)")->capture_default_str()->check(CLI::Range(-1, 1023));
+    app.add_option("--cpu", o.cpu, "pin to this CPU (-1 = no pinning)")
+        ->capture_default_str()
+        ->check(CLI::Range(-1, 1023));
     app.add_option("--model", o.model,
                    "kr16, or kr16-tilted: the KR16 on a base tilted by 0.3 rad about (1, 2, 3) and a camera mount "
                    "rotated too, so the model has fixed rotations and the step takes its general-model code")
@@ -154,7 +163,8 @@ bool parse(int argc, char** argv, Options& o, int& rc) {
     app.add_option("--count-only", o.count_only,
                    "execute exactly N calls of one --class in --mode, no timing (for callgrind.sh), then exit")
         ->check(CLI::Range(1L, 1000000000L));
-    app.add_option("--mode", o.mode, "with --count-only: step, cycle or peer")->capture_default_str()
+    app.add_option("--mode", o.mode, "with --count-only: step, cycle or peer")
+        ->capture_default_str()
         ->check(CLI::IsMember({"step", "cycle", "peer"}));
     platform::strict_numbers(app);
     try {
@@ -314,7 +324,7 @@ struct ClassResult {
     double ir_step = -1, ir_cycle = -1, ir_peer = -1;
 };
 
-const char* const kFlagNames[7] = {"task_undefined", "escaped",         "damped",         "speed_scaled",
+const char* const kFlagNames[7] = {"task_undefined", "escaped",          "damped",       "speed_scaled",
                                    "accel_limited",  "position_limited", "input_invalid"};
 
 std::map<std::string, double> read_ir(const std::string& file) {
@@ -344,9 +354,12 @@ double rounded(double v, int decimals) {
 
 nlohmann::ordered_json json_stats(const Stats& s) {
     if (!s.valid) return nullptr;  // not measured (no peer)
-    return {{"median_ns", rounded(s.median, 1)},      {"p99_ns", rounded(s.p99, 1)},
-            {"p999_ns", rounded(s.p999, 1)},          {"max_ns", rounded(s.max, 1)},
-            {"min_ns", rounded(s.min, 1)},            {"worst_min_of_k_ns", rounded(s.worst_min_of_k, 1)},
+    return {{"median_ns", rounded(s.median, 1)},
+            {"p99_ns", rounded(s.p99, 1)},
+            {"p999_ns", rounded(s.p999, 1)},
+            {"max_ns", rounded(s.max, 1)},
+            {"min_ns", rounded(s.min, 1)},
+            {"worst_min_of_k_ns", rounded(s.worst_min_of_k, 1)},
             {"batch_median_ns", rounded(s.batch_median, 2)}};
 }
 
@@ -448,9 +461,10 @@ int main(int argc, char** argv) {
     // ------------------------------------------------------------ timing run
     const double overhead = timer_overhead();
     const std::map<std::string, double> ir = read_ir(o.ir_file);
-    std::printf("camtrack-bench: %s, default ControllerParams; %ld timed calls per class and mode, %d inputs per "
-                "class, min of %d repetitions per input; mean clock_gettime bracket %.1f ns subtracted\n",
-                o.model == "kr16" ? "KR16" : "KR16 tilted (general-model code)", o.steps, o.inputs, o.reps, overhead);
+    std::printf(
+        "camtrack-bench: %s, default ControllerParams; %ld timed calls per class and mode, %d inputs per "
+        "class, min of %d repetitions per input; mean clock_gettime bracket %.1f ns subtracted\n",
+        o.model == "kr16" ? "KR16" : "KR16 tilted (general-model code)", o.steps, o.inputs, o.reps, overhead);
     std::vector<ClassResult> results;
     for (InputClass cls : o.classes) {
         ClassResult r;
@@ -468,7 +482,8 @@ int main(int argc, char** argv) {
                 if (out.flags & (1u << b)) ++fc[b];
         }
         for (int b = 0; b < 7; ++b) r.flag_frac[b] = static_cast<double>(fc[b]) / n;
-        r.step = time_calls(o.steps, o.reps, n, overhead, [&](int i) { ctl.step(in[static_cast<std::size_t>(i)], out); });
+        r.step =
+            time_calls(o.steps, o.reps, n, overhead, [&](int i) { ctl.step(in[static_cast<std::size_t>(i)], out); });
         std::uint8_t counter = 0;
         r.cycle = time_calls(o.steps, o.reps, n, overhead, [&](int i) {
             control_cycle(ctl, ids, cin[static_cast<std::size_t>(i)], counter, co);
@@ -497,8 +512,10 @@ int main(int argc, char** argv) {
         static char b[8][32];
         static int k = 0;
         k = (k + 1) % 8;
-        if (v < 0) std::snprintf(b[k], sizeof b[k], "%s", "-");
-        else std::snprintf(b[k], sizeof b[k], "%.0f", v);
+        if (v < 0)
+            std::snprintf(b[k], sizeof b[k], "%s", "-");
+        else
+            std::snprintf(b[k], sizeof b[k], "%.0f", v);
         return b[k];
     };
     std::printf("\n%-11s | %-46s | %-46s | %-33s\n", "", "control step (ns)",
@@ -508,17 +525,18 @@ int main(int argc, char** argv) {
                 "p99.9", "ratio");
     for (const ClassResult& r : results) {
         std::printf("%-11s | %7.1f %7.1f %7.1f %8.0f %12.1f | %7.1f %7.1f %7.1f %8.0f %12.1f | ", to_string(r.cls),
-                    r.step.median, r.step.batch_median, r.step.p999, r.step.max, r.step.worst_min_of_k,
-                    r.cycle.median, r.cycle.batch_median, r.cycle.p999, r.cycle.max, r.cycle.worst_min_of_k);
+                    r.step.median, r.step.batch_median, r.step.p999, r.step.max, r.step.worst_min_of_k, r.cycle.median,
+                    r.cycle.batch_median, r.cycle.p999, r.cycle.max, r.cycle.worst_min_of_k);
         if (r.ratio > 0)
             std::printf("%7.1f %7.1f %8.1f %6.1fx\n", r.peer.median, r.peer.batch_median, r.peer.p999, r.ratio);
         else
             std::printf("%7s %7s %8s %7s\n", "-", "-", "-", "-");  // no peer in this build or run
     }
-    std::printf("(median, p99.9, max: single calls, %ld per class; batch: median of the mean per call over batches of "
-                "%d calls; min-of-K max: the largest over the inputs of the fastest of K repetitions; ratio: peer "
-                "batch / step batch)\n",
-                o.steps, kBatch);
+    std::printf(
+        "(median, p99.9, max: single calls, %ld per class; batch: median of the mean per call over batches of "
+        "%d calls; min-of-K max: the largest over the inputs of the fastest of K repetitions; ratio: peer "
+        "batch / step batch)\n",
+        o.steps, kBatch);
     std::printf("\n%-11s | %10s %10s %10s | %s\n", "class", "Ir step", "Ir cycle", "Ir peer",
                 "flags (fraction of inputs)");
     for (const ClassResult& r : results) {
@@ -537,8 +555,8 @@ int main(int argc, char** argv) {
     if (!o.json.empty()) {
         // after the timing; the machine's strings (lscpu's model name, uname -r)
         // are escaped by nlohmann-json whatever they contain
-        const std::string cpu = read_first_line(
-            "{ lscpu 2>/dev/null | sed -n 's/^Model name: *//p'; uname -m; } | head -n 1");
+        const std::string cpu =
+            read_first_line("{ lscpu 2>/dev/null | sed -n 's/^Model name: *//p'; uname -m; } | head -n 1");
         const std::string kernel = read_first_line("uname -r");
         nlohmann::ordered_json j;
         j["benchmark"] = "camtrack-bench";
@@ -559,8 +577,8 @@ int main(int argc, char** argv) {
             c["peer_ratio"] = rounded(r.ratio, 2);
             c["peer_ratio_single_call_medians"] = rounded(r.step.median > 0 ? r.peer.median / r.step.median : 0.0, 2);
             // -1: no count given (--ir)
-            c["ir_per_call"] = {{"step", rounded(r.ir_step, 1)}, {"cycle", rounded(r.ir_cycle, 1)},
-                                {"peer", rounded(r.ir_peer, 1)}};
+            c["ir_per_call"] = {
+                {"step", rounded(r.ir_step, 1)}, {"cycle", rounded(r.ir_cycle, 1)}, {"peer", rounded(r.ir_peer, 1)}};
             nlohmann::ordered_json fl;
             for (int b = 0; b < 7; ++b) fl[kFlagNames[b]] = rounded(r.flag_frac[b], 4);
             c["flags"] = std::move(fl);

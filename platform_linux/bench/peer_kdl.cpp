@@ -28,10 +28,12 @@ KDL::Chain make_chain(const RobotSpec& s) {
     chain.addSegment(KDL::Segment("base", KDL::Joint(KDL::Joint::Fixed), to_kdl(s.base)));
     for (int i = 0; i < kJoints; ++i) {
         const JointSpec& j = s.joints[i];
-        const KDL::Frame f(KDL::Rotation::RPY(j.rpy.x(), j.rpy.y(), j.rpy.z()), KDL::Vector(j.xyz.x(), j.xyz.y(), j.xyz.z()));
+        const KDL::Frame f(KDL::Rotation::RPY(j.rpy.x(), j.rpy.y(), j.rpy.z()),
+                           KDL::Vector(j.xyz.x(), j.xyz.y(), j.xyz.z()));
         const Vec3 a = j.axis.normalized();
         const KDL::Vector axis = f.M * KDL::Vector(a.x(), a.y(), a.z());
-        chain.addSegment(KDL::Segment("link" + std::to_string(i + 1), KDL::Joint("a" + std::to_string(i + 1), f.p, axis, KDL::Joint::RotAxis), f));
+        chain.addSegment(KDL::Segment("link" + std::to_string(i + 1),
+                                      KDL::Joint("a" + std::to_string(i + 1), f.p, axis, KDL::Joint::RotAxis), f));
     }
     Pose cam;
     cam.R = s.flange.R * s.camera.R;
@@ -59,7 +61,11 @@ struct PeerKdl::Impl {
     Eigen::VectorXd mobility, q_lo, q_hi, dq_max, ddq_max, free_dist;
 
     Impl(const RobotSpec& spec, const Controller& c)
-        : chain(make_chain(spec)), fk(chain), jac(chain), q(chain.getNrOfJoints()), J(chain.getNrOfJoints()),
+        : chain(make_chain(spec)),
+          fk(chain),
+          jac(chain),
+          q(chain.getNrOfJoints()),
+          J(chain.getNrOfJoints()),
           p(c.params()) {
         const int n = kJoints;
         mobility = p.mobility;
@@ -84,7 +90,8 @@ struct PeerKdl::Impl {
         return F;
     }
 
-    Eigen::VectorXd limit(const Eigen::VectorXd& qv, const Eigen::VectorXd& dq_prev, const Eigen::VectorXd& dq_des) const {
+    Eigen::VectorXd limit(const Eigen::VectorXd& qv, const Eigen::VectorXd& dq_prev,
+                          const Eigen::VectorXd& dq_des) const {
         // uniform speed scaling, uniform acceleration scaling, per-joint braking box, quantisation
         double s = 1.0;
         for (Eigen::Index i = 0; i < dq_des.size(); ++i) {

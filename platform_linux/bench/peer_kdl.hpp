@@ -18,7 +18,7 @@
 namespace camtrack::bench {
 
 class PeerKdl {
-public:
+  public:
     PeerKdl(const RobotSpec& spec, const Controller& reference);
     ~PeerKdl();
     PeerKdl(const PeerKdl&) = delete;
@@ -27,7 +27,7 @@ public:
     /// One step: the law's joint velocity `qdot` and the limited increment `dq`.
     void step(const StepInput& in, Eigen::VectorXd& qdot, Eigen::VectorXd& dq);
 
-private:
+  private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };

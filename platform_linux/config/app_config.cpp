@@ -64,9 +64,9 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
 struct Ctx {
     std::string source;
     std::vector<std::string> errors;
-    std::vector<int> order;             ///< line of each message, for sorting
-    std::set<std::string> bad;          ///< keys (and their parents' prefixes) with an error
-    std::map<std::string, int> lines;   ///< key -> 1-based line where its value is
+    std::vector<int> order;            ///< line of each message, for sorting
+    std::set<std::string> bad;         ///< keys (and their parents' prefixes) with an error
+    std::map<std::string, int> lines;  ///< key -> 1-based line where its value is
 
     void error(const std::string& key, const std::string& what, int line = 0) {
         if (line <= 0) {
@@ -74,8 +74,10 @@ struct Ctx {
             if (it != lines.end()) line = it->second;
         }
         std::string m = key + ": " + what;
-        if (line > 0) m += " (" + source + ":" + std::to_string(line) + ")";
-        else if (!source.empty()) m += " (" + source + ")";
+        if (line > 0)
+            m += " (" + source + ":" + std::to_string(line) + ")";
+        else if (!source.empty())
+            m += " (" + source + ")";
         errors.push_back(m);
         order.push_back(line > 0 ? line : 1 << 30);
         bad.insert(key);
@@ -109,15 +111,14 @@ std::string describe(const YAML::Node& n) {
         case YAML::NodeType::Null: return "nothing (null)";
         case YAML::NodeType::Sequence: return "a list";
         case YAML::NodeType::Map: return "a mapping";
-        case YAML::NodeType::Scalar:
-            return (n.Tag() == "?" ? "'" : "the quoted string '") + n.Scalar() + "'";
+        case YAML::NodeType::Scalar: return (n.Tag() == "?" ? "'" : "the quoted string '") + n.Scalar() + "'";
         default: return "an undefined value";
     }
 }
 
 /// A mapping in the file: its known keys, each looked up once.
 class Section {
-public:
+  public:
     Section(Ctx& c, const YAML::Node& n, std::string path, std::vector<std::string> known)
         : c_(c), path_(std::move(path)) {
         if (!n.IsDefined() || n.IsNull()) return;  // absent: all defaults
@@ -127,7 +128,8 @@ public:
             return;
         }
         for (auto it = n.begin(); it != n.end(); ++it) {
-            const std::string k = it->first.IsScalar() ? it->first.Scalar() : std::string("<") + describe(it->first) + ">";
+            const std::string k =
+                it->first.IsScalar() ? it->first.Scalar() : std::string("<") + describe(it->first) + ">";
             const std::string full = key(k);
             if (std::find(known.begin(), known.end(), k) == known.end()) {
                 std::string msg = "unknown key";
@@ -137,7 +139,8 @@ public:
                     const std::size_t d = edit_distance(k, kn);
                     if (d < best) best = d, sugg = kn;
                 }
-                if (!sugg.empty()) msg += " (did you mean '" + sugg + "'?)";
+                if (!sugg.empty())
+                    msg += " (did you mean '" + sugg + "'?)";
                 else {
                     msg += " (known here:";
                     for (const auto& kn : known) msg += " " + kn;
@@ -164,7 +167,7 @@ public:
     std::string key(const std::string& k) const { return path_.empty() ? k : path_ + "." + k; }
     Ctx& ctx() const { return c_; }
 
-private:
+  private:
     Ctx& c_;
     std::string path_;
     std::map<std::string, YAML::Node> values_;
@@ -189,7 +192,7 @@ bool parse_number_text(const std::string& s, double& out) {
 /// "4 ms", "10deg", ...: the number and the SI value the suffix stands for.
 bool unit_suffix(const std::string& s, double& si, std::string& unit) {
     static const std::pair<const char*, double> units[] = {
-        {"ms", 1e-3}, {"us", 1e-6}, {"s", 1.0},  {"mm", 1e-3},  {"cm", 1e-2}, {"m", 1.0},
+        {"ms", 1e-3},         {"us", 1e-6}, {"s", 1.0},  {"mm", 1e-3}, {"cm", 1e-2},   {"m", 1.0},
         {"deg", kPi / 180.0}, {"rad", 1.0}, {"Hz", 1.0}, {"m/s", 1.0}, {"rad/s", 1.0}, {"rad/s^2", 1.0}};
     std::size_t i = 0;
     while (i < s.size() && (std::isdigit(static_cast<unsigned char>(s[i])) || s[i] == '.' || s[i] == '-' ||
@@ -227,8 +230,10 @@ Rule above(double lo, double hi, const std::string& unit) {  // (lo, hi]
 
 /// A hint when the value looks like it was given in a neighbouring unit.
 std::string unit_hint(const std::string& unit, double v, const Rule& r) {
-    if (unit == "s" && r.ok(v * 1e-3)) return " (the unit is s: did you mean " + num(v * 1e-3) + ", i.e. " + num(v) + " ms?)";
-    if (unit == "m" && r.ok(v * 1e-3)) return " (the unit is m: did you mean " + num(v * 1e-3) + ", i.e. " + num(v) + " mm?)";
+    if (unit == "s" && r.ok(v * 1e-3))
+        return " (the unit is s: did you mean " + num(v * 1e-3) + ", i.e. " + num(v) + " ms?)";
+    if (unit == "m" && r.ok(v * 1e-3))
+        return " (the unit is m: did you mean " + num(v * 1e-3) + ", i.e. " + num(v) + " mm?)";
     if (unit == "rad" && r.ok(v * kPi / 180.0))
         return " (the unit is rad: did you mean " + num(v * kPi / 180.0) + ", i.e. " + num(v) + " deg?)";
     return std::string();
@@ -247,8 +252,7 @@ bool read_number(Ctx& c, const std::string& key, const YAML::Node& n, const std:
         double si = 0.0;
         std::string u;
         std::string msg = "must be a number" + unit_text + ", got " + describe(n);
-        if (unit_suffix(s, si, u))
-            msg += " (plain SI numbers only, no unit suffixes: write " + num(si) + ")";
+        if (unit_suffix(s, si, u)) msg += " (plain SI numbers only, no unit suffixes: write " + num(si) + ")";
         c.error(key, msg, line_of(n));
         return false;
     }
@@ -286,8 +290,11 @@ bool read_int(Ctx& c, const std::string& key, const YAML::Node& n, long long& ou
         base = 16;
         i += 2;
     } else if (s.size() > i + 1 && s[i] == '0') {
-        c.error(key, "ambiguous integer '" + s + "' (a leading 0 means octal in YAML 1.1): write it in decimal "
-                     "without leading zeros, or in hex as 0x...", line_of(n));
+        c.error(key,
+                "ambiguous integer '" + s +
+                    "' (a leading 0 means octal in YAML 1.1): write it in decimal "
+                    "without leading zeros, or in hex as 0x...",
+                line_of(n));
         return false;
     }
     bool ok = i < s.size();
@@ -296,8 +303,10 @@ bool read_int(Ctx& c, const std::string& key, const YAML::Node& n, long long& ou
                         : std::isdigit(static_cast<unsigned char>(s[k])) != 0;
     if (!ok || s.size() - i > 12) {
         double d = 0.0;
-        if (parse_number_text(s, d)) c.error(key, "must be an integer, got " + s, line_of(n));
-        else c.error(key, "must be an integer, got " + describe(n), line_of(n));
+        if (parse_number_text(s, d))
+            c.error(key, "must be an integer, got " + s, line_of(n));
+        else
+            c.error(key, "must be an integer, got " + describe(n), line_of(n));
         return false;
     }
     long long v = std::stoll(s.substr(i), nullptr, base);
@@ -306,14 +315,16 @@ bool read_int(Ctx& c, const std::string& key, const YAML::Node& n, long long& ou
     return true;
 }
 
-void integer(const Section& s, const std::string& k, int& out, long long lo, long long hi, const std::string& unit = "") {
+void integer(const Section& s, const std::string& k, int& out, long long lo, long long hi,
+             const std::string& unit = "") {
     const YAML::Node n = s.get(k);
     if (!n.IsDefined()) return;
     long long v = 0;
     if (!read_int(s.ctx(), s.key(k), n, v)) return;
     if (v < lo || v > hi) {
-        s.ctx().error(s.key(k), "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]" +
-                                    (unit.empty() ? "" : " " + unit) + ", got " + n.Scalar(),
+        s.ctx().error(s.key(k),
+                      "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]" +
+                          (unit.empty() ? "" : " " + unit) + ", got " + n.Scalar(),
                       line_of(n));
         return;
     }
@@ -340,8 +351,9 @@ bool string(const Section& s, const std::string& k, std::string& out, bool allow
         return true;
     }
     if (!n.IsScalar() || (!allow_empty && n.Scalar().empty())) {
-        s.ctx().error(s.key(k), std::string("must be a ") + (allow_empty ? "" : "non-empty ") + "string, got " +
-                                    describe(n), line_of(n));
+        s.ctx().error(s.key(k),
+                      std::string("must be a ") + (allow_empty ? "" : "non-empty ") + "string, got " + describe(n),
+                      line_of(n));
         return false;
     }
     out = n.Scalar();
@@ -349,13 +361,15 @@ bool string(const Section& s, const std::string& k, std::string& out, bool allow
 }
 
 /// A list of exactly `count` numbers, each checked by `r`; `out` changes only if all are valid.
-bool number_list(const Section& s, const std::string& k, double* out, int count, const std::string& unit, const Rule& r) {
+bool number_list(const Section& s, const std::string& k, double* out, int count, const std::string& unit,
+                 const Rule& r) {
     const YAML::Node n = s.get(k);
     if (!n.IsDefined()) return false;
     const std::string key = s.key(k);
     if (!n.IsSequence() || static_cast<int>(n.size()) != count) {
-        s.ctx().error(key, "must be a list of " + std::to_string(count) + " numbers" + (unit.empty() ? "" : " in " + unit) +
-                               ", got " + (n.IsSequence() ? "a list of " + std::to_string(n.size()) : describe(n)),
+        s.ctx().error(key,
+                      "must be a list of " + std::to_string(count) + " numbers" + (unit.empty() ? "" : " in " + unit) +
+                          ", got " + (n.IsSequence() ? "a list of " + std::to_string(n.size()) : describe(n)),
                       line_of(n));
         return false;
     }
@@ -408,8 +422,9 @@ void read_position_limits(const Section& r, AppConfig& cfg) {
         const std::string jk = s.key(name);
         const std::string label = "joint " + std::to_string(i + 1) + " '" + name + "'";
         if (!n.IsSequence() || n.size() != 2) {
-            c.error(jk, label + ": must be a list of 2 numbers [lower, upper] in rad, got " +
-                            (n.IsSequence() ? "a list of " + std::to_string(n.size()) : describe(n)),
+            c.error(jk,
+                    label + ": must be a list of 2 numbers [lower, upper] in rad, got " +
+                        (n.IsSequence() ? "a list of " + std::to_string(n.size()) : describe(n)),
                     line_of(n));
             continue;
         }
@@ -429,10 +444,11 @@ void read_position_limits(const Section& r, AppConfig& cfg) {
             // values this large are degrees, not a slightly too wide range in rad
             if (std::max(std::abs(v[0]), std::abs(v[1])) >= 45.0 && v[0] * d >= kProtocolPositionMin &&
                 v[1] * d <= kProtocolPositionMax && v[0] < v[1])
-                hint = " (the unit is rad: did you mean [" + num(v[0] * d) + ", " + num(v[1] * d) + "], i.e. " + got.substr(0, got.size() - 4) +
-                       " deg?)";
-            c.error(jk, label + ": " + got + " lies outside the drive protocol's position range " + proto_range +
-                            " (what DRIVE_FB can carry)" + hint,
+                hint = " (the unit is rad: did you mean [" + num(v[0] * d) + ", " + num(v[1] * d) + "], i.e. " +
+                       got.substr(0, got.size() - 4) + " deg?)";
+            c.error(jk,
+                    label + ": " + got + " lies outside the drive protocol's position range " + proto_range +
+                        " (what DRIVE_FB can carry)" + hint,
                     line_of(n));
             continue;
         }
@@ -443,10 +459,12 @@ void read_position_limits(const Section& r, AppConfig& cfg) {
         JointSpec& j = cfg.robot.joints[i];
         JointRange& jr = cfg.joint_ranges[static_cast<std::size_t>(i)];
         if (!jr.continuous && !(v[0] >= j.lower && v[1] <= j.upper)) {
-            c.error(jk, label + ": " + got + " is wider than its " + (cfg.urdf.empty() ? "built-in" : "URDF") +
-                            " limits [" + num(j.lower) + ", " + num(j.upper) +
-                            "] rad: position_limits may only narrow the range of a revolute joint "
-                            "(a continuous joint's may be set anywhere in " + proto_range + ")",
+            c.error(jk,
+                    label + ": " + got + " is wider than its " + (cfg.urdf.empty() ? "built-in" : "URDF") +
+                        " limits [" + num(j.lower) + ", " + num(j.upper) +
+                        "] rad: position_limits may only narrow the range of a revolute joint "
+                        "(a continuous joint's may be set anywhere in " +
+                        proto_range + ")",
                     line_of(n));
             continue;
         }
@@ -493,17 +511,19 @@ void read_robot(const Section& r, const std::string& base_dir, AppConfig& cfg, R
     } else {
         const AppConfig d;
         if (in.base_given && cfg.base_link != d.base_link)
-            c.error(r.key("base_link"), "set to '" + cfg.base_link + "' but robot.urdf is empty (the built-in KR16-2 is used)");
+            c.error(r.key("base_link"),
+                    "set to '" + cfg.base_link + "' but robot.urdf is empty (the built-in KR16-2 is used)");
         if (in.tip_given && cfg.tip_link != d.tip_link)
-            c.error(r.key("tip_link"), "set to '" + cfg.tip_link + "' but robot.urdf is empty (the built-in KR16-2 is used)");
+            c.error(r.key("tip_link"),
+                    "set to '" + cfg.tip_link + "' but robot.urdf is empty (the built-in KR16-2 is used)");
     }
     read_position_limits(r, cfg);
     const std::string robot_source = cfg.urdf.empty() ? std::string("built-in KR16-2") : cfg.urdf;
     for (int i = 0; i < kJoints; ++i) {
         const JointRange& jr = cfg.joint_ranges[static_cast<std::size_t>(i)];
         if (jr.continuous || jr.source != RangeSource::Model)
-            cfg.notes.push_back(robot_source + ": " + range_note(i, cfg.joint_names[static_cast<std::size_t>(i)],
-                                                                 cfg.robot.joints[i], jr));
+            cfg.notes.push_back(robot_source + ": " +
+                                range_note(i, cfg.joint_names[static_cast<std::size_t>(i)], cfg.robot.joints[i], jr));
     }
     Pose cam_pose;
     cam_pose.t = Vec3(in.camera_xyz[0], in.camera_xyz[1], in.camera_xyz[2]);
@@ -534,7 +554,8 @@ void read_control(const Section& s, ControllerParams& p) {
     if (number_list(s, "mobility", mob, kJoints, "", in_range(0.0, 1.0, ""))) {
         int free = 0;
         for (double m : mob) free += m > 0.0 ? 1 : 0;
-        if (free < 2) s.ctx().error(s.key("mobility"), "at least 2 joints need a mobility > 0, got " + std::to_string(free));
+        if (free < 2)
+            s.ctx().error(s.key("mobility"), "at least 2 joints need a mobility > 0, got " + std::to_string(free));
         else
             for (int i = 0; i < kJoints; ++i) p.mobility[i] = mob[i];
     }
@@ -582,7 +603,8 @@ void read_watchdog(const Section& s, WatchdogParams& w) {
 std::vector<std::pair<std::string, std::uint32_t*>> id_refs(proto::Ids& ids) {
     std::vector<std::pair<std::string, std::uint32_t*>> v = {
         {"sync", &ids.sync}, {"cmd_a", &ids.cmd_a}, {"cmd_b", &ids.cmd_b}};
-    for (std::size_t i = 0; i < proto::kDrives; ++i) v.push_back({"drive_fb[" + std::to_string(i) + "]", &ids.drive_fb[i]});
+    for (std::size_t i = 0; i < proto::kDrives; ++i)
+        v.push_back({"drive_fb[" + std::to_string(i) + "]", &ids.drive_fb[i]});
     v.push_back({"leader_a", &ids.leader_a});
     v.push_back({"leader_b", &ids.leader_b});
     v.push_back({"ctrl_status", &ids.ctrl_status});
@@ -606,31 +628,35 @@ void read_can(const Section& s, AppConfig& cfg) {
     if (string(s, "interface", ifname, false)) {
         bool ok = ifname.size() <= 15 && ifname != "." && ifname != "..";
         for (char ch : ifname) ok = ok && ch != '/' && ch != ':' && !std::isspace(static_cast<unsigned char>(ch));
-        if (ok) cfg.can_interface = ifname;
-        else s.ctx().error(s.key("interface"), "'" + ifname + "' is not a valid network interface name "
-                                                   "(at most 15 characters, no '/', ':' or spaces)");
+        if (ok)
+            cfg.can_interface = ifname;
+        else
+            s.ctx().error(s.key("interface"), "'" + ifname +
+                                                  "' is not a valid network interface name "
+                                                  "(at most 15 characters, no '/', ':' or spaces)");
     }
     integer(s, "status_period_cycles", cfg.follower.status_period_cycles, 1, 10000, "cycles");
-    const Section ids(s.ctx(), s.get("ids"), s.key("ids"),
-                      {"sync", "cmd_a", "cmd_b", "drive_fb", "leader_a", "leader_b", "ctrl_status", "ctrl_diag",
-                       "operator_cmd"});
+    const Section ids(
+        s.ctx(), s.get("ids"), s.key("ids"),
+        {"sync", "cmd_a", "cmd_b", "drive_fb", "leader_a", "leader_b", "ctrl_status", "ctrl_diag", "operator_cmd"});
     proto::Ids& v = cfg.follower.ids;
     for (auto& [k, p] : std::vector<std::pair<std::string, std::uint32_t*>>{{"sync", &v.sync},
-                                                                             {"cmd_a", &v.cmd_a},
-                                                                             {"cmd_b", &v.cmd_b},
-                                                                             {"leader_a", &v.leader_a},
-                                                                             {"leader_b", &v.leader_b},
-                                                                             {"ctrl_status", &v.ctrl_status},
-                                                                             {"ctrl_diag", &v.ctrl_diag},
-                                                                             {"operator_cmd", &v.operator_cmd}}) {
+                                                                            {"cmd_a", &v.cmd_a},
+                                                                            {"cmd_b", &v.cmd_b},
+                                                                            {"leader_a", &v.leader_a},
+                                                                            {"leader_b", &v.leader_b},
+                                                                            {"ctrl_status", &v.ctrl_status},
+                                                                            {"ctrl_diag", &v.ctrl_diag},
+                                                                            {"operator_cmd", &v.operator_cmd}}) {
         const YAML::Node n = ids.get(k);
         if (n.IsDefined()) read_id(ids, ids.key(k), n, *p);
     }
     const YAML::Node fb = ids.get("drive_fb");
     if (fb.IsDefined()) {
         if (!fb.IsSequence() || fb.size() != proto::kDrives) {
-            s.ctx().error(ids.key("drive_fb"), "must be a list of 6 CAN ids (joints 1..6), got " +
-                                                   (fb.IsSequence() ? "a list of " + std::to_string(fb.size()) : describe(fb)),
+            s.ctx().error(ids.key("drive_fb"),
+                          "must be a list of 6 CAN ids (joints 1..6), got " +
+                              (fb.IsSequence() ? "a list of " + std::to_string(fb.size()) : describe(fb)),
                           line_of(fb));
         } else {
             for (std::size_t i = 0; i < proto::kDrives; ++i) {
@@ -651,7 +677,8 @@ void millis(const Section& s, const std::string& k, std::uint16_t& out) {
     const double ms = v * 1e3;
     if (s.ctx().is_bad(s.key(k))) return;
     if (std::abs(ms - std::round(ms)) > 1e-6) {
-        s.ctx().error(s.key(k), "must be a whole number of milliseconds (the drives hold it in ms), got " + num(v) + " s",
+        s.ctx().error(s.key(k),
+                      "must be a whole number of milliseconds (the drives hold it in ms), got " + num(v) + " s",
                       line_of(n));
         return;
     }
@@ -661,14 +688,17 @@ void millis(const Section& s, const std::string& k, std::uint16_t& out) {
 void read_bus(const Section& s, AppConfig& cfg) {
     std::string profile;
     if (string(s, "profile", profile, false)) {
-        if (profile == "camtrack-v1") cfg.follower.profile = BusProfile::CamtrackV1;
-        else if (profile == "cia402") cfg.follower.profile = BusProfile::Cia402;
-        else s.ctx().error(s.key("profile"), "must be camtrack-v1 or cia402, got '" + profile + "'");
+        if (profile == "camtrack-v1")
+            cfg.follower.profile = BusProfile::CamtrackV1;
+        else if (profile == "cia402")
+            cfg.follower.profile = BusProfile::Cia402;
+        else
+            s.ctx().error(s.key("profile"), "must be camtrack-v1 or cia402, got '" + profile + "'");
     }
-    const Section co(s.ctx(), s.get("cia402"), s.key("cia402"),
-                     {"master_node", "drive_heartbeat_s", "drive_lost_s", "master_heartbeat_s", "master_lost_s",
-                      "following_error_window_rad", "sdo_timeout_s", "sdo_retries", "boot_timeout_s",
-                      "enable_timeout_s", "drives"});
+    const Section co(
+        s.ctx(), s.get("cia402"), s.key("cia402"),
+        {"master_node", "drive_heartbeat_s", "drive_lost_s", "master_heartbeat_s", "master_lost_s",
+         "following_error_window_rad", "sdo_timeout_s", "sdo_retries", "boot_timeout_s", "enable_timeout_s", "drives"});
     canopen::MasterConfig& m = cfg.follower.canopen;
     int master = m.master_node, retries = m.sdo_retries;
     integer(co, "master_node", master, 1, 127);
@@ -686,8 +716,9 @@ void read_bus(const Section& s, AppConfig& cfg) {
     const YAML::Node dr = co.get("drives");
     if (!dr.IsDefined()) return;
     if (!dr.IsSequence() || dr.size() != static_cast<std::size_t>(kJoints)) {
-        s.ctx().error(co.key("drives"), "must be a list of 6 drives (joints 1..6), got " +
-                                           (dr.IsSequence() ? "a list of " + std::to_string(dr.size()) : describe(dr)),
+        s.ctx().error(co.key("drives"),
+                      "must be a list of 6 drives (joints 1..6), got " +
+                          (dr.IsSequence() ? "a list of " + std::to_string(dr.size()) : describe(dr)),
                       line_of(dr));
         return;
     }
@@ -757,7 +788,8 @@ void validate(Ctx& c, const AppConfig& cfg, bool accel_given) {
                 !(w.leader_workspace_min[i] < w.leader_workspace_max[i])) {
                 c.error("watchdog.leader_workspace_max_m",
                         std::string("must exceed watchdog.leader_workspace_min_m in ") + axes[i] + ": " +
-                            num(w.leader_workspace_max[i]) + " m is not above " + num(w.leader_workspace_min[i]) + " m");
+                            num(w.leader_workspace_max[i]) + " m is not above " + num(w.leader_workspace_min[i]) +
+                            " m");
                 break;
             }
     }
@@ -772,8 +804,8 @@ void validate(Ctx& c, const AppConfig& cfg, bool accel_given) {
             if (std::abs(j.lower) > kMaxPosition || std::abs(j.upper) > kMaxPosition)
                 add(range, joint_label(cfg, i) + " [" + num(j.lower) + ", " + num(j.upper) + "] rad");
             if (j.velocity * T > kMaxIncrement) {
-                add(speed, joint_label(cfg, i) + " " + num(j.velocity) + " rad/s x " + num(T) + " s = " +
-                               num(j.velocity * T) + " rad");
+                add(speed, joint_label(cfg, i) + " " + num(j.velocity) + " rad/s x " + num(T) +
+                               " s = " + num(j.velocity * T) + " rad");
                 max_v = std::max(max_v, j.velocity);
             }
             if (!(4.0 * kQuantum < j.acceleration * T * T))
@@ -785,14 +817,17 @@ void validate(Ctx& c, const AppConfig& cfg, bool accel_given) {
             c.error(robot_key(cfg), "position limits outside the drive feedback range +-" + num(kMaxPosition) +
                                         " rad (docs/protocol.md, DRIVE_FB Position): " + range);
         if (cycle_ok && !speed.empty())
-            c.error("control.cycle_s", "velocity limit x cycle_s exceeds the " + num(kMaxIncrement) + " rad a CMD frame can carry: " + speed +
+            c.error("control.cycle_s", "velocity limit x cycle_s exceeds the " + num(kMaxIncrement) +
+                                           " rad a CMD frame can carry: " + speed +
                                            "; need cycle_s <= " + num(kMaxIncrement / max_v) + " s");
         if (cycle_ok && !c.is_bad("robot.acceleration") && !accel.empty())
-            c.error(accel_key, "acceleration limit x cycle_s^2 must exceed 4 x the 2e-6 rad increment quantum, i.e. "
-                               "need > " + num(need_a) + " rad/s^2 at cycle_s = " + num(T) + " s: " + accel);
+            c.error(accel_key,
+                    "acceleration limit x cycle_s^2 must exceed 4 x the 2e-6 rad increment quantum, i.e. "
+                    "need > " +
+                        num(need_a) + " rad/s^2 at cycle_s = " + num(T) + " s: " + accel);
         if (!c.is_bad("control.limit_margin") && !margin.empty())
-            c.error("control.limit_margin", "margin " + num(p.limit_margin) +
-                                                " rad leaves no room between the soft limits of " + margin);
+            c.error("control.limit_margin",
+                    "margin " + num(p.limit_margin) + " rad leaves no room between the soft limits of " + margin);
     }
 
     // CAN ids: 11-bit, distinct, distinguishable by the CRC's data ID
@@ -825,8 +860,9 @@ void validate(Ctx& c, const AppConfig& cfg, bool accel_given) {
                 const std::uint8_t db[2] = {static_cast<std::uint8_t>(ib & 0xFF), static_cast<std::uint8_t>(ib >> 8)};
                 if (proto::crc8(da, 2) == proto::crc8(db, 2)) {
                     c.error(blame, "CAN id " + hex(iblame) + " has the same CRC-8 over its data ID as " + other + " (" +
-                                       hex(iother) + "): a frame re-sent under the other id would pass the CRC; "
-                                                     "choose another id");
+                                       hex(iother) +
+                                       "): a frame re-sent under the other id would pass the CRC; "
+                                       "choose another id");
                     break;
                 }
             }
@@ -911,19 +947,19 @@ bool load_impl(const YAML::Node& root, Ctx& c, const std::string& base_dir, AppC
                        {"urdf", "base_link", "tip_link", "camera", "acceleration", "position_limits"}),
                base_dir, cfg, rin);
     read_control(Section(c, top.get("control"), "control",
-                         {"cycle_s", "kp", "task_decel", "task", "mobility", "damping_sigma", "damping_max", "nullspace_gain",
-                          "limit_band", "limit_margin", "min_distance"}),
+                         {"cycle_s", "kp", "task_decel", "task", "mobility", "damping_sigma", "damping_max",
+                          "nullspace_gain", "limit_band", "limit_margin", "min_distance"}),
                  cfg.follower.control);
     read_estimator(Section(c, top.get("estimator"), "estimator", {"feedforward", "window", "lead_s"}),
                    cfg.follower.estimator);
-    read_watchdog(Section(c, top.get("watchdog"), "watchdog",
-                          {"leader_stale_cycles", "leader_max_speed_mps", "leader_jump_margin_m", "hold_predict_s",
-                           "drive_timeout_cycles", "following_error_rad", "following_error_lag_s",
-                           "deadline_budget_s", "overrun_fault_cycles", "recovery_cycles", "leader_min_interval_s",
-                           "leader_max_extrapolation_s", "leader_workspace_min_m", "leader_workspace_max_m",
-                           "drive_sync_timeout_cycles", "feedback_jump_margin_rad", "counter_max_step",
-                           "auto_recovery", "ack_timeout_cycles"}),
-                  cfg.follower.watchdog);
+    read_watchdog(
+        Section(c, top.get("watchdog"), "watchdog",
+                {"leader_stale_cycles", "leader_max_speed_mps", "leader_jump_margin_m", "hold_predict_s",
+                 "drive_timeout_cycles", "following_error_rad", "following_error_lag_s", "deadline_budget_s",
+                 "overrun_fault_cycles", "recovery_cycles", "leader_min_interval_s", "leader_max_extrapolation_s",
+                 "leader_workspace_min_m", "leader_workspace_max_m", "drive_sync_timeout_cycles",
+                 "feedback_jump_margin_rad", "counter_max_step", "auto_recovery", "ack_timeout_cycles"}),
+        cfg.follower.watchdog);
     read_bus(Section(c, top.get("bus"), "bus", {"profile", "cia402"}), cfg);
     select_profile(cfg, cfg.follower.profile);  // (the defaults, before can.ids is read)
     const Section can(c, top.get("can"), "can", {"interface", "status_period_cycles", "ids"});

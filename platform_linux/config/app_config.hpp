@@ -31,7 +31,7 @@ struct AppConfig {
     /// each robot.position_limits override, from where (range_note()).  The
     /// programs print them to stderr as "PROGRAM: note: ...".
     std::vector<std::string> notes;
-    std::string urdf;                   ///< "" = built-in KR16-2; else the path as resolved
+    std::string urdf;  ///< "" = built-in KR16-2; else the path as resolved
     std::string base_link = "base_link";
     std::string tip_link = "tool0";
     FollowerConfig follower;
@@ -39,13 +39,13 @@ struct AppConfig {
     /// can.ids was given in the file (else the profile's defaults: proto::Ids{} for
     /// camtrack-v1, cia402_default_ids() for cia402).
     bool ids_given = false;
-    int rt_priority = 80;               ///< SCHED_FIFO priority 1..99
-    int cpu = -1;                       ///< CPU to pin the control thread to, -1 = none
-    bool lock_memory = true;            ///< mlockall(MCL_CURRENT | MCL_FUTURE)
+    int rt_priority = 80;     ///< SCHED_FIFO priority 1..99
+    int cpu = -1;             ///< CPU to pin the control thread to, -1 = none
+    bool lock_memory = true;  ///< mlockall(MCL_CURRENT | MCL_FUTURE)
     struct Simulator {
-        double servo_tau_s = 0.006;     ///< drives' first-order position lag, s
-        double leader_period_s = 0.004; ///< leader publishing period, s
-        double leader_delay_s = 0.008;  ///< age of a leader sample when it arrives, s
+        double servo_tau_s = 0.006;      ///< drives' first-order position lag, s
+        double leader_period_s = 0.004;  ///< leader publishing period, s
+        double leader_delay_s = 0.008;   ///< age of a leader sample when it arrives, s
     } simulator;
 };
 

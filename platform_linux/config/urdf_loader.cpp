@@ -24,7 +24,7 @@ namespace {
 /// Collects urdfdom's console_bridge messages while it is installed, so that
 /// they end up in our error message rather than on stderr.
 class CapturedLog : public console_bridge::OutputHandler {
-public:
+  public:
     CapturedLog() { console_bridge::useOutputHandler(this); }
     ~CapturedLog() override { console_bridge::restorePreviousOutputHandler(); }
     CapturedLog(const CapturedLog&) = delete;
@@ -42,9 +42,8 @@ Mat3 quat_matrix(const urdf::Rotation& q) {
     if (!(n > 0.0) || !std::isfinite(n)) return Mat3::Constant(std::nan(""));
     x /= n, y /= n, z /= n, w /= n;
     Mat3 R;
-    R << 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-         2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-         2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y);
+    R << 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), 2 * (x * y + z * w),
+        1 - 2 * (x * x + z * z), 2 * (y * z - x * w), 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y);
     return R;
 }
 
@@ -124,9 +123,7 @@ std::string range_note(int index, const std::string& name, const JointSpec& join
         case RangeSource::Protocol:
             s += ", the drive protocol's position range (its URDF <limit> gives no lower/upper)";
             break;
-        case RangeSource::Config:
-            s += ", robot.position_limits of the configuration";
-            break;
+        case RangeSource::Config: s += ", robot.position_limits of the configuration"; break;
     }
     return s;
 }
@@ -262,8 +259,8 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
             const urdf::LinkConstSharedPtr l = model->getLink(link);
             if (!l || !l->parent_joint) {
                 errs.push_back("tip link '" + tip_link + "' is not below base link '" + base_link +
-                               "': going up from '" + tip_link + "' ends at the root '" + link +
-                               "' without passing '" + base_link + "'");
+                               "': going up from '" + tip_link + "' ends at the root '" + link + "' without passing '" +
+                               base_link + "'");
                 return fail();
             }
             chain.push_back(l->parent_joint);
@@ -393,15 +390,16 @@ bool load_urdf_string(const std::string& xml, const std::string& source_name, co
 
 bool load_urdf_string(const std::string&, const std::string& source_name, const std::string&, const std::string&,
                       RobotSpec&, std::string& error, JointNames*, JointRanges*) {
-    error = source_name + ": this build of camtrack has no URDF support (built without urdfdom, "
-                          "CAMTRACK_CONFIG_URDF=OFF)";
+    error = source_name +
+            ": this build of camtrack has no URDF support (built without urdfdom, "
+            "CAMTRACK_CONFIG_URDF=OFF)";
     return false;
 }
 
 #endif  // CAMTRACK_HAVE_URDF
 
-bool load_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link,
-               RobotSpec& out, std::string& error, JointNames* names, JointRanges* ranges) {
+bool load_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link, RobotSpec& out,
+               std::string& error, JointNames* names, JointRanges* ranges) {
     struct stat st {};
     if (::stat(path.c_str(), &st) != 0) {
         error = path + ": cannot open URDF file: " + std::strerror(errno);

@@ -85,13 +85,13 @@ constexpr double kDefaultAccelPerVelocity = 2.0;
 /// true and overwrites `out` (and `names`, `ranges` if given); on failure returns
 /// false, leaves them unchanged and sets `error` to one or more lines
 /// ('\n'-separated), each starting with "<path>: ".
-bool load_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link,
-               RobotSpec& out, std::string& error, JointNames* names = nullptr, JointRanges* ranges = nullptr);
+bool load_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link, RobotSpec& out,
+               std::string& error, JointNames* names = nullptr, JointRanges* ranges = nullptr);
 
 /// The same from URDF text; `source_name` stands for the file in messages.
 bool load_urdf_string(const std::string& xml, const std::string& source_name, const std::string& base_link,
-                      const std::string& tip_link, RobotSpec& out, std::string& error,
-                      JointNames* names = nullptr, JointRanges* ranges = nullptr);
+                      const std::string& tip_link, RobotSpec& out, std::string& error, JointNames* names = nullptr,
+                      JointRanges* ranges = nullptr);
 
 /// URDF roll, pitch, yaw of a rotation matrix: R == rot_rpy(r, p, y) to
 /// rounding (~1e-16), also at and near pitch = +-pi/2.

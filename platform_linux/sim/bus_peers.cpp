@@ -12,8 +12,7 @@ bool FaultPlan::any() const {
            fault_drive >= 0 || jump_at_s >= 0 || sto_drive >= 0 || stuck_drive >= 0 || replay_feedback > 0;
 }
 
-BusPeers::BusPeers(const PeerOptions& o)
-    : o_(o), plant_(o.drives), rec_(o.model.limits.v_max), rng_(o.faults.seed) {
+BusPeers::BusPeers(const PeerOptions& o) : o_(o), plant_(o.drives), rec_(o.model.limits.v_max), rng_(o.faults.seed) {
     plant_.reset(o.scenario.q0);
     q_ref_ = o.scenario.q0;
     if (o.profile == BusProfile::Cia402) {
@@ -186,7 +185,8 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
                         std::snprintf(b, sizeof b,
                                       "t=%.3f state=%d joint %d: dq=%.7g (max %.7g) prev=%.7g (max change %.7g) "
                                       "q=%.7g in [%.7g, %.7g]",
-                                      now_s, st, i + 1, d, vmax, have_prev_ ? dq_prev_[i] : 0.0, amax, qn, lo[i], hi[i]);
+                                      now_s, st, i + 1, d, vmax, have_prev_ ? dq_prev_[i] : 0.0, amax, qn, lo[i],
+                                      hi[i]);
                         notes_.push_back(b);
                     }
                 }
@@ -266,7 +266,8 @@ void BusPeers::on_sync_cia402(double now_s) {
                     ++stats_.invariant_violations;
                     if (notes_.size() < 5) {
                         char b[200];
-                        std::snprintf(b, sizeof b, "t=%.3f joint %d: enabled with target %.7g, %.7g from its actual (max %.7g)",
+                        std::snprintf(b, sizeof b,
+                                      "t=%.3f joint %d: enabled with target %.7g, %.7g from its actual (max %.7g)",
                                       now_s, i + 1, t, t - cia_->actual()[i], vmax);
                         notes_.push_back(b);
                     }

@@ -32,53 +32,53 @@ namespace camtrack::sim {
 /// Faults injected by the simulated peers (issue #5's fault plan).
 struct FaultPlan {
     unsigned seed = 1;
-    double drop_feedback = 0, drop_leader = 0;        ///< share of frames not sent
-    double corrupt_feedback = 0, corrupt_leader = 0;  ///< share sent with one bit flipped in the CRC'd payload
-    double duplicate_feedback = 0, duplicate_leader = 0;  ///< share sent twice
-    double shares_from_s = 0, shares_to_s = 1e300;    ///< the three shares above apply in this window only
+    double drop_feedback = 0, drop_leader = 0;              ///< share of frames not sent
+    double corrupt_feedback = 0, corrupt_leader = 0;        ///< share sent with one bit flipped in the CRC'd payload
+    double duplicate_feedback = 0, duplicate_leader = 0;    ///< share sent twice
+    double shares_from_s = 0, shares_to_s = 1e300;          ///< the three shares above apply in this window only
     double leader_stop_from_s = -1, leader_stop_to_s = -1;  ///< leader silent in this window
-    int silent_drive = -1;                            ///< 0..5: this drive stops answering ...
-    double silent_from_s = -1, silent_to_s = -1;      ///< ... in this window
-    int fault_drive = -1;                             ///< 0..5: this drive reports a fault ...
-    double fault_at_s = -1;                           ///< ... once, at this time, until disabled
-    double jump_at_s = -1;                            ///< the leader publishes one sample 1 m off at this time
-    int sto_drive = -1;                               ///< 0..5: this drive's safe torque off trips ...
-    double sto_at_s = -1;                             ///< ... at this time: it reports Disabled from then on, and holds
-    int stuck_drive = -1;                             ///< 0..5: this drive stops following its commands ...
-    double stuck_at_s = -1;                           ///< ... from this time on, reporting Enabled (following error)
-    double replay_feedback = 0;                       ///< share of feedback frames re-sent 2 cycles late (a replay)
+    int silent_drive = -1;                                  ///< 0..5: this drive stops answering ...
+    double silent_from_s = -1, silent_to_s = -1;            ///< ... in this window
+    int fault_drive = -1;                                   ///< 0..5: this drive reports a fault ...
+    double fault_at_s = -1;                                 ///< ... once, at this time, until disabled
+    double jump_at_s = -1;                                  ///< the leader publishes one sample 1 m off at this time
+    int sto_drive = -1;                                     ///< 0..5: this drive's safe torque off trips ...
+    double sto_at_s = -1;        ///< ... at this time: it reports Disabled from then on, and holds
+    int stuck_drive = -1;        ///< 0..5: this drive stops following its commands ...
+    double stuck_at_s = -1;      ///< ... from this time on, reporting Enabled (following error)
+    double replay_feedback = 0;  ///< share of feedback frames re-sent 2 cycles late (a replay)
     bool any() const;
 };
 
 /// What the peers counted.
 struct PeerStats {
     std::uint64_t syncs = 0;
-    std::uint64_t commands_applied = 0;      ///< (drive, cycle) pairs with a matching command
-    std::uint64_t commands_missing = 0;      ///< (drive, cycle) pairs without one
-    std::uint64_t commands_refused = 0;      ///< increments beyond the drive's limits (drive faulted)
-    std::uint64_t rejected_frames = 0;       ///< frames the peers could not decode
+    std::uint64_t commands_applied = 0;  ///< (drive, cycle) pairs with a matching command
+    std::uint64_t commands_missing = 0;  ///< (drive, cycle) pairs without one
+    std::uint64_t commands_refused = 0;  ///< increments beyond the drive's limits (drive faulted)
+    std::uint64_t rejected_frames = 0;   ///< frames the peers could not decode
     std::uint64_t feedback_sent = 0, leader_samples_sent = 0;
     std::uint64_t injected_drop = 0, injected_corrupt = 0, injected_duplicate = 0, injected_jump = 0;
     std::uint64_t injected_silent_cycles = 0, injected_leader_stop_samples = 0;
-    std::uint64_t injected_replay = 0;       ///< feedback frames re-sent 2 cycles late
+    std::uint64_t injected_replay = 0;                   ///< feedback frames re-sent 2 cycles late
     std::uint64_t injected_sto = 0, injected_stuck = 0;  ///< 1 once the drive's STO tripped / it got stuck
-    std::uint64_t drive_watchdog_stops = 0;  ///< SYNC gaps > 1.5 cycles: the drives stopped on their own
-    std::uint64_t fault_reset_edges = 0;     ///< rising edges of the SYNC's fault-reset bit
-    std::uint64_t invariant_violations = 0;  ///< commanded motion outside the limits (from the bus)
-    std::uint64_t state_cycles[5] = {};      ///< cycles per follower state, from SYNC
+    std::uint64_t drive_watchdog_stops = 0;              ///< SYNC gaps > 1.5 cycles: the drives stopped on their own
+    std::uint64_t fault_reset_edges = 0;                 ///< rising edges of the SYNC's fault-reset bit
+    std::uint64_t invariant_violations = 0;              ///< commanded motion outside the limits (from the bus)
+    std::uint64_t state_cycles[5] = {};                  ///< cycles per follower state, from SYNC
 };
 
 struct PeerOptions {
     Scenario scenario;
-    RobotModel model;             ///< limits for refusing commands and checking invariants
-    double cycle_s = 0.004;       ///< the follower's cycle (for the invariant checks)
-    double limit_margin = 0.02;   ///< the follower's soft-limit margin (for the invariant checks)
+    RobotModel model;            ///< limits for refusing commands and checking invariants
+    double cycle_s = 0.004;      ///< the follower's cycle (for the invariant checks)
+    double limit_margin = 0.02;  ///< the follower's soft-limit margin (for the invariant checks)
     DriveParams drives;
     double leader_period_s = 0.004;
     double leader_delay_s = 0.008;
     proto::Ids ids;
     FaultPlan faults;
-    bool publish_leader = true;   ///< false: drives only (the leader's frames come from elsewhere)
+    bool publish_leader = true;  ///< false: drives only (the leader's frames come from elsewhere)
     /// cia402: six emulated CiA 402 drives (Cia402Drives) instead of protocol v1's;
     /// their nodes, scaling and faults from here (model, q0 and servo lag from above).
     BusProfile profile = BusProfile::CamtrackV1;
@@ -88,7 +88,7 @@ struct PeerOptions {
 };
 
 class BusPeers {
-public:
+  public:
     explicit BusPeers(const PeerOptions& o);
 
     /// Handle one frame received at `now_s` (seconds on the scenario's clock).
@@ -110,7 +110,7 @@ public:
     /// Send a frame with one bit of its payload flipped (for the injector and tests).
     static hal::CanFrame corrupted(const hal::CanFrame& f, unsigned bit);
 
-private:
+  private:
     void on_sync(const proto::Message& m, double now_s, hal::CanBus& bus);
     void on_sync_cia402(double now_s);
     double leader_due() const;
@@ -133,19 +133,19 @@ private:
     std::uint8_t fault_code_[kJoints] = {};
     double last_sync_s_ = -1;
     long next_sample_ = 0;
-    VecJ q_ref_ = VecJ::Zero();     ///< integral of applied increments (what the drives were told)
-    VecJ dq_prev_ = VecJ::Zero();   ///< last commanded increments
-    VecJ cmd_pos_ = VecJ::Zero();   ///< the follower's commanded position, rebuilt from the bus
+    VecJ q_ref_ = VecJ::Zero();    ///< integral of applied increments (what the drives were told)
+    VecJ dq_prev_ = VecJ::Zero();  ///< last commanded increments
+    VecJ cmd_pos_ = VecJ::Zero();  ///< the follower's commanded position, rebuilt from the bus
     bool have_prev_ = false;
     std::vector<std::string> notes_;
     hal::CanFrame fb_hist_[2][kJoints] = {};  ///< feedback frames of the last two SYNCs (for replays)
     bool fb_hist_ok_[2][kJoints] = {};
     // cia402
     std::unique_ptr<Cia402Drives> cia_;
-    int reported_state_ = 0;         ///< the follower's state, as its last CTRL_STATUS said
-    bool have_t_[kJoints] = {};      ///< the drive followed at the previous SYNC
-    double prev_t_[kJoints] = {};    ///< its target then, rad
-    double prev_d_[kJoints] = {};    ///< its target step then, rad
+    int reported_state_ = 0;       ///< the follower's state, as its last CTRL_STATUS said
+    bool have_t_[kJoints] = {};    ///< the drive followed at the previous SYNC
+    double prev_t_[kJoints] = {};  ///< its target then, rad
+    double prev_d_[kJoints] = {};  ///< its target step then, rad
 };
 
 }  // namespace camtrack::sim

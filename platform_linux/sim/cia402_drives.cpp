@@ -8,8 +8,8 @@ namespace camtrack::sim {
 
 namespace {
 
-using canopen::PowerState;
 using canopen::NmtState;
+using canopen::PowerState;
 namespace ac = canopen::abort_code;
 
 constexpr std::uint32_t kDeviceType = 0x00020192;  // CiA 402 (0x192 = 402), servo drive
@@ -44,7 +44,8 @@ std::uint32_t get_le(const std::uint8_t* p, int bytes) {
 bool mappable(std::uint32_t entry, bool receive) {
     const std::uint32_t obj = entry >> 8;  // index, sub
     const std::uint32_t bits = entry & 0xFFu;
-    if (receive) return (obj == 0x604000 && bits == 16) || (obj == 0x607A00 && bits == 32) || (obj == 0x606000 && bits == 8);
+    if (receive)
+        return (obj == 0x604000 && bits == 16) || (obj == 0x607A00 && bits == 32) || (obj == 0x606000 && bits == 8);
     return (obj == 0x604100 && bits == 16) || (obj == 0x606400 && bits == 32) || (obj == 0x606100 && bits == 8) ||
            (obj == 0x607A00 && bits == 32);
 }
@@ -139,9 +140,18 @@ std::uint32_t Cia402Drives::read(int i, std::uint16_t index, std::uint8_t sub, s
     };
     auto pdo_comm = [&](std::uint32_t cob, std::uint8_t type) {
         switch (sub) {
-            case 0: v = 2; size = 1; return 0u;
-            case 1: v = cob; size = 4; return 0u;
-            case 2: v = type; size = 1; return 0u;
+            case 0:
+                v = 2;
+                size = 1;
+                return 0u;
+            case 1:
+                v = cob;
+                size = 4;
+                return 0u;
+            case 2:
+                v = type;
+                size = 1;
+                return 0u;
             default: return ac::kNoSubIndex;
         }
     };
@@ -156,17 +166,40 @@ std::uint32_t Cia402Drives::read(int i, std::uint16_t index, std::uint8_t sub, s
         case 0x1000: return one(kDeviceType, 4);
         case 0x1001: return one(error_register_[i], 1);
         case 0x1016:
-            if (sub == 0) { v = 1; size = 1; return 0; }
-            if (sub == 1) { v = consumer_[i]; size = 4; return 0; }
+            if (sub == 0) {
+                v = 1;
+                size = 1;
+                return 0;
+            }
+            if (sub == 1) {
+                v = consumer_[i];
+                size = 4;
+                return 0;
+            }
             return ac::kNoSubIndex;
         case 0x1017: return one(hb_ms_[i], 2);
         case 0x1018:
             switch (sub) {
-                case 0: v = 4; size = 1; return 0;
-                case 1: v = kVendorId; size = 4; return 0;
-                case 2: v = 0x00000402; size = 4; return 0;
-                case 3: v = 0x00010000; size = 4; return 0;
-                case 4: v = o_.node[i]; size = 4; return 0;
+                case 0:
+                    v = 4;
+                    size = 1;
+                    return 0;
+                case 1:
+                    v = kVendorId;
+                    size = 4;
+                    return 0;
+                case 2:
+                    v = 0x00000402;
+                    size = 4;
+                    return 0;
+                case 3:
+                    v = 0x00010000;
+                    size = 4;
+                    return 0;
+                case 4:
+                    v = o_.node[i];
+                    size = 4;
+                    return 0;
                 default: return ac::kNoSubIndex;
             }
         case 0x1400: return pdo_comm(rpdo_cob_[i], rpdo_type_[i]);
@@ -184,9 +217,21 @@ std::uint32_t Cia402Drives::read(int i, std::uint16_t index, std::uint8_t sub, s
         case 0x605A: return one(static_cast<std::uint16_t>(qs_option_[i]), 2);
         case 0x607A: return one(static_cast<std::uint32_t>(target_latched_[i]), 4);
         case 0x60C2:
-            if (sub == 0) { v = 2; size = 1; return 0; }
-            if (sub == 1) { v = ip_value_[i]; size = 1; return 0; }
-            if (sub == 2) { v = static_cast<std::uint8_t>(ip_exp_[i]); size = 1; return 0; }
+            if (sub == 0) {
+                v = 2;
+                size = 1;
+                return 0;
+            }
+            if (sub == 1) {
+                v = ip_value_[i];
+                size = 1;
+                return 0;
+            }
+            if (sub == 2) {
+                v = static_cast<std::uint8_t>(ip_exp_[i]);
+                size = 1;
+                return 0;
+            }
             return ac::kNoSubIndex;
         default: return ac::kNoObject;
     }
@@ -203,9 +248,10 @@ std::uint32_t Cia402Drives::write(int i, std::uint16_t index, std::uint8_t sub, 
     std::uint8_t cur_size = 0;
     const std::uint32_t r = read(i, index, sub, cur, cur_size);
     if (r != 0) return r;
-    const bool writable = (index == 0x1016 && sub == 1) || index == 0x1017 || ((index == 0x1400 || index == 0x1800) && sub >= 1) ||
-                          index == 0x1600 || index == 0x1A00 || index == 0x6040 || index == 0x6060 ||
-                          index == 0x6065 || index == 0x605A || index == 0x607A || (index == 0x60C2 && sub >= 1);
+    const bool writable = (index == 0x1016 && sub == 1) || index == 0x1017 ||
+                          ((index == 0x1400 || index == 0x1800) && sub >= 1) || index == 0x1600 || index == 0x1A00 ||
+                          index == 0x6040 || index == 0x6060 || index == 0x6065 || index == 0x605A || index == 0x607A ||
+                          (index == 0x60C2 && sub >= 1);
     if (!writable) return ac::kReadOnly;
     if (size != 0 && size != cur_size) return ac::kLengthMismatch;
     switch (index) {
@@ -304,7 +350,7 @@ void Cia402Drives::on_sdo(int i, const hal::CanFrame& f, hal::CanBus& bus) {
     }
     const unsigned ccs = f.data[0] >> 5;
     if (ccs == 4) return;  // the client aborted: nothing to answer
-    if (ccs == 1) {  // initiate download
+    if (ccs == 1) {        // initiate download
         const bool expedited = f.data[0] & 0x02, sized = f.data[0] & 0x01;
         if (!expedited) return abort(ac::kUnsupportedAccess);  // segmented transfers are not offered
         const std::uint8_t size = sized ? static_cast<std::uint8_t>(4 - ((f.data[0] >> 2) & 3u)) : 0;
@@ -374,22 +420,32 @@ void Cia402Drives::apply_controlword(int i, std::uint16_t cw) {
             if (shutdown) s = PowerState::ReadyToSwitchOn;
             break;
         case PowerState::ReadyToSwitchOn:
-            if (disable_voltage || quick_stop_cmd) s = PowerState::SwitchOnDisabled;
-            else if (switch_on) s = PowerState::SwitchedOn;
+            if (disable_voltage || quick_stop_cmd)
+                s = PowerState::SwitchOnDisabled;
+            else if (switch_on)
+                s = PowerState::SwitchedOn;
             break;
         case PowerState::SwitchedOn:
-            if (disable_voltage || quick_stop_cmd) s = PowerState::SwitchOnDisabled;
-            else if (shutdown) s = PowerState::ReadyToSwitchOn;
-            else if (enable && mode_[i] == 8) s = PowerState::OperationEnabled;  // CSP only
+            if (disable_voltage || quick_stop_cmd)
+                s = PowerState::SwitchOnDisabled;
+            else if (shutdown)
+                s = PowerState::ReadyToSwitchOn;
+            else if (enable && mode_[i] == 8)
+                s = PowerState::OperationEnabled;  // CSP only
             break;
         case PowerState::OperationEnabled:
-            if (disable_voltage) s = PowerState::SwitchOnDisabled;
-            else if (quick_stop_cmd) quick_stop(i);
-            else if (shutdown) s = PowerState::ReadyToSwitchOn;
-            else if (switch_on) s = PowerState::SwitchedOn;
+            if (disable_voltage)
+                s = PowerState::SwitchOnDisabled;
+            else if (quick_stop_cmd)
+                quick_stop(i);
+            else if (shutdown)
+                s = PowerState::ReadyToSwitchOn;
+            else if (switch_on)
+                s = PowerState::SwitchedOn;
             break;
         case PowerState::QuickStopActive:
-            if (disable_voltage) s = PowerState::SwitchOnDisabled;
+            if (disable_voltage)
+                s = PowerState::SwitchOnDisabled;
             else if (enable && qs_option_[i] >= 5) {
                 s = PowerState::OperationEnabled;  // transition 16: running again, from where it stopped
                 ++stats_.quick_stop_resumed;
@@ -425,7 +481,8 @@ void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
             have_target_[i] = true;
         }
         const double d = t - last_target_rad_[i];
-        const double step_max = o_.model.limits.v_max[i] * T * (1.0 + 1e-6) + 2.0 / canopen::counts_per_rad(o_.scaling[i]);
+        const double step_max =
+            o_.model.limits.v_max[i] * T * (1.0 + 1e-6) + 2.0 / canopen::counts_per_rad(o_.scaling[i]);
         if (std::abs(d) > step_max || t > o_.model.limits.q_max[i] || t < o_.model.limits.q_min[i]) {
             power_[i] = PowerState::Fault;
             error_register_[i] = 0x21;  // generic + manufacturer
@@ -437,8 +494,8 @@ void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
         }
         dq[i] = d;
         last_target_rad_[i] = t;
-        following_error_[i] =
-            std::abs(plant_.actual()[i] - t) * canopen::counts_per_rad(o_.scaling[i]) > static_cast<double>(fe_window_[i]);
+        following_error_[i] = std::abs(plant_.actual()[i] - t) * canopen::counts_per_rad(o_.scaling[i]) >
+                              static_cast<double>(fe_window_[i]);
     }
     const double T0 = ip_value_[0] * std::pow(10.0, ip_exp_[0]);
     cycle_s_ = T0;
@@ -446,7 +503,8 @@ void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
     // TPDO1 of every operational drive with a synchronous TPDO, per its mapping
     for (int i = 0; i < kJoints; ++i) {
         if (!powered_[i] || nmt_[i] != NmtState::Operational || i == o_.faults.silent_drive) continue;
-        if (i == o_.faults.tpdo_stop_drive && o_.faults.tpdo_stop_at_s >= 0 && now_s >= o_.faults.tpdo_stop_at_s) continue;
+        if (i == o_.faults.tpdo_stop_drive && o_.faults.tpdo_stop_at_s >= 0 && now_s >= o_.faults.tpdo_stop_at_s)
+            continue;
         if ((tpdo_cob_[i] & 0x80000000u) || !(tpdo_type_[i] >= 1 && tpdo_type_[i] <= 240)) continue;
         hal::CanFrame f;
         f.id = tpdo_cob_[i] & 0x7FFu;
@@ -606,8 +664,10 @@ double Cia402Drives::next_due() const {
             continue;
         }
         if (hb_ms_[i] > 0) t = std::min(t, next_hb_s_[i]);
-        if (consumer_[i] && last_master_hb_s_[i] >= 0) t = std::min(t, last_master_hb_s_[i] + (consumer_[i] & 0xFFFFu) * 1e-3 + 1e-4);
-        if (power_[i] == PowerState::OperationEnabled && last_sync_s_ >= 0) t = std::min(t, last_sync_s_ + 1.5 * cycle_s_ + 1e-4);
+        if (consumer_[i] && last_master_hb_s_[i] >= 0)
+            t = std::min(t, last_master_hb_s_[i] + (consumer_[i] & 0xFFFFu) * 1e-3 + 1e-4);
+        if (power_[i] == PowerState::OperationEnabled && last_sync_s_ >= 0)
+            t = std::min(t, last_sync_s_ + 1.5 * cycle_s_ + 1e-4);
     }
     const Cia402Faults& fp = o_.faults;
     if (fp.emcy_drive >= 0 && !emcy_done_ && fp.emcy_at_s >= 0) t = std::min(t, fp.emcy_at_s);

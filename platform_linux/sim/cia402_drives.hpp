@@ -31,30 +31,30 @@ namespace camtrack::sim {
 /// Faults the emulated drives inject (the cia402 fault classes of docs/safety.md).
 /// Drives are numbered 0..5 (joint - 1); -1: none.
 struct Cia402Faults {
-    int emcy_drive = -1;              ///< this drive faults with an EMCY ...
-    double emcy_at_s = -1;            ///< ... at this time (once)
+    int emcy_drive = -1;               ///< this drive faults with an EMCY ...
+    double emcy_at_s = -1;             ///< ... at this time (once)
     std::uint16_t emcy_code = 0x2310;  ///< the EMCY error code (0x2310: continuous over-current)
-    int heartbeat_stop_drive = -1;    ///< this drive's heartbeat stops (its PDOs go on) ...
-    double heartbeat_stop_at_s = -1;  ///< ... from this time on
-    int sdo_abort_drive = -1;         ///< this drive refuses writes to sdo_abort_index ...
+    int heartbeat_stop_drive = -1;     ///< this drive's heartbeat stops (its PDOs go on) ...
+    double heartbeat_stop_at_s = -1;   ///< ... from this time on
+    int sdo_abort_drive = -1;          ///< this drive refuses writes to sdo_abort_index ...
     std::uint16_t sdo_abort_index = 0x60C2;
     std::uint32_t sdo_abort_code = canopen::abort_code::kValueRange;  ///< ... with this abort code
-    int stuck_drive = -1;             ///< this drive stays in switch on disabled (remote bit clear: local control)
-    int reboot_drive = -1;            ///< this drive reboots (power cycle) ...
-    double reboot_at_s = -1;          ///< ... at this time (once)
-    int silent_drive = -1;            ///< this drive says nothing at all (no boot-up, no answers)
-    int tpdo_stop_drive = -1;         ///< this drive's TPDO stops (its heartbeat goes on) ...
-    double tpdo_stop_at_s = -1;       ///< ... from this time on
+    int stuck_drive = -1;        ///< this drive stays in switch on disabled (remote bit clear: local control)
+    int reboot_drive = -1;       ///< this drive reboots (power cycle) ...
+    double reboot_at_s = -1;     ///< ... at this time (once)
+    int silent_drive = -1;       ///< this drive says nothing at all (no boot-up, no answers)
+    int tpdo_stop_drive = -1;    ///< this drive's TPDO stops (its heartbeat goes on) ...
+    double tpdo_stop_at_s = -1;  ///< ... from this time on
     bool any() const;
 };
 
 struct Cia402Options {
-    RobotModel model;                 ///< hard limits and speeds (what the drive refuses)
-    VecJ q0 = VecJ::Zero();           ///< joint positions at power-on
+    RobotModel model;        ///< hard limits and speeds (what the drive refuses)
+    VecJ q0 = VecJ::Zero();  ///< joint positions at power-on
     canopen::DriveScaling scaling[kJoints];
     std::uint8_t node[kJoints] = {1, 2, 3, 4, 5, 6};
-    double boot_s = 0.02;             ///< power-on to boot-up message
-    DriveParams servo;                ///< servo lag
+    double boot_s = 0.02;  ///< power-on to boot-up message
+    DriveParams servo;     ///< servo lag
     Cia402Faults faults;
 };
 
@@ -74,7 +74,7 @@ struct Cia402Stats {
 };
 
 class Cia402Drives {
-public:
+  public:
     explicit Cia402Drives(const Cia402Options& o);
 
     /// A frame from the bus at `now_s`.  true if a drive used it (SYNC included).
@@ -87,7 +87,9 @@ public:
     const VecJ& actual() const { return plant_.actual(); }
     /// The target (rad) drive i latched at the last SYNC, and whether it followed it.
     double target_rad(int i) const;
-    bool following(int i) const { return power_[i] == canopen::PowerState::OperationEnabled && nmt_[i] == canopen::NmtState::Operational; }
+    bool following(int i) const {
+        return power_[i] == canopen::PowerState::OperationEnabled && nmt_[i] == canopen::NmtState::Operational;
+    }
     canopen::PowerState power(int i) const { return power_[i]; }
     canopen::NmtState nmt(int i) const { return nmt_[i]; }
     std::uint16_t statusword(int i) const;
@@ -98,7 +100,7 @@ public:
     /// Human-readable events (EMCYs, watchdog stops, refusals), as many as 4 KiB hold.
     const char* events() const { return events_; }
 
-private:
+  private:
     void power_on(int i, double now_s);
     void reset_comm(int i);
     void boot_up(int i, hal::CanBus& bus);

@@ -18,7 +18,7 @@ struct DriveParams {
 };
 
 class DrivePlant {
-public:
+  public:
     explicit DrivePlant(const DriveParams& p = {}) : p_(p) {}
     void reset(const VecJ& q0) {
         ref_ = q0;
@@ -38,7 +38,7 @@ public:
     const VecJ& actual() const { return q_; }
     const VecJ& reference() const { return ref_; }
 
-private:
+  private:
     DriveParams p_;
     VecJ ref_ = VecJ::Zero(), goal_ = VecJ::Zero(), q_ = VecJ::Zero(), rate_ = VecJ::Zero();
 };

@@ -28,7 +28,8 @@ Summary Recorder::summarize(double from_s, double to_s) const {
     }
     if (s.cycles > 0) s.rms_error_deg = std::sqrt(sum2 / static_cast<double>(s.cycles));
     if (any) {
-        if (last_bad < 0) s.settle_time_s = first_t;
+        if (last_bad < 0)
+            s.settle_time_s = first_t;
         else if (last_t > last_bad && !(s.final_error_deg >= s.settle_threshold_deg)) {
             // the sample after the last bad one
             for (const Sample& x : samples_)

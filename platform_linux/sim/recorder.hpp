@@ -26,7 +26,7 @@ struct Sample {
 struct Summary {
     double max_error_deg = 0;
     double rms_error_deg = 0;
-    double settle_time_s = -1;       ///< first time after which the error stays < settle_threshold_deg; -1: never
+    double settle_time_s = -1;  ///< first time after which the error stays < settle_threshold_deg; -1: never
     double final_error_deg = 0;
     double max_joint_speed_ratio = 0;
     double settle_threshold_deg = 0.5;
@@ -34,7 +34,7 @@ struct Summary {
 };
 
 class Recorder {
-public:
+  public:
     explicit Recorder(VecJ v_max = VecJ::Ones()) : v_max_(std::move(v_max)) {}
     void add(const Sample& s) { samples_.push_back(s); }
     /// Storage for n samples, allocated and its pages touched now (not while the
@@ -52,7 +52,7 @@ public:
     /// Write DIR/NAME.json: summary_json(s, extra).  false (with errno set) on I/O error.
     static bool write_json(const std::string& path, const Summary& s, const nlohmann::ordered_json& extra);
 
-private:
+  private:
     VecJ v_max_;
     std::vector<Sample> samples_;
 };

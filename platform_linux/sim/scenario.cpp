@@ -10,7 +10,7 @@ GamepadLeader::GamepadLeader(Vec3 centre, unsigned seed, double duration_s, doub
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> hold(0.4, 1.6), defl(-1.0, 1.0);
     const Vec3 vmax(0.22, 0.22, 0.10);
-    const Vec3 box(0.8, 0.8, 0.35);   // half-extents around the centre
+    const Vec3 box(0.8, 0.8, 0.35);  // half-extents around the centre
     const double amax = 0.9;
     Vec3 p = centre, v = Vec3::Zero(), cmd = Vec3::Zero();
     double next_change = 0.5;  // start at rest
@@ -141,7 +141,8 @@ std::vector<Scenario> make() {
     {
         Scenario s;
         s.name = "euler-up";
-        s.description = "section III-B: pan/tilt (Euler) task; the camera looks straight up at the target, which then drifts";
+        s.description =
+            "section III-B: pan/tilt (Euler) task; the camera looks straight up at the target, which then drifts";
         s.duration_s = 5.0;
         s.q0 = (VecJ() << 0.0, -kPi / 2, 0.0, 0.0, 0.0, 0.0).finished();  // camera looking straight up
         s.task = TaskKind::Euler;
@@ -153,7 +154,9 @@ std::vector<Scenario> make() {
     {
         Scenario s;
         s.name = "inertial-down";
-        s.description = "section V: stereographic task in inertial coordinates; the camera looks straight down at the target, which then drifts";
+        s.description =
+            "section V: stereographic task in inertial coordinates; the camera looks straight down at the target, "
+            "which then drifts";
         s.duration_s = 5.0;
         s.q0 = (VecJ() << 0.0, -kPi / 2, kPi / 2, 0.0, kPi / 2, 0.0).finished();  // camera looking straight down
         s.task = TaskKind::InertialStereographic;

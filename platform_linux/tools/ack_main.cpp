@@ -16,8 +16,9 @@
 using namespace camtrack;
 
 int main(int argc, char** argv) {
-    CLI::App app{"camtrack-ack: send the operator's acknowledge (or stop) to camtrack-follower as an OPERATOR_CMD "
-                 "frame (id 0x302 by default, DLC 4, CRC-8 and alive counter as in docs/protocol.md)"};
+    CLI::App app{
+        "camtrack-ack: send the operator's acknowledge (or stop) to camtrack-follower as an OPERATOR_CMD "
+        "frame (id 0x302 by default, DLC 4, CRC-8 and alive counter as in docs/protocol.md)"};
     std::string iface = "vcan0";
     bool stop = false;
     unsigned counter = 0;

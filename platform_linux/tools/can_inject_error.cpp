@@ -35,18 +35,20 @@ const char* const kProg = "camtrack-can-inject";
 std::string candump(const can_frame& f) {
     char b[64];
     int n = std::snprintf(b, sizeof b, "%08X#", f.can_id & (CAN_EFF_MASK | CAN_ERR_FLAG | CAN_RTR_FLAG));
-    for (int i = 0; i < f.len && n < static_cast<int>(sizeof b) - 3; ++i) n += std::snprintf(b + n, sizeof b - static_cast<std::size_t>(n), "%02X", f.data[i]);
+    for (int i = 0; i < f.len && n < static_cast<int>(sizeof b) - 3; ++i)
+        n += std::snprintf(b + n, sizeof b - static_cast<std::size_t>(n), "%02X", f.data[i]);
     return b;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-    CLI::App app{"camtrack-can-inject: write SocketCAN error frames (CAN_ERR_FLAG set, class bits in can_id, data as "
-                 "in <linux/can/error.h>) on a raw socket, as a CAN driver would report them, so that fault handling "
-                 "can be tested on vcan. Every other socket on IFACE with a matching CAN_RAW_ERR_FILTER receives them. "
-                 "Prints each frame in candump -L notation (e.g. 20000004#0020000000008000). "
-                 "Exit status: 0 written, 1 error, 2 usage, 3 --verify failed."};
+    CLI::App app{
+        "camtrack-can-inject: write SocketCAN error frames (CAN_ERR_FLAG set, class bits in can_id, data as "
+        "in <linux/can/error.h>) on a raw socket, as a CAN driver would report them, so that fault handling "
+        "can be tested on vcan. Every other socket on IFACE with a matching CAN_RAW_ERR_FILTER receives them. "
+        "Prints each frame in candump -L notation (e.g. 20000004#0020000000008000). "
+        "Exit status: 0 written, 1 error, 2 usage, 3 --verify failed."};
     std::string iface, type, side = "tx";
     unsigned count = 1, interval_ms = 0, txe = 0, rxe = 0;
     bool verify = false, quiet = false;
@@ -170,7 +172,8 @@ int main(int argc, char** argv) {
         if (w != static_cast<ssize_t>(sizeof f)) {
             const int e = errno;
             std::fprintf(stderr, "%s: %s: writing error frame %s: %s (%s)%s\n", kProg, ifname, candump(f).c_str(),
-                         w < 0 ? std::strerror(e) : "short write", w < 0 && strerrorname_np(e) ? strerrorname_np(e) : "",
+                         w < 0 ? std::strerror(e) : "short write",
+                         w < 0 && strerrorname_np(e) ? strerrorname_np(e) : "",
                          e == ENETDOWN ? "; the interface is down" : "");
             return 1;
         }

@@ -218,21 +218,21 @@ void test_open_errors() {
     SocketCanBus b;
     std::string err;
     int r = SocketCanBus::open("nosuchcan0", filters::kController, 2, b, err);
-    check(r == -ENODEV && err.find("no such network interface") != std::string::npos, "open: missing interface -> ENODEV, clear message",
-          "r=%d '%s'", r, err.c_str());
+    check(r == -ENODEV && err.find("no such network interface") != std::string::npos,
+          "open: missing interface -> ENODEV, clear message", "r=%d '%s'", r, err.c_str());
     info("open(nosuchcan0): %s", err.c_str());
     r = SocketCanBus::open("lo", filters::kController, 2, b, err);
-    check(r == -ENOTTY && err.find("not a CAN interface") != std::string::npos, "open: lo -> not a CAN interface", "r=%d '%s'", r,
-          err.c_str());
+    check(r == -ENOTTY && err.find("not a CAN interface") != std::string::npos, "open: lo -> not a CAN interface",
+          "r=%d '%s'", r, err.c_str());
     const CanFilter bad[] = {{0x900, 0x7FF}};
     r = SocketCanBus::open(g_if.c_str(), bad, 1, b, err);
-    check(r == -EINVAL && err.find("filter 0") != std::string::npos, "open: invalid filter -> EINVAL naming it", "r=%d '%s'", r,
-          err.c_str());
+    check(r == -EINVAL && err.find("filter 0") != std::string::npos, "open: invalid filter -> EINVAL naming it",
+          "r=%d '%s'", r, err.c_str());
     SocketCanOptions o;
     o.allow_down = true;
     r = SocketCanBus::open("nosuchcan0", nullptr, 0, b, err, o);
-    check(r == 0 && b.state() == BusState::Down, "open: allow_down on a missing interface -> open, state Down", "r=%d '%s'", r,
-          err.c_str());
+    check(r == 0 && b.state() == BusState::Down, "open: allow_down on a missing interface -> open, state Down",
+          "r=%d '%s'", r, err.c_str());
 }
 
 void test_exchange(SocketCanBus& a, SocketCanBus& b, int nframes) {
@@ -260,15 +260,16 @@ void test_exchange(SocketCanBus& a, SocketCanBus& b, int nframes) {
         pre.add(static_cast<double>(static_cast<std::int64_t>(g.timestamp_ns - t0)) / 1000.0);
         post.add(static_cast<double>(static_cast<std::int64_t>(t1 - g.timestamp_ns)) / 1000.0);
     }
-    check(lost == 0 && bad_data == 0, "exchange: frames sent by one bus arrive intact at the other", "%d lost, %d corrupted of %d",
-          lost, bad_data, nframes);
+    check(lost == 0 && bad_data == 0, "exchange: frames sent by one bus arrive intact at the other",
+          "%d lost, %d corrupted of %d", lost, bad_data, nframes);
     check(outside == 0, "timestamps: every kernel stamp lies between send() and receive()'s return (CLOCK_MONOTONIC)",
           "%d of %d outside", outside, nframes);
-    info("timestamps over %d frames: send() -> kernel stamp median %.1f us, p99 %.1f us, max %.1f us; "
-         "stamp -> receive() return median %.1f us, max %.1f us; offset window %llu ns, realtime-monotonic %lld ns",
-         nframes, pre.pct(0.5), pre.pct(0.99), pre.max(), post.pct(0.5), post.max(),
-         static_cast<unsigned long long>(a.stats().offset_window_ns),
-         static_cast<long long>(a.stats().realtime_minus_monotonic_ns));
+    info(
+        "timestamps over %d frames: send() -> kernel stamp median %.1f us, p99 %.1f us, max %.1f us; "
+        "stamp -> receive() return median %.1f us, max %.1f us; offset window %llu ns, realtime-monotonic %lld ns",
+        nframes, pre.pct(0.5), pre.pct(0.99), pre.max(), post.pct(0.5), post.max(),
+        static_cast<unsigned long long>(a.stats().offset_window_ns),
+        static_cast<long long>(a.stats().realtime_minus_monotonic_ns));
 
     // The stamp is the kernel's, not the time receive() ran: read 30 ms late.
     const CanFrame f = frame(0x200, 8, 99);
@@ -279,14 +280,16 @@ void test_exchange(SocketCanBus& a, SocketCanBus& b, int nframes) {
     CanFrame g;
     const IoResult r = a.receive(g);
     const std::uint64_t t1 = now();
-    check(r == IoResult::Ok && same(f, g) && g.timestamp_ns >= t0 && g.timestamp_ns <= t_sent + 2'000'000ull && t1 - g.timestamp_ns >= 29'000'000ull,
+    check(r == IoResult::Ok && same(f, g) && g.timestamp_ns >= t0 && g.timestamp_ns <= t_sent + 2'000'000ull &&
+              t1 - g.timestamp_ns >= 29'000'000ull,
           "timestamps: a frame read 30 ms late keeps its arrival time", "r=%s stamp-send %.1f us, read-stamp %.1f us",
           to_string(r), static_cast<double>(g.timestamp_ns - t0) / 1e3, static_cast<double>(t1 - g.timestamp_ns) / 1e3);
 
     // The other direction: the controller's CMD frame reaches the monitor (filter kAll).
     const CanFrame c = frame(0x100, 8, 7);
     CanFrame h;
-    check(a.send(c) == IoResult::Ok && recv_wait(b, h) == IoResult::Ok && same(c, h), "exchange: the other direction (0x100)");
+    check(a.send(c) == IoResult::Ok && recv_wait(b, h) == IoResult::Ok && same(c, h),
+          "exchange: the other direction (0x100)");
 }
 
 void test_filters(SocketCanBus& a, SocketCanBus& b) {
@@ -322,10 +325,11 @@ void test_filters(SocketCanBus& a, SocketCanBus& b) {
         gs += t;
     }
     check(ok_send && raw_ok, "filters: test frames sent (incl. raw extended/remote ones)");
-    check(got == sent_pass, "filters: controller windows pass 0x180..0x187 and 0x200..0x201, drop the rest, extended and remote",
+    check(got == sent_pass,
+          "filters: controller windows pass 0x180..0x187 and 0x200..0x201, drop the rest, extended and remote",
           "received: %s", gs.c_str());
-    check(a.stats().rx_skipped == 0, "filters: the kernel dropped extended/remote frames (none reached user space)", "%u skipped",
-          a.stats().rx_skipped);
+    check(a.stats().rx_skipped == 0, "filters: the kernel dropped extended/remote frames (none reached user space)",
+          "%u skipped", a.stats().rx_skipped);
 }
 
 void test_would_block(SocketCanBus& a) {
@@ -338,8 +342,8 @@ void test_would_block(SocketCanBus& a) {
     const std::uint64_t t0 = now();
     int wb = 0;
     for (int i = 0; i < 1000; ++i) wb += a.receive(g) == IoResult::WouldBlock;
-    info("receive() on an empty queue: %.2f us per call (1000 calls, %d WouldBlock)", static_cast<double>(now() - t0) / 1000.0 / 1e3,
-         wb);
+    info("receive() on an empty queue: %.2f us per call (1000 calls, %d WouldBlock)",
+         static_cast<double>(now() - t0) / 1000.0 / 1e3, wb);
 }
 
 void test_no_alloc(SocketCanBus& a, SocketCanBus& b) {
@@ -359,7 +363,8 @@ void test_no_alloc(SocketCanBus& a, SocketCanBus& b) {
     (void)a.state();
     (void)a.counters();
     const unsigned long after = g_allocs.load();
-    check(after == before && ok == 500, "no heap allocation in 2000 send()/receive() calls", "%lu allocations", after - before);
+    check(after == before && ok == 500, "no heap allocation in 2000 send()/receive() calls", "%lu allocations",
+          after - before);
     drain(a);
     drain(b);
 }
@@ -391,9 +396,10 @@ void test_overflow(SocketCanBus& b) {
     check(ovf > 0 && static_cast<int>(ovf) + got == sent + 1,
           "overflow: a receiver that does not drain counts every dropped frame (SO_RXQ_OVFL)",
           "sent %d (+1 marker), received %d, rx_overflow %u", sent, got, ovf);
-    info("overflow: SO_RCVBUF %d bytes; %d frames sent (%d WouldBlock), %d received, %u counted as dropped "
-         "(%u known before the marker frame); received + dropped = %d",
-         c.stats().rcvbuf_bytes, sent, wb, got, ovf, ovf_before_marker, got + static_cast<int>(ovf));
+    info(
+        "overflow: SO_RCVBUF %d bytes; %d frames sent (%d WouldBlock), %d received, %u counted as dropped "
+        "(%u known before the marker frame); received + dropped = %d",
+        c.stats().rcvbuf_bytes, sent, wb, got, ovf, ovf_before_marker, got + static_cast<int>(ovf));
 }
 
 void test_error_frames(SocketCanBus& a, SocketCanBus& b) {
@@ -405,32 +411,40 @@ void test_error_frames(SocketCanBus& a, SocketCanBus& b) {
     drain(b);
     const hal::BusCounters a0 = a.counters(), b0 = b.counters();
     const int v = sh(g_injector + " --can " + g_if + " --type warning --verify --quiet");
-    check(v == 0, "error frames: the kernel accepts an error frame from user space and loops it back (--verify)", "exit %d", v);
-    check(wait_state(a, BusState::ErrorWarning), "error frames: injected warning -> ErrorWarning", "state %s", to_string(a.state()));
-    check(inject("passive") == 0 && wait_state(a, BusState::ErrorPassive) && a.counters().error_passive == a0.error_passive + 1,
-          "error frames: injected passive -> ErrorPassive (counted)", "state %s, error_passive %u", to_string(a.state()),
-          a.counters().error_passive);
+    check(v == 0, "error frames: the kernel accepts an error frame from user space and loops it back (--verify)",
+          "exit %d", v);
+    check(wait_state(a, BusState::ErrorWarning), "error frames: injected warning -> ErrorWarning", "state %s",
+          to_string(a.state()));
+    check(inject("passive") == 0 && wait_state(a, BusState::ErrorPassive) &&
+              a.counters().error_passive == a0.error_passive + 1,
+          "error frames: injected passive -> ErrorPassive (counted)", "state %s, error_passive %u",
+          to_string(a.state()), a.counters().error_passive);
     check(a.stats().tx_error_counter == 128, "error frames: CAN_ERR_CNT error counters read (TX 128)", "tx %u",
           a.stats().tx_error_counter);
     const std::uint32_t to0 = a.stats().tx_timeout;
-    check(inject("tx-timeout") == 0 && (drain(a), a.stats().tx_timeout == to0 + 1) && a.state() == BusState::ErrorPassive,
-          "error frames: TX timeout counted, state unchanged", "tx_timeout %u, state %s", a.stats().tx_timeout, to_string(a.state()));
-    check(inject("active") == 0 && wait_state(a, BusState::ErrorActive), "error frames: injected active (recovered) -> ErrorActive",
-          "state %s", to_string(a.state()));
+    check(
+        inject("tx-timeout") == 0 && (drain(a), a.stats().tx_timeout == to0 + 1) && a.state() == BusState::ErrorPassive,
+        "error frames: TX timeout counted, state unchanged", "tx_timeout %u, state %s", a.stats().tx_timeout,
+        to_string(a.state()));
+    check(inject("active") == 0 && wait_state(a, BusState::ErrorActive),
+          "error frames: injected active (recovered) -> ErrorActive", "state %s", to_string(a.state()));
     check(inject("busoff") == 0 && wait_state(a, BusState::BusOff) && a.counters().bus_off == a0.bus_off + 1,
-          "error frames: injected bus-off -> BusOff (counted)", "state %s, bus_off %u", to_string(a.state()), a.counters().bus_off);
+          "error frames: injected bus-off -> BusOff (counted)", "state %s, bus_off %u", to_string(a.state()),
+          a.counters().bus_off);
     const std::uint32_t tx0 = a.counters().tx_frames;
     const IoResult s = a.send(frame(0x100, 8, 1));
-    check(s == IoResult::BusOff && a.counters().tx_frames == tx0, "error frames: send() while BusOff -> BusOff, nothing sent",
-          "send %s", to_string(s));
+    check(s == IoResult::BusOff && a.counters().tx_frames == tx0,
+          "error frames: send() while BusOff -> BusOff, nothing sent", "send %s", to_string(s));
     CanFrame g;
-    check(b.send(frame(0x182, 6, 3)) == IoResult::Ok && recv_wait(a, g) == IoResult::Ok && a.state() == BusState::BusOff,
-          "error frames: receive() still works during BusOff (so the restart frame is seen)");
+    check(
+        b.send(frame(0x182, 6, 3)) == IoResult::Ok && recv_wait(a, g) == IoResult::Ok && a.state() == BusState::BusOff,
+        "error frames: receive() still works during BusOff (so the restart frame is seen)");
     check(inject("restarted") == 0 && wait_state(a, BusState::ErrorActive) && a.stats().restarted >= 1,
           "error frames: injected restarted -> ErrorActive", "state %s", to_string(a.state()));
     check(a.send(frame(0x100, 8, 2)) == IoResult::Ok, "error frames: send() works again after the restart");
     const std::uint32_t ov0 = a.counters().rx_overflow;
-    check(inject("rx-overflow") == 0 && (drain(a), a.counters().rx_overflow == ov0 + 1) && a.state() == BusState::ErrorActive,
+    check(inject("rx-overflow") == 0 && (drain(a), a.counters().rx_overflow == ov0 + 1) &&
+              a.state() == BusState::ErrorActive,
           "error frames: controller RX overflow counted in rx_overflow", "rx_overflow %u", a.counters().rx_overflow);
     check(inject("passive", "--count 3") == 0 && wait_state(a, BusState::ErrorPassive) &&
               a.counters().error_passive == a0.error_passive + 2,
@@ -439,10 +453,12 @@ void test_error_frames(SocketCanBus& a, SocketCanBus& b) {
     wait_state(a, BusState::ErrorActive);
     drain(a);
     drain(b);
-    const std::uint32_t na = a.counters().error_frames - a0.error_frames, nb = b.counters().error_frames - b0.error_frames;
+    const std::uint32_t na = a.counters().error_frames - a0.error_frames,
+                        nb = b.counters().error_frames - b0.error_frames;
     check(na == 11 && nb == 11 && a.counters().rx_frames - a0.rx_frames == 1,
           "error frames: every socket with the error filter sees each one; none is returned as data",
-          "A saw %u, B saw %u error frames (11 injected); A data frames %u", na, nb, a.counters().rx_frames - a0.rx_frames);
+          "A saw %u, B saw %u error frames (11 injected); A data frames %u", na, nb,
+          a.counters().rx_frames - a0.rx_frames);
     check(b.state() == BusState::ErrorActive, "error frames: B followed to ErrorActive", "B %s", to_string(b.state()));
 
     // A bus without the error filter ignores them.
@@ -452,8 +468,8 @@ void test_error_frames(SocketCanBus& a, SocketCanBus& b) {
     if (open_bus(q, filters::kAll, 1, o)) {
         inject("busoff");
         drain(q);
-        check(q.state() == BusState::ErrorActive && q.counters().error_frames == 0, "error frames: error_mask 0 -> not received",
-              "state %s", to_string(q.state()));
+        check(q.state() == BusState::ErrorActive && q.counters().error_frames == 0,
+              "error frames: error_mask 0 -> not received", "state %s", to_string(q.state()));
     }
     inject("restarted");
     wait_state(a, BusState::ErrorActive);
@@ -498,10 +514,11 @@ void test_clock_step(SocketCanBus& a, SocketCanBus& b) {
                         r.stats().offset_steps == sr + 1;
         all_ok &= ok;
         char b2[200];
-        std::snprintf(b2, sizeof b2, "step %+d s: stamp-send %.1f us / %.1f us (default / 60 s refresh), steps seen +%u / +%u; ",
+        std::snprintf(b2, sizeof b2,
+                      "step %+d s: stamp-send %.1f us / %.1f us (default / 60 s refresh), steps seen +%u / +%u; ",
                       step_s, static_cast<double>(static_cast<std::int64_t>(ga.timestamp_ns - t0)) / 1e3,
-                      static_cast<double>(static_cast<std::int64_t>(gr.timestamp_ns - t0)) / 1e3, a.stats().offset_steps - sa,
-                      r.stats().offset_steps - sr);
+                      static_cast<double>(static_cast<std::int64_t>(gr.timestamp_ns - t0)) / 1e3,
+                      a.stats().offset_steps - sa, r.stats().offset_steps - sr);
         detail += b2;
     }
     check(all_ok, "timestamps: a wall-clock step (+5 s, -5 s) is detected at the next frame; stamps stay right", "%s",
@@ -531,14 +548,15 @@ void test_link(SocketCanBus& a, SocketCanBus& b) {
         downs += a.send(frame(0x100, 8, 1)) == IoResult::Down;
         downs += b.receive(g) == IoResult::Down;
     }
-    check(downs == 320 && a.counters().down == a0.down + 1, "link down: stays Down while down, counted once", "%d of 320 Down", downs);
+    check(downs == 320 && a.counters().down == a0.down + 1, "link down: stays Down while down, counted once",
+          "%d of 320 Down", downs);
     info("link down: 160 send() calls made %u interface probes (probe_every %u)", a.stats().probes - probes0, 16u);
 
     std::string err;
     SocketCanBus d;
     const int ro = SocketCanBus::open(g_if.c_str(), filters::kAll, 1, d, err);
-    check(ro == -ENETDOWN && err.find("interface is down") != std::string::npos, "open on a down interface -> ENETDOWN, clear message",
-          "r=%d '%s'", ro, err.c_str());
+    check(ro == -ENETDOWN && err.find("interface is down") != std::string::npos,
+          "open on a down interface -> ENETDOWN, clear message", "r=%d '%s'", ro, err.c_str());
     info("open(down %s): %s", g_if.c_str(), err.c_str());
     SocketCanOptions od;
     od.allow_down = true;
@@ -550,9 +568,10 @@ void test_link(SocketCanBus& a, SocketCanBus& b) {
     const int ca = calls_until_state(a, BusState::ErrorActive, true);
     const int cb = calls_until_state(b, BusState::ErrorActive, false);
     const int ce = calls_until_state(e, BusState::ErrorActive, false);
-    check(ca > 0 && cb > 0 && ce > 0, "link up: send()/receive() bring the state back to ErrorActive", "after %d / %d / %d calls", ca,
-          cb, ce);
-    info("link up: back to ErrorActive after %d send() calls (A), %d receive() calls (B), %d (allow_down bus)", ca, cb, ce);
+    check(ca > 0 && cb > 0 && ce > 0, "link up: send()/receive() bring the state back to ErrorActive",
+          "after %d / %d / %d calls", ca, cb, ce);
+    info("link up: back to ErrorActive after %d send() calls (A), %d receive() calls (B), %d (allow_down bus)", ca, cb,
+         ce);
     drain(a);
     drain(b);
     drain(e);
@@ -579,16 +598,19 @@ void test_recreate(SocketCanBus& a, SocketCanBus& b) {
     CanFrame g;
     const IoResult s = a.send(frame(0x100, 8, 1));
     const IoResult r = b.receive(g);
-    check(s == IoResult::Down && r == IoResult::Down && a.counters().down == a0.down + 1 && b.counters().down == b0.down + 1,
+    check(s == IoResult::Down && r == IoResult::Down && a.counters().down == a0.down + 1 &&
+              b.counters().down == b0.down + 1,
           "interface deleted: send()/receive() -> Down", "send %s, receive %s", to_string(s), to_string(r));
     SocketCanOptions od;
     od.allow_down = true;
     SocketCanBus e;
     std::string err;
     const int re = SocketCanBus::open(g_if.c_str(), filters::kController, 2, e, err, od);
-    check(re == 0 && e.state() == BusState::Down, "open with allow_down on a missing interface -> state Down", "r=%d %s", re, err.c_str());
+    check(re == 0 && e.state() == BusState::Down, "open with allow_down on a missing interface -> state Down",
+          "r=%d %s", re, err.c_str());
     int downs = 0;
-    for (int i = 0; i < 64; ++i) downs += (a.send(frame(0x100, 8, 1)) == IoResult::Down) + (b.receive(g) == IoResult::Down);
+    for (int i = 0; i < 64; ++i)
+        downs += (a.send(frame(0x100, 8, 1)) == IoResult::Down) + (b.receive(g) == IoResult::Down);
     check(downs == 128, "interface missing: stays Down", "%d of 128", downs);
 
     if (sh("ip link add dev " + g_if + " type vcan && ip link set " + g_if + " up") != 0) {
@@ -600,7 +622,8 @@ void test_recreate(SocketCanBus& a, SocketCanBus& b) {
     const int ce = calls_until_state(e, BusState::ErrorActive, false);
     check(ca > 0 && cb > 0 && ce > 0 && a.stats().reopened == 1 && b.stats().reopened == 1 && a.ifindex() != idx0,
           "interface re-created: the sockets are re-opened on the new ifindex, state ErrorActive",
-          "calls %d/%d/%d, reopened %u/%u, ifindex %d -> %d", ca, cb, ce, a.stats().reopened, b.stats().reopened, idx0, a.ifindex());
+          "calls %d/%d/%d, reopened %u/%u, ifindex %d -> %d", ca, cb, ce, a.stats().reopened, b.stats().reopened, idx0,
+          a.ifindex());
     info("re-create: ifindex %d -> %d; back after %d send() / %d receive() calls", idx0, a.ifindex(), ca, cb);
     drain(a);
     drain(b);
@@ -612,9 +635,10 @@ void test_recreate(SocketCanBus& a, SocketCanBus& b) {
     const bool first_is_pass = r1 == IoResult::Ok && h.id == 0x185;
     CanFrame h2;
     const IoResult r2 = recv_wait(e, h2);
-    check(sent && first_is_pass && r2 == IoResult::Ok && h2.id == 0x185, "re-opened socket keeps its filters (0x300 dropped, 0x185 passed)",
-          "A got %s id %03X", to_string(r1), h.id);
-    check(inject("busoff") == 0 && wait_state(a, BusState::BusOff) && inject("restarted") == 0 && wait_state(a, BusState::ErrorActive),
+    check(sent && first_is_pass && r2 == IoResult::Ok && h2.id == 0x185,
+          "re-opened socket keeps its filters (0x300 dropped, 0x185 passed)", "A got %s id %03X", to_string(r1), h.id);
+    check(inject("busoff") == 0 && wait_state(a, BusState::BusOff) && inject("restarted") == 0 &&
+              wait_state(a, BusState::ErrorActive),
           "re-opened socket keeps its error filter (bus-off, restarted)");
     wait_state(b, BusState::ErrorActive);
     wait_state(e, BusState::ErrorActive);
@@ -641,17 +665,17 @@ void test_rt() {
         std::fclose(f);
     }
     if (root) {
-        check(st.fifo && pol == SCHED_FIFO && sp.sched_priority == 80, "rt: SCHED_FIFO 80 applied", "policy %d prio %d errno %d", pol,
-              sp.sched_priority, st.fifo_errno);
-        check(st.memory_locked && vmlck > 0, "rt: mlockall(MCL_CURRENT|MCL_FUTURE) applied", "VmLck %ld kB errno %d", vmlck,
-              st.mlock_errno);
-        check(st.affinity && CPU_COUNT(&set) == 1 && CPU_ISSET(static_cast<std::size_t>(o.cpu), &set), "rt: CPU affinity applied",
-              "cpu %d", o.cpu);
+        check(st.fifo && pol == SCHED_FIFO && sp.sched_priority == 80, "rt: SCHED_FIFO 80 applied",
+              "policy %d prio %d errno %d", pol, sp.sched_priority, st.fifo_errno);
+        check(st.memory_locked && vmlck > 0, "rt: mlockall(MCL_CURRENT|MCL_FUTURE) applied", "VmLck %ld kB errno %d",
+              vmlck, st.mlock_errno);
+        check(st.affinity && CPU_COUNT(&set) == 1 && CPU_ISSET(static_cast<std::size_t>(o.cpu), &set),
+              "rt: CPU affinity applied", "cpu %d", o.cpu);
     } else {
         skip("rt: SCHED_FIFO/mlockall/affinity", "not root");
     }
-    info("rt: fifo %d (errno %d), locked %d (VmLck %ld kB), affinity cpu %d: %d, stack pre-faulted %zu bytes", st.fifo, st.fifo_errno,
-         st.memory_locked, vmlck, o.cpu, st.affinity, st.stack_prefaulted);
+    info("rt: fifo %d (errno %d), locked %d (VmLck %ld kB), affinity cpu %d: %d, stack pre-faulted %zu bytes", st.fifo,
+         st.fifo_errno, st.memory_locked, vmlck, o.cpu, st.affinity, st.stack_prefaulted);
 
     MonotonicClock clock;
     const int n = 500;
@@ -669,8 +693,10 @@ void test_rt() {
         if (w > t + period) t = w;  // do not try to catch up after a stall
     }
     check(early == 0, "rt: sleep_until (TIMER_ABSTIME) never wakes before its deadline", "%d of %d early", early, n);
-    info("rt: sleep_until 1 ms period x %d at %s: lateness median %.0f us, p99 %.0f us, max %.0f us, %d wake-ups > 1 ms late (TCG)", n,
-         st.fifo ? "SCHED_FIFO 80" : "SCHED_OTHER", late.pct(0.5), late.pct(0.99), late.max(), over1ms);
+    info(
+        "rt: sleep_until 1 ms period x %d at %s: lateness median %.0f us, p99 %.0f us, max %.0f us, %d wake-ups > 1 ms "
+        "late (TCG)",
+        n, st.fifo ? "SCHED_FIFO 80" : "SCHED_OTHER", late.pct(0.5), late.pct(0.99), late.max(), over1ms);
 
     // Back to normal for whatever follows.
     sp.sched_priority = 0;
@@ -688,7 +714,8 @@ std::string default_injector(const char* argv0) {
 
 void usage(FILE* f) {
     std::fprintf(f,
-                 "Usage: camtrack-socketcan-selftest [--can IFACE] [--injector PATH] [--frames N] [--no-link] [--no-rt] [--verbose]\n"
+                 "Usage: camtrack-socketcan-selftest [--can IFACE] [--injector PATH] [--frames N] [--no-link] "
+                 "[--no-rt] [--verbose]\n"
                  "\n"
                  "Tests SocketCanBus and the RT runtime on a vcan interface (default vcan0): frame exchange and\n"
                  "kernel timestamps, filters, WouldBlock, no allocation, RX overflow counting, injected error\n"
@@ -703,10 +730,14 @@ void usage(FILE* f) {
 int main(int argc, char** argv) {
     bool link = true, rt = true;
     int nframes = 200;
-    static const option longopts[] = {{"can", required_argument, nullptr, 'c'},   {"injector", required_argument, nullptr, 'i'},
-                                      {"frames", required_argument, nullptr, 'n'}, {"no-link", no_argument, nullptr, 'L'},
-                                      {"no-rt", no_argument, nullptr, 'R'},        {"verbose", no_argument, nullptr, 'v'},
-                                      {"help", no_argument, nullptr, 'h'},         {"version", no_argument, nullptr, 'V'},
+    static const option longopts[] = {{"can", required_argument, nullptr, 'c'},
+                                      {"injector", required_argument, nullptr, 'i'},
+                                      {"frames", required_argument, nullptr, 'n'},
+                                      {"no-link", no_argument, nullptr, 'L'},
+                                      {"no-rt", no_argument, nullptr, 'R'},
+                                      {"verbose", no_argument, nullptr, 'v'},
+                                      {"help", no_argument, nullptr, 'h'},
+                                      {"version", no_argument, nullptr, 'V'},
                                       {nullptr, 0, nullptr, 0}};
     int c;
     while ((c = getopt_long(argc, argv, "hv", longopts, nullptr)) != -1) {
@@ -732,7 +763,8 @@ int main(int argc, char** argv) {
     if (!open_bus(a, filters::kController, 2) || !open_bus(b, filters::kAll, 1)) {
         check(false, "open two SocketCanBus instances on the interface");
     } else {
-        check(a.state() == BusState::ErrorActive && b.state() == BusState::ErrorActive, "open: two buses, state ErrorActive");
+        check(a.state() == BusState::ErrorActive && b.state() == BusState::ErrorActive,
+              "open: two buses, state ErrorActive");
         info("open: ifindex %d, SO_RCVBUF %d bytes, offset sample window %llu ns", a.ifindex(), a.stats().rcvbuf_bytes,
              static_cast<unsigned long long>(a.stats().offset_window_ns));
         test_exchange(a, b, nframes);
@@ -749,10 +781,12 @@ int main(int argc, char** argv) {
             skip("clock step, link down/up, delete/re-create", link ? "not root" : "--no-link");
         }
         const hal::BusCounters k = a.counters();
-        info("A counters: rx %u tx %u rx_overflow %u tx_would_block %u error_frames %u bus_off %u error_passive %u down %u; "
-             "probes %u reopened %u offset samples %u (steps %u)",
-             k.rx_frames, k.tx_frames, k.rx_overflow, k.tx_would_block, k.error_frames, k.bus_off, k.error_passive, k.down,
-             a.stats().probes, a.stats().reopened, a.stats().offset_samples, a.stats().offset_steps);
+        info(
+            "A counters: rx %u tx %u rx_overflow %u tx_would_block %u error_frames %u bus_off %u error_passive %u down "
+            "%u; "
+            "probes %u reopened %u offset samples %u (steps %u)",
+            k.rx_frames, k.tx_frames, k.rx_overflow, k.tx_would_block, k.error_frames, k.bus_off, k.error_passive,
+            k.down, a.stats().probes, a.stats().reopened, a.stats().offset_samples, a.stats().offset_steps);
     }
     if (rt)
         test_rt();

@@ -13,7 +13,7 @@ namespace camtrack::fuzz {
 /// Reads the fuzz input front to back; past the end every value is 0, so any
 /// input is a complete program (the corpus files are easy to write by hand).
 class Reader {
-public:
+  public:
     Reader(const std::uint8_t* data, std::size_t size) : p_(data), n_(size) {}
     bool empty() const { return i_ >= n_; }
     std::size_t left() const { return i_ < n_ ? n_ - i_ : 0; }
@@ -27,7 +27,7 @@ public:
         return (u & 0x800000u) ? static_cast<std::int32_t>(u) - 0x1000000 : static_cast<std::int32_t>(u);
     }
 
-private:
+  private:
     const std::uint8_t* p_;
     std::size_t n_;
     std::size_t i_ = 0;

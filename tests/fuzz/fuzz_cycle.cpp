@@ -63,7 +63,7 @@ constexpr double kTolAccel = 1e-9;
 constexpr double kTolPos = 1e-9;
 
 class FuzzClock final : public hal::Clock {
-public:
+  public:
     std::uint64_t now_ns() override { return t_ += creep_; }
     std::uint64_t sleep_until(std::uint64_t d) override { return t_ = d > t_ ? d : t_; }
     std::uint64_t t_ = 0;
@@ -94,7 +94,7 @@ struct Rig {
     hal::LoopbackBus fbus{&clock}, peer{&clock};
     std::uint64_t t = 1000000000ull;  // nominal start of the next cycle
     VecJ plant = home();
-    Vec3 lp = Vec3::Zero();           // last published leader position
+    Vec3 lp = Vec3::Zero();  // last published leader position
     std::uint8_t next_ctr[proto::kStreams] = {};
     hal::CanFrame last{};
     bool have_last = false;
@@ -113,15 +113,14 @@ struct Rig {
     }
     std::uint32_t id_of_stream(std::size_t s) const {
         const proto::Ids& i = cfg.ids;
-        const std::uint32_t all[proto::kStreams] = {i.sync,        i.cmd_a,       i.cmd_b,       i.drive_fb[0],
-                                                    i.drive_fb[1], i.drive_fb[2], i.drive_fb[3], i.drive_fb[4],
-                                                    i.drive_fb[5], i.leader_a,    i.leader_b,    i.ctrl_status,
-                                                    i.ctrl_diag,   i.operator_cmd};
+        const std::uint32_t all[proto::kStreams] = {
+            i.sync,        i.cmd_a,       i.cmd_b,    i.drive_fb[0], i.drive_fb[1], i.drive_fb[2], i.drive_fb[3],
+            i.drive_fb[4], i.drive_fb[5], i.leader_a, i.leader_b,    i.ctrl_status, i.ctrl_diag,   i.operator_cmd};
         return all[s % proto::kStreams];
     }
     void deliver(hal::CanFrame fr, std::uint8_t ts_mode = 0) {
         switch (ts_mode % 8) {
-            case 6: fr.timestamp_ns = 0; break;  // backend without timestamps
+            case 6: fr.timestamp_ns = 0; break;                         // backend without timestamps
             case 7: fr.timestamp_ns = clock.t_ + kPeriodNs * 3; break;  // from the future
             default: fr.timestamp_ns = clock.t_; break;
         }
@@ -140,7 +139,10 @@ struct Rig {
         std::uint8_t c;
         switch (ctr_mode) {
             case 1: c = static_cast<std::uint8_t>((next_ctr[s] + 15u) & 15u); break;  // repeat the last
-            case 2: c = static_cast<std::uint8_t>((next_ctr[s] + 5u) & 15u); next_ctr[s] = static_cast<std::uint8_t>((c + 1u) & 15u); break;  // skip
+            case 2:
+                c = static_cast<std::uint8_t>((next_ctr[s] + 5u) & 15u);
+                next_ctr[s] = static_cast<std::uint8_t>((c + 1u) & 15u);
+                break;  // skip
             default: c = take_ctr(s); break;
         }
         hal::CanFrame fr;
@@ -162,7 +164,7 @@ struct Rig {
         hal::CanFrame fa, fbr;
         const bool ok_a = proto::encode_leader_a(cfg.ids, a, ca, fa) == proto::EncodeResult::Ok;
         const bool ok_b = proto::encode_leader_b(cfg.ids, b, cb, fbr) == proto::EncodeResult::Ok;
-        if (mode != 2 && ok_a) deliver(fa, ts_mode);  // mode 2: B only
+        if (mode != 2 && ok_a) deliver(fa, ts_mode);   // mode 2: B only
         if (mode != 1 && ok_b) deliver(fbr, ts_mode);  // mode 1: A only
         lp = Vec3(a.x, a.y, b.z);
     }
@@ -177,10 +179,11 @@ struct Rig {
                          static_cast<unsigned long long>(r.cycle), static_cast<unsigned long long>(r.t_ns),
                          to_string(r.state), to_string(r.fault), static_cast<unsigned>(bus_state), joint + 1);
             for (int i = 0; i < kJoints; ++i)
-                std::fprintf(stderr,
-                             "  j%d: dq=%.9g prev=%.9g (max %.9g, change max %.9g) q_cmd=%.9g in [%.9g, %.9g] q_fb=%.9g\n",
-                             i + 1, r.dq[i], dq_prev[i], L.v_max[i] * T, L.a_max[i] * T * T, r.q_cmd[i],
-                             c.soft_min()[i], c.soft_max()[i], r.q_fb[i]);
+                std::fprintf(
+                    stderr,
+                    "  j%d: dq=%.9g prev=%.9g (max %.9g, change max %.9g) q_cmd=%.9g in [%.9g, %.9g] q_fb=%.9g\n",
+                    i + 1, r.dq[i], dq_prev[i], L.v_max[i] * T, L.a_max[i] * T * T, r.q_cmd[i], c.soft_min()[i],
+                    c.soft_max()[i], r.q_fb[i]);
             std::fprintf(stderr, "  flags=0x%x p_est=(%g %g %g) v_est=(%g %g %g)\n", r.flags, r.p_est.x(), r.p_est.y(),
                          r.p_est.z(), r.v_est.x(), r.v_est.y(), r.v_est.z());
             fail(what);
@@ -218,12 +221,19 @@ struct Rig {
         const std::uint8_t ctr = static_cast<std::uint8_t>(r.cycle % 16u);
         while (peer.receive(fr) == hal::IoResult::Ok) {
             proto::Message m;
-            if (proto::decode(cfg.ids, fr, m) != proto::DecodeResult::Ok) report("the follower sent an undecodable frame", -1);
+            if (proto::decode(cfg.ids, fr, m) != proto::DecodeResult::Ok)
+                report("the follower sent an undecodable frame", -1);
             if (m.kind == proto::Kind::CommandA || m.kind == proto::Kind::CommandB || m.kind == proto::Kind::Sync) {
                 if (m.counter != ctr) report("CMD/SYNC counter is not the cycle's", -1);
             }
-            if (m.kind == proto::Kind::CommandA) { got_a = true; ca = m.command; }
-            if (m.kind == proto::Kind::CommandB) { got_b = true; cb = m.command; }
+            if (m.kind == proto::Kind::CommandA) {
+                got_a = true;
+                ca = m.command;
+            }
+            if (m.kind == proto::Kind::CommandB) {
+                got_b = true;
+                cb = m.command;
+            }
             if (m.kind == proto::Kind::Sync) {
                 got_sync = true;
                 if (!got_a || !got_b) report("SYNC before CMD_A and CMD_B", -1);
@@ -261,7 +271,9 @@ struct Rig {
         check_cycle(bs, gap, f.timing().stalls != stalls);
         if (trace) {
             const CycleRecord& r = f.last_record();
-            std::fprintf(stderr, "cycle %llu t=%llu %s fault=%s bus=%u |dq|=%.3g flags=0x%x rx=%u rej(id %u len %u crc %u rep %u jump %u oor %u)\n",
+            std::fprintf(stderr,
+                         "cycle %llu t=%llu %s fault=%s bus=%u |dq|=%.3g flags=0x%x rx=%u rej(id %u len %u crc %u rep "
+                         "%u jump %u oor %u)\n",
                          static_cast<unsigned long long>(r.cycle), static_cast<unsigned long long>(r.t_ns),
                          to_string(r.state), to_string(r.fault), static_cast<unsigned>(bs), r.dq.norm(), r.flags,
                          fbus.counters().rx_frames, f.rejects().unknown_id, f.rejects().wrong_length,
@@ -289,7 +301,7 @@ FollowerConfig config_from(Reader& in) {
     if (b1 & 7u) c.watchdog.leader_stale_cycles = b1 & 7;
     if ((b1 >> 3) & 3u) c.watchdog.drive_timeout_cycles = (b1 >> 3) & 3;
     if (b1 >> 5) c.watchdog.overrun_fault_cycles = b1 >> 5;
-    c.control.task = static_cast<TaskKind>((b2 & 7u) % 6u);  // the generic tasks too
+    c.control.task = static_cast<TaskKind>((b2 & 7u) % 6u);          // the generic tasks too
     if ((b2 >> 3) & 15u) c.estimator.window = 1 + ((b2 >> 3) & 15);  // 2..16; 0 keeps 6
     return c;
 }
@@ -340,8 +352,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
             case 3: {
                 const std::uint8_t m = in.u8();
                 Vec3 p;
-                if (m & 1u) p = Vec3(in.s24() * 1e-6, in.s24() * 1e-6, in.s24() * 1e-6);
-                else p = g.lp + Vec3(in.s16() * 1e-5, in.s16() * 1e-5, in.s16() * 1e-5);
+                if (m & 1u)
+                    p = Vec3(in.s24() * 1e-6, in.s24() * 1e-6, in.s24() * 1e-6);
+                else
+                    p = g.lp + Vec3(in.s16() * 1e-5, in.s16() * 1e-5, in.s16() * 1e-5);
                 const double age = (in.u16() % 50001u) * 1e-5;
                 g.leader(p, (m & 2u) == 0, age, (m >> 2) & 3, static_cast<std::uint8_t>(m >> 4));
                 break;
@@ -361,10 +375,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                 const std::uint8_t sub = in.u8();
                 switch (sub % 5u) {
                     case 0: g.t += 1000ull * in.u16(); break;
-                    case 1: g.t -= 1000ull * in.u32(); break;               // backwards (may wrap)
-                    case 2: g.t += 1000000000ull * in.u32(); break;         // up to 136 years
-                    case 3: g.t = in.u64(); break;                          // anywhere
-                    default: g.clock.t_ += 1000ull * in.s16(); continue;    // the clock alone
+                    case 1: g.t -= 1000ull * in.u32(); break;             // backwards (may wrap)
+                    case 2: g.t += 1000000000ull * in.u32(); break;       // up to 136 years
+                    case 3: g.t = in.u64(); break;                        // anywhere
+                    default: g.clock.t_ += 1000ull * in.s16(); continue;  // the clock alone
                 }
                 g.clock.t_ = g.t;
                 break;

@@ -49,7 +49,8 @@ void check_ranges(const proto::Message& m) {
             if (m.feedback.drive >= proto::kDrives) fail("DRIVE_FB drive index");
             if (!in(m.feedback.position, -7.0, 7.0)) fail("DRIVE_FB position outside +-7 rad");
             if (m.feedback.status == proto::DriveStatus::Fault) {
-                if (m.feedback.fault_code < proto::kDriveFaultCodeMin || m.feedback.fault_code > proto::kDriveFaultCodeMax)
+                if (m.feedback.fault_code < proto::kDriveFaultCodeMin ||
+                    m.feedback.fault_code > proto::kDriveFaultCodeMax)
                     fail("DRIVE_FB fault code outside 1..14");
             } else if (m.feedback.fault_code != 0) {
                 fail("DRIVE_FB fault code without Fault status");
@@ -65,8 +66,7 @@ void check_ranges(const proto::Message& m) {
         case Kind::CtrlStatus:
             if (static_cast<unsigned>(m.status.state) > 4) fail("CTRL_STATUS state out of range");
             if (!(m.status.cycle_time_hwm >= 0.0)) fail("CTRL_STATUS negative time");
-            if ((m.status.flags & ~proto::kStatusFlags) != 0)
-                fail("CTRL_STATUS undefined flag");
+            if ((m.status.flags & ~proto::kStatusFlags) != 0) fail("CTRL_STATUS undefined flag");
             if (m.status.fault_count > 255) fail("CTRL_STATUS fault count above 255");
             break;
         case Kind::CtrlDiag:
@@ -143,10 +143,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     switch (mode & 3u) {
         case 1: ids = kAlternate; break;
         case 2: {
-            std::uint32_t* all[proto::kStreams] = {&ids.sync,        &ids.cmd_a,       &ids.cmd_b,       &ids.drive_fb[0],
-                                                   &ids.drive_fb[1], &ids.drive_fb[2], &ids.drive_fb[3], &ids.drive_fb[4],
-                                                   &ids.drive_fb[5], &ids.leader_a,    &ids.leader_b,    &ids.ctrl_status,
-                                                   &ids.ctrl_diag,   &ids.operator_cmd};
+            std::uint32_t* all[proto::kStreams] = {
+                &ids.sync,        &ids.cmd_a,       &ids.cmd_b,       &ids.drive_fb[0], &ids.drive_fb[1],
+                &ids.drive_fb[2], &ids.drive_fb[3], &ids.drive_fb[4], &ids.drive_fb[5], &ids.leader_a,
+                &ids.leader_b,    &ids.ctrl_status, &ids.ctrl_diag,   &ids.operator_cmd};
             for (std::uint32_t* p : all) *p = in.u16() & 0x7FFu;
             if (!proto::valid(ids)) return 0;  // decode() assumes valid(ids)
             break;

@@ -40,7 +40,14 @@ enum class PredefinedUse : std::uint8_t {
     Sync,
     Time,
     Emcy,
-    Tpdo1, Rpdo1, Tpdo2, Rpdo2, Tpdo3, Rpdo3, Tpdo4, Rpdo4,
+    Tpdo1,
+    Rpdo1,
+    Tpdo2,
+    Rpdo2,
+    Tpdo3,
+    Rpdo3,
+    Tpdo4,
+    Rpdo4,
     SdoTx,
     SdoRx,
     Heartbeat,
@@ -80,15 +87,14 @@ bool encode_sdo_download(std::uint8_t node, std::uint16_t index, std::uint8_t su
                          std::uint8_t size, hal::CanFrame& f);
 bool encode_sdo_upload(std::uint8_t node, std::uint16_t index, std::uint8_t sub, hal::CanFrame& f);
 /// An SDO abort, either direction (the client aborts with 0x600 + node).
-bool encode_sdo_abort(std::uint16_t id, std::uint16_t index, std::uint8_t sub, std::uint32_t code,
-                      hal::CanFrame& f);
+bool encode_sdo_abort(std::uint16_t id, std::uint16_t index, std::uint8_t sub, std::uint32_t code, hal::CanFrame& f);
 
 enum class SdoReplyKind : std::uint8_t {
-    DownloadDone,   ///< scs 3: the write was accepted
-    UploadDone,     ///< scs 2, expedited, with value and size
-    Abort,          ///< cs 4: abort_code says why
+    DownloadDone,     ///< scs 3: the write was accepted
+    UploadDone,       ///< scs 2, expedited, with value and size
+    Abort,            ///< cs 4: abort_code says why
     UploadSegmented,  ///< scs 2 without the expedited bit (more than 4 bytes): not used here
-    Malformed,      ///< not an SDO server response (DLC, command specifier)
+    Malformed,        ///< not an SDO server response (DLC, command specifier)
 };
 struct SdoReply {
     SdoReplyKind kind = SdoReplyKind::Malformed;
@@ -133,7 +139,7 @@ const char* abort_name(std::uint32_t code);
 // ---------------------------------------------------------------- EMCY
 struct Emcy {
     std::uint8_t node = 0;
-    std::uint16_t error_code = 0;  ///< 0x0000: error reset / no error
+    std::uint16_t error_code = 0;     ///< 0x0000: error reset / no error
     std::uint8_t error_register = 0;  ///< object 0x1001
     std::uint8_t vendor[5] = {};
 };

@@ -35,7 +35,7 @@ struct DriveNode {
 struct MasterConfig {
     std::uint8_t master_node = 0x7F;  ///< the master's own node id (its heartbeat 0x700 + id)
     DriveNode drives[kJoints] = {{1, {}}, {2, {}}, {3, {}}, {4, {}}, {5, {}}, {6, {}}};
-    std::uint32_t cycle_us = 4000;  ///< written to 0x60C2 (interpolation time period)
+    std::uint32_t cycle_us = 4000;           ///< written to 0x60C2 (interpolation time period)
     std::uint16_t drive_heartbeat_ms = 20;   ///< 0x1017 written to every drive
     std::uint16_t drive_lost_ms = 60;        ///< a drive's heartbeat missing this long: HeartbeatLost
     std::uint16_t master_heartbeat_ms = 20;  ///< the master's heartbeat period
@@ -46,18 +46,18 @@ struct MasterConfig {
     double following_error_window_rad = 0.1;
     std::uint16_t sdo_timeout_ms = 50;
     std::uint8_t sdo_retries = 2;
-    std::uint16_t boot_timeout_ms = 2000;    ///< from reset communication to the last boot-up
-    std::uint16_t enable_timeout_ms = 500;   ///< demand Enable to operation enabled
+    std::uint16_t boot_timeout_ms = 2000;   ///< from reset communication to the last boot-up
+    std::uint16_t enable_timeout_ms = 500;  ///< demand Enable to operation enabled
 };
 
 enum class MasterConfigError : std::uint8_t {
     Ok = 0,
-    NodeId,          ///< a node id outside 1..127, or two equal (the master's included)
-    Scaling,         ///< a drive's scaling refused by scaling_valid()
-    CyclePeriod,     ///< the cycle cannot be written as 0x60C2 (value 1..255 x 10^-3..-6 s)
-    Heartbeat,       ///< heartbeat times: producers 1..65535 ms, lost > producer
-    Timeouts,        ///< an SDO, boot or enable timeout of 0
-    FollowingWindow, ///< following_error_window_rad not in (0, 2 pi] or not representable in a drive's counts
+    NodeId,           ///< a node id outside 1..127, or two equal (the master's included)
+    Scaling,          ///< a drive's scaling refused by scaling_valid()
+    CyclePeriod,      ///< the cycle cannot be written as 0x60C2 (value 1..255 x 10^-3..-6 s)
+    Heartbeat,        ///< heartbeat times: producers 1..65535 ms, lost > producer
+    Timeouts,         ///< an SDO, boot or enable timeout of 0
+    FollowingWindow,  ///< following_error_window_rad not in (0, 2 pi] or not representable in a drive's counts
 };
 const char* to_string(MasterConfigError e);
 /// Check a configuration; `max_rad` is the joint range the scaling must map into int32.
@@ -70,16 +70,16 @@ const char* to_string(MasterPhase p);
 
 enum class MasterFault : std::uint8_t {
     None = 0,
-    BootTimeout,     ///< a drive sent no boot-up after reset communication
-    NotCia402,       ///< device type 0x1000 is not a CiA 402 drive
-    SdoAbort,        ///< a drive refused an SDO transfer (abort code)
-    SdoTimeout,      ///< a drive did not answer an SDO transfer, retries included
-    SdoReadback,     ///< a value read back differs from the one written
-    EnableTimeout,   ///< a drive did not reach operation enabled in time (state named)
-    HeartbeatLost,   ///< a drive's heartbeat stopped
-    NmtState,        ///< a drive's heartbeat reports a state other than operational
-    Rebooted,        ///< a drive sent a boot-up message while running
-    Emcy,            ///< a drive sent an emergency message (error code, register)
+    BootTimeout,    ///< a drive sent no boot-up after reset communication
+    NotCia402,      ///< device type 0x1000 is not a CiA 402 drive
+    SdoAbort,       ///< a drive refused an SDO transfer (abort code)
+    SdoTimeout,     ///< a drive did not answer an SDO transfer, retries included
+    SdoReadback,    ///< a value read back differs from the one written
+    EnableTimeout,  ///< a drive did not reach operation enabled in time (state named)
+    HeartbeatLost,  ///< a drive's heartbeat stopped
+    NmtState,       ///< a drive's heartbeat reports a state other than operational
+    Rebooted,       ///< a drive sent a boot-up message while running
+    Emcy,           ///< a drive sent an emergency message (error code, register)
 };
 const char* to_string(MasterFault f);
 /// True for the faults of bring-up: the drives were never all configured.
@@ -87,9 +87,9 @@ bool is_startup_fault(MasterFault f);
 
 struct FaultInfo {
     MasterFault kind = MasterFault::None;
-    int drive = -1;               ///< 0..5
+    int drive = -1;  ///< 0..5
     std::uint8_t node = 0;
-    std::uint16_t index = 0;      ///< SDO faults: the object
+    std::uint16_t index = 0;  ///< SDO faults: the object
     std::uint8_t sub = 0;
     std::uint32_t abort_code = 0;
     std::uint32_t expected = 0, got = 0;  ///< SdoReadback, NotCia402
@@ -106,7 +106,8 @@ void describe(const FaultInfo& f, char* out, unsigned n);
 /// What the follower asks of the drives this cycle.
 enum class Demand : std::uint8_t {
     Disable,     ///< disable voltage (0x0000)
-    Enable,      ///< start-up: toward operation enabled (shutdown, switch on, enable operation), bounded by enable_timeout_ms
+    Enable,      ///< start-up: toward operation enabled (shutdown, switch on, enable operation), bounded by
+                 ///< enable_timeout_ms
     Run,         ///< moving: enabled drives stay enabled (0x000F); any other gets quick stop (0x0002), never re-enabled
     QuickStop,   ///< quick stop (0x0002): the drive stops on its own ramp
     FaultReset,  ///< controlword bit 7 (0x0080): sent only on the operator's acknowledge
@@ -114,8 +115,8 @@ enum class Demand : std::uint8_t {
 
 /// A drive as the master sees it.
 struct DriveView {
-    bool seen = false;             ///< a TPDO arrived since the master started this bring-up
-    bool fresh = false;            ///< a TPDO arrived since the last SYNC
+    bool seen = false;   ///< a TPDO arrived since the master started this bring-up
+    bool fresh = false;  ///< a TPDO arrived since the last SYNC
     std::uint16_t statusword = 0;
     std::int32_t actual = 0;       ///< position actual, counts
     std::uint64_t rx_ns = 0;       ///< receive time of that TPDO
@@ -123,18 +124,18 @@ struct DriveView {
 };
 
 struct MasterCounters {
-    std::uint32_t sdo_transfers = 0;   ///< completed (write or read)
+    std::uint32_t sdo_transfers = 0;  ///< completed (write or read)
     std::uint32_t sdo_retries = 0;
-    std::uint32_t emcy = 0;            ///< EMCY frames with an error code (not error reset)
-    std::uint32_t emcy_reset = 0;      ///< EMCY frames with error code 0 (error reset)
-    std::uint32_t heartbeats = 0;      ///< drive heartbeats received
-    std::uint32_t bringups = 0;        ///< bring-ups started
-    std::uint32_t own_frames = 0;      ///< frames with our own identifiers seen on RX
+    std::uint32_t emcy = 0;        ///< EMCY frames with an error code (not error reset)
+    std::uint32_t emcy_reset = 0;  ///< EMCY frames with error code 0 (error reset)
+    std::uint32_t heartbeats = 0;  ///< drive heartbeats received
+    std::uint32_t bringups = 0;    ///< bring-ups started
+    std::uint32_t own_frames = 0;  ///< frames with our own identifiers seen on RX
     std::uint32_t tx_failed = 0;
 };
 
 class Master {
-public:
+  public:
     static constexpr int kMaxSteps = 40;  ///< SDO transfers per drive at bring-up
 
     /// Take a configuration that check() accepted; Idle until start().
@@ -181,7 +182,7 @@ public:
     /// The last EMCY received (any node), for the log.
     const Emcy& last_emcy() const { return last_emcy_; }
 
-private:
+  private:
     struct Step {
         std::uint16_t index;
         std::uint8_t sub;
@@ -208,13 +209,14 @@ private:
     MasterConfig c_{};
     MasterPhase phase_ = MasterPhase::Idle;
     FaultInfo fault_{};
-    bool reset_pending_ = false;   ///< send NMT reset communication on the next cycle
+    bool reset_pending_ = false;  ///< send NMT reset communication on the next cycle
     bool reset_on_ack_[kJoints] = {};
-    bool answered_[kJoints] = {};  ///< a TPDO arrived since the last SYNC sent (its statusword is current)  ///< after acknowledge(): one fault reset for a drive still in fault
+    bool answered_[kJoints] = {};  ///< a TPDO arrived since the last SYNC sent (its statusword is current)  ///< after
+                                   ///< acknowledge(): one fault reset for a drive still in fault
     std::uint64_t start_ns_ = 0;   ///< time of the NMT reset communication
     bool have_start_ = false;
     std::uint64_t enabled_ns_ = 0;
-    std::uint64_t now_ns_ = 0;     ///< t of the last cycle (for stamping on_frame without a timestamp)
+    std::uint64_t now_ns_ = 0;  ///< t of the last cycle (for stamping on_frame without a timestamp)
     bool booted_[kJoints] = {};
     Step steps_[kJoints][kMaxSteps] = {};
     int nsteps_[kJoints] = {};

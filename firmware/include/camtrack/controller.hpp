@@ -22,8 +22,8 @@
 namespace camtrack {
 
 struct ControllerParams {
-    double cycle_s = 0.004;           ///< control period T, s (KUKA RSI fast cycle)
-    double kp = 20.0;                 ///< task gain K_p, 1/s
+    double cycle_s = 0.004;  ///< control period T, s (KUKA RSI fast cycle)
+    double kp = 20.0;        ///< task gain K_p, 1/s
     /// Braking-distance bound on the gain of the default task ("square-root
     /// controller"): K = min(K_p, sqrt(2 task_decel / c)) with c = |y - e_z| =
     /// 2 sin(phi/2), so that the camera's approach speed sqrt(2 task_decel phi)
@@ -47,15 +47,15 @@ struct ControllerParams {
 
 enum class ParamError : std::uint8_t {
     Ok = 0,
-    CycleOutOfRange,     ///< cycle_s not in [0.0005, 0.1]
-    GainOutOfRange,      ///< kp not in (0, 0.5 / cycle_s]
-    BadMobility,         ///< a mobility outside [0, 1] or fewer than 2 joints free
-    BadDamping,          ///< damping_sigma or damping_max < 0
-    BadNullspace,        ///< nullspace_gain < 0 or limit_band <= 0
-    BadMargin,           ///< margin < 0 or leaves no room between the soft limits
-    BadQuantum,          ///< quantum neither 0 nor >= 1e-9, or not small against a_max T^2
-    BadGeometry,         ///< min_distance <= 0, escape_rho not in (0, 0.5]
-    BadTaskDecel,        ///< task_decel < 0
+    CycleOutOfRange,  ///< cycle_s not in [0.0005, 0.1]
+    GainOutOfRange,   ///< kp not in (0, 0.5 / cycle_s]
+    BadMobility,      ///< a mobility outside [0, 1] or fewer than 2 joints free
+    BadDamping,       ///< damping_sigma or damping_max < 0
+    BadNullspace,     ///< nullspace_gain < 0 or limit_band <= 0
+    BadMargin,        ///< margin < 0 or leaves no room between the soft limits
+    BadQuantum,       ///< quantum neither 0 nor >= 1e-9, or not small against a_max T^2
+    BadGeometry,      ///< min_distance <= 0, escape_rho not in (0, 0.5]
+    BadTaskDecel,     ///< task_decel < 0
 };
 const char* to_string(ParamError e);
 
@@ -89,16 +89,17 @@ struct StepInput {
 };
 
 struct StepOutput {
-    VecJ dq = VecJ::Zero();       ///< increment to command this cycle, rad
-    VecJ residue = VecJ::Zero();  ///< xc - dq (see above; = limited + residue_in - dq unclamped): the next StepInput::residue
-    VecJ qdot = VecJ::Zero();     ///< the law's joint velocity before limits, rad/s
-    Vec2 psi = Vec2::Zero();      ///< task value as used (scaled form for the default task; before the escape gain)
-    double speed_scale = 1.0;     ///< factor the speed limit applied (1 = none)
+    VecJ dq = VecJ::Zero();  ///< increment to command this cycle, rad
+    VecJ residue =
+        VecJ::Zero();  ///< xc - dq (see above; = limited + residue_in - dq unclamped): the next StepInput::residue
+    VecJ qdot = VecJ::Zero();  ///< the law's joint velocity before limits, rad/s
+    Vec2 psi = Vec2::Zero();   ///< task value as used (scaled form for the default task; before the escape gain)
+    double speed_scale = 1.0;  ///< factor the speed limit applied (1 = none)
     std::uint16_t flags = 0;
 };
 
 class Controller {
-public:
+  public:
     /// |q_i| at and beyond which step() and limit() take q as invalid (the fast
     /// sine and cosine hold below it; every arm's joints are far inside).
     static constexpr double kMaxAngle = Limiter::kMaxAngle;
@@ -154,7 +155,7 @@ public:
     VecJ max_increment() const { return model_.limits.v_max * params_.cycle_s; }
     VecJ max_increment_change() const { return model_.limits.a_max * params_.cycle_s * params_.cycle_s; }
 
-private:
+  private:
     VecJ nullspace_gradient(const VecJ& q) const;
     /// step()'s path for invalid input (kept out of line: the step's cost does not carry it)
     __attribute__((noinline, cold)) void invalid_input(const StepInput& in, StepOutput& out) const;
@@ -164,12 +165,12 @@ private:
     Limiter limiter_{};  ///< soft limits, speed, acceleration and braking bounds, quantiser
     VecJ band_inv_ = VecJ::Zero();
     VecJ band_lo_ = VecJ::Zero(), band_hi_ = VecJ::Zero();  ///< inner edges of the avoidance bands
-    VecJ null_k_ = VecJ::Zero();                           ///< mobility * nullspace_gain / limit_band
+    VecJ null_k_ = VecJ::Zero();                            ///< mobility * nullspace_gain / limit_band
     /// the joint translations t_i and the tool's as (t_x, 0, t_y, 0, t_z, 0): the
     /// step moves (point, rate) pairs by (t, 0) in one operation per component
     double trans_pairs_[kJoints + 1][6] = {};
-    bool zyyxyx_ = false;       ///< the KR16's axis pattern, no fixed rotations (the step's folded path)
-    bool tool_about_y_ = false; ///< tool rotation about its y axis only
+    bool zyyxyx_ = false;        ///< the KR16's axis pattern, no fixed rotations (the step's folded path)
+    bool tool_about_y_ = false;  ///< tool rotation about its y axis only
     bool configured_ = false;
 };
 

@@ -28,17 +28,20 @@ struct EstimatorParams {
 
 /// The plausibility bounds of the estimate (the Follower sets them from its watchdog).
 struct EstimatorBounds {
-    double max_speed_mps = 2.0;         ///< > 0
-    double max_extrapolation_s = 0.1;   ///< > 0
-    double position_margin_m = 0.01;    ///< >= 0
+    double max_speed_mps = 2.0;        ///< > 0
+    double max_extrapolation_s = 0.1;  ///< > 0
+    double position_margin_m = 0.01;   ///< >= 0
 };
 
 class LeaderEstimator {
-public:
+  public:
     static constexpr int kMaxWindow = 16;
 
     /// Forget all samples.
-    void reset() { n_ = 0; head_ = 0; }
+    void reset() {
+        n_ = 0;
+        head_ = 0;
+    }
 
     /// Set the window (clamped to 2 .. kMaxWindow) and the bounds, and forget all samples.
     void configure(const EstimatorParams& p, const EstimatorBounds& b = {});
@@ -61,7 +64,7 @@ public:
     double last_time() const { return n_ ? t_[(head_ + kMaxWindow - 1) % kMaxWindow] : 0.0; }
     Vec3 last_position() const { return n_ ? p_[(head_ + kMaxWindow - 1) % kMaxWindow] : Vec3::Zero(); }
 
-private:
+  private:
     bool at(double t, Vec3& p, Vec3& v) const;
     /// The bounded line fit evaluated at t (velocity zero beyond the horizon).
     void fit(double t, Vec3& p, Vec3& v) const;

@@ -40,17 +40,17 @@ enum class FaultCode : std::uint8_t {
     DriveDisabled = 9,       ///< a drive reported Disabled (e.g. its safe torque off) while it had to follow
     OperatorStop = 10,       ///< an OPERATOR_CMD stop: controlled stop, latched like a fault
     // cia402 profile only (Follower::master().fault() has the details)
-    DriveStartup = 11,       ///< bring-up failed: boot-up, SDO configuration, or operation enabled not reached
-    DriveLost = 12,          ///< a drive's heartbeat stopped, or it left NMT operational
-    DriveEmergency = 13,     ///< a drive sent an EMCY (error code and register in the log)
-    DriveRebooted = 14,      ///< a drive sent a boot-up message while running (its configuration is gone)
+    DriveStartup = 11,    ///< bring-up failed: boot-up, SDO configuration, or operation enabled not reached
+    DriveLost = 12,       ///< a drive's heartbeat stopped, or it left NMT operational
+    DriveEmergency = 13,  ///< a drive sent an EMCY (error code and register in the log)
+    DriveRebooted = 14,   ///< a drive sent a boot-up message while running (its configuration is gone)
 };
 constexpr int kFaultCodes = 15;
 const char* to_string(FaultCode f);
 const char* to_string(ControllerState s);
 
 struct WatchdogParams {
-    int leader_stale_cycles = 3;         ///< no new valid leader sample for more cycles: holding
+    int leader_stale_cycles = 3;  ///< no new valid leader sample for more cycles: holding
     /// The leader's speed bound.  A sample further from the estimator's prediction at
     /// its measurement time than this speed times the time since the last accepted
     /// sample (plus leader_jump_margin_m) is a jump; the estimate's speed never exceeds it.
@@ -66,8 +66,8 @@ struct WatchdogParams {
     /// An estimate outside this box (base frame, m) is not used: holding.
     Vec3 leader_workspace_min = Vec3(-4.0, -4.0, -2.0);
     Vec3 leader_workspace_max = Vec3(4.0, 4.0, 4.0);
-    double hold_predict_s = 0.1;         ///< holding: follow the prediction this long, then stop (0: stop at once)
-    int drive_timeout_cycles = 2;        ///< drive feedback missing this many consecutive cycles: fault
+    double hold_predict_s = 0.1;   ///< holding: follow the prediction this long, then stop (0: stop at once)
+    int drive_timeout_cycles = 2;  ///< drive feedback missing this many consecutive cycles: fault
     /// The drives' own SYNC watchdog, in cycles: a drive that sees no SYNC for
     /// longer stops.  A gap between two of the follower's cycles longer than this
     /// is a stall (TimingStats::stalls): the follower takes the drives as at rest.
@@ -87,15 +87,15 @@ struct WatchdogParams {
     /// Alive counters: a step of 1 .. counter_max_step is accepted (step - 1 frames
     /// lost); a repeat or any other step is rejected.  1 .. 8.
     int counter_max_step = 5;
-    double following_error_rad = 0.02;   ///< allowed |reported - commanded| at rest, rad
-    double following_error_lag_s = 0.05; ///< plus this many seconds of the commanded speed
-    double deadline_budget_s = 0.002;    ///< a cycle whose frames leave later than this after its start overran
-    int overrun_fault_cycles = 3;        ///< this many consecutive overruns: controlled stop, fault
+    double following_error_rad = 0.02;    ///< allowed |reported - commanded| at rest, rad
+    double following_error_lag_s = 0.05;  ///< plus this many seconds of the commanded speed
+    double deadline_budget_s = 0.002;     ///< a cycle whose frames leave later than this after its start overran
+    int overrun_fault_cycles = 3;         ///< this many consecutive overruns: controlled stop, fault
     /// Fault is left only on an operator's acknowledge (OPERATOR_CMD), unless this
     /// is set: then healthy for recovery_cycles means start-up again by itself
     /// (reported at start-up and in CTRL_STATUS).  Off by default.
     bool auto_recovery = false;
-    int recovery_cycles = 250;           ///< auto_recovery: healthy this many cycles, then start-up again
+    int recovery_cycles = 250;  ///< auto_recovery: healthy this many cycles, then start-up again
     /// After an acknowledge, wait at most this many cycles for the drives to leave
     /// their fault (the reset is sent on SYNC); then the acknowledge is refused.
     int ack_timeout_cycles = 50;
@@ -103,7 +103,8 @@ struct WatchdogParams {
 
 /// Which protocol the drive bus speaks (docs/protocol.md, docs/cia402.md).
 enum class BusProfile : std::uint8_t {
-    CamtrackV1 = 0,  ///< camtrack's own protocol (docs/protocol.md, version 2): CMD_A/CMD_B increments, DRIVE_FB, SYNC with state
+    CamtrackV1 = 0,  ///< camtrack's own protocol (docs/protocol.md, version 2): CMD_A/CMD_B increments, DRIVE_FB, SYNC
+                     ///< with state
     Cia402 = 1,      ///< CANopen CiA 402 drives in cyclic synchronous position (canopen::Master)
 };
 const char* to_string(BusProfile p);
@@ -122,15 +123,15 @@ struct FollowerConfig {
 
 enum class ConfigError : std::uint8_t {
     Ok = 0,
-    Controller,        ///< ControllerParams refused (see Follower::controller_error())
-    Ids,               ///< proto::valid(ids) is false
-    Watchdog,          ///< a watchdog value out of range
-    StatusPeriod,      ///< status_period_cycles not in [1, 10000]
-    IncrementRange,    ///< v_max * T exceeds what a CMD frame can carry (0.13 rad)
-    Quantum,           ///< control.increment_quantum differs from the protocol's 2e-6 rad
-    Canopen,           ///< cia402: canopen::check() refused (see Follower::canopen_error()) or cycle_us != cycle
-    IdCollision,       ///< cia402: a camtrack frame's id is in a node's predefined connection set (Follower::collision())
-    AutoRecovery,      ///< cia402 with watchdog.auto_recovery: refused (CANopen faults latch until acknowledged)
+    Controller,      ///< ControllerParams refused (see Follower::controller_error())
+    Ids,             ///< proto::valid(ids) is false
+    Watchdog,        ///< a watchdog value out of range
+    StatusPeriod,    ///< status_period_cycles not in [1, 10000]
+    IncrementRange,  ///< v_max * T exceeds what a CMD frame can carry (0.13 rad)
+    Quantum,         ///< control.increment_quantum differs from the protocol's 2e-6 rad
+    Canopen,         ///< cia402: canopen::check() refused (see Follower::canopen_error()) or cycle_us != cycle
+    IdCollision,     ///< cia402: a camtrack frame's id is in a node's predefined connection set (Follower::collision())
+    AutoRecovery,    ///< cia402 with watchdog.auto_recovery: refused (CANopen faults latch until acknowledged)
 };
 const char* to_string(ConfigError e);
 
@@ -161,9 +162,9 @@ struct RejectCounters {
     /// DRIVE_FB whose counter is not the last SYNC's: a replay, or an answer that came
     /// a cycle late (that drive then misses the cycle)
     std::uint32_t feedback_not_current = 0;
-    std::uint32_t leader_time = 0;          ///< leader samples whose measurement time did not advance by leader_min_interval_s
+    std::uint32_t leader_time = 0;  ///< leader samples whose measurement time did not advance by leader_min_interval_s
     std::uint32_t leader_outside_workspace = 0;  ///< cycles whose leader estimate lay outside the workspace (not used)
-    std::uint32_t feedback_implausible = 0;  ///< DRIVE_FB positions no drive could have reached since its last one
+    std::uint32_t feedback_implausible = 0;      ///< DRIVE_FB positions no drive could have reached since its last one
     std::uint32_t out_of_range = 0;
     std::uint32_t leader_jump = 0;
     std::uint32_t leader_incomplete = 0;  ///< LEADER_B without its LEADER_A (or with another counter)
@@ -202,36 +203,36 @@ struct Histogram {
 
 struct TimingStats {
     std::uint64_t cycles = 0;
-    std::uint32_t overruns = 0;             ///< cycles whose frames left after the deadline budget
+    std::uint32_t overruns = 0;  ///< cycles whose frames left after the deadline budget
     std::uint32_t consecutive_overruns = 0;
-    std::uint32_t stalls = 0;               ///< gaps between cycles longer than the drives' SYNC watchdog
-    std::uint32_t view_stuck_samples = 0;   ///< view samples (every 0.1 s) with the ViewErrorStuck flag raised
-    std::uint64_t step_ns_hwm = 0;          ///< control step alone
-    std::uint64_t cycle_ns_hwm = 0;         ///< receive-to-send
-    std::uint64_t wake_late_ns_hwm = 0;     ///< how late the cycle started against its nominal time
-    Histogram step_hist;                    ///< control step alone
-    Histogram cycle_hist;                   ///< receive-to-send
-    Histogram wake_hist;                    ///< wake-up lateness (cycle jitter)
+    std::uint32_t stalls = 0;              ///< gaps between cycles longer than the drives' SYNC watchdog
+    std::uint32_t view_stuck_samples = 0;  ///< view samples (every 0.1 s) with the ViewErrorStuck flag raised
+    std::uint64_t step_ns_hwm = 0;         ///< control step alone
+    std::uint64_t cycle_ns_hwm = 0;        ///< receive-to-send
+    std::uint64_t wake_late_ns_hwm = 0;    ///< how late the cycle started against its nominal time
+    Histogram step_hist;                   ///< control step alone
+    Histogram cycle_hist;                  ///< receive-to-send
+    Histogram wake_hist;                   ///< wake-up lateness (cycle jitter)
 };
 
 /// What one cycle did, for logging (a copy goes to the platform's ring buffer).
 struct CycleRecord {
     std::uint64_t cycle = 0;
-    std::uint64_t t_ns = 0;          ///< nominal cycle start
+    std::uint64_t t_ns = 0;  ///< nominal cycle start
     ControllerState state = ControllerState::Startup;
     FaultCode fault = FaultCode::None;
-    VecJ q_cmd = VecJ::Zero();       ///< commanded position after this cycle's increment
-    VecJ dq = VecJ::Zero();          ///< increment sent this cycle
-    VecJ q_fb = VecJ::Zero();        ///< latest reported drive positions
-    Vec3 p_est = Vec3::Zero();       ///< leader position used by the step
-    Vec3 v_est = Vec3::Zero();       ///< leader velocity used by the step
-    std::uint16_t flags = 0;         ///< step flags
+    VecJ q_cmd = VecJ::Zero();  ///< commanded position after this cycle's increment
+    VecJ dq = VecJ::Zero();     ///< increment sent this cycle
+    VecJ q_fb = VecJ::Zero();   ///< latest reported drive positions
+    Vec3 p_est = Vec3::Zero();  ///< leader position used by the step
+    Vec3 v_est = Vec3::Zero();  ///< leader velocity used by the step
+    std::uint16_t flags = 0;    ///< step flags
     std::uint32_t step_ns = 0;
     std::uint32_t cycle_ns = 0;
 };
 
 class Follower {
-public:
+  public:
     /// Check and take the configuration; before the real-time loop.
     ConfigError configure(const RobotModel& model, const FollowerConfig& config);
     ParamError controller_error() const { return controller_error_; }
@@ -249,7 +250,9 @@ public:
     /// Ask for a controlled stop (e.g. on SIGTERM): tracking/holding go to
     /// stopping; once at rest, finished() is true.  Safe to call from the loop's thread only.
     void request_stop() { stop_requested_ = true; }
-    bool finished() const { return stop_requested_ && (state_ == ControllerState::Fault || state_ == ControllerState::Startup) && at_rest_; }
+    bool finished() const {
+        return stop_requested_ && (state_ == ControllerState::Fault || state_ == ControllerState::Startup) && at_rest_;
+    }
 
     ControllerState state() const { return state_; }
     FaultCode fault() const { return fault_; }
@@ -267,14 +270,14 @@ public:
     const Controller& controller() const { return controller_; }
     std::uint32_t state_changes() const { return state_changes_; }
 
-private:
+  private:
     void receive_all(hal::CanBus& bus);
     /// Use a frame that passed decode() and the alive window; false if its content
     /// was refused (then its counter is not stored, so it cannot move the window).
     bool handle(const proto::Message& m, const hal::CanFrame& f);
     /// A drive's reported position and status; false (not used) if no drive could have moved so far.
     bool take_feedback(int i, double q, proto::DriveStatus s, std::uint8_t code, std::uint64_t rx);
-    void take_master_feedback();  ///< cia402: the TPDOs the master received
+    void take_master_feedback();     ///< cia402: the TPDOs the master received
     FaultCode master_fault() const;  ///< cia402: the master's latched fault as a FaultCode
     void send_cia402(hal::CanBus& bus);
     void send_status(hal::CanBus& bus);
@@ -296,7 +299,7 @@ private:
     canopen::MasterConfigError canopen_error_ = canopen::MasterConfigError::Ok;
     IdCollision collision_{};
     canopen::Master master_{};
-    bool following_bit_[kJoints] = {};  ///< cia402: statusword bit 13 (following error) in the last TPDO
+    bool following_bit_[kJoints] = {};       ///< cia402: statusword bit 13 (following error) in the last TPDO
     bool enabled_in_startup_[kJoints] = {};  ///< cia402: the drive reached operation enabled in this start-up
     LeaderEstimator estimator_{};
     proto::AliveCounterCheck alive_{};
@@ -317,9 +320,9 @@ private:
     std::uint64_t cycle_index_ = 0;
     std::uint64_t t0_ns_ = 0;
     bool have_t0_ = false;
-    std::uint64_t last_cycle_ns_ = 0;  ///< nominal start of the previous cycle
+    std::uint64_t last_cycle_ns_ = 0;      ///< nominal start of the previous cycle
     std::uint64_t last_sync_sent_ns_ = 0;  ///< clock time just after the previous cycle's SYNC left
-    bool stalled_ = false;             ///< this cycle follows a stall: the drives are at rest
+    bool stalled_ = false;                 ///< this cycle follows a stall: the drives are at rest
 
     // drives
     VecJ q_fb_ = VecJ::Zero();
@@ -334,7 +337,7 @@ private:
     bool leader_a_pending_ = false;
     std::uint8_t leader_a_counter_ = 0;
     proto::LeaderA leader_a_{};
-    int leader_missing_ = 1000;      ///< cycles since the last accepted sample
+    int leader_missing_ = 1000;  ///< cycles since the last accepted sample
     bool leader_fresh_ = false;
     std::uint64_t hold_since_ns_ = 0;
     std::uint64_t leader_rx_ns_ = 0;  ///< receive time of the last accepted leader sample
@@ -343,7 +346,7 @@ private:
     VecJ q_cmd_ = VecJ::Zero();
     VecJ dq_prev_ = VecJ::Zero();
     VecJ dq_before_stall_ = VecJ::Zero();  ///< the stall cycle: the increment before the stall
-    VecJ residue_ = VecJ::Zero();  ///< the quantiser's residue, carried from step to step (StepInput::residue)
+    VecJ residue_ = VecJ::Zero();          ///< the quantiser's residue, carried from step to step (StepInput::residue)
 
     // view supervision: the view error sampled every view_every_ cycles (0.1 s)
     static constexpr int kViewRing = 64;

@@ -7,10 +7,10 @@ namespace camtrack {
 
 /// Everything the task needs from one FK pass.
 struct Kinematics {
-    Mat3 R;                 ///< camera orientation, columns e1 e2 e3 (e3 = view direction)
-    Vec3 x;                 ///< lens position
-    Vec3 z[kJoints];        ///< joint axes in the base frame
-    Vec3 o[kJoints];        ///< a point on each joint axis (joint frame origin)
+    Mat3 R;           ///< camera orientation, columns e1 e2 e3 (e3 = view direction)
+    Vec3 x;           ///< lens position
+    Vec3 z[kJoints];  ///< joint axes in the base frame
+    Vec3 o[kJoints];  ///< a point on each joint axis (joint frame origin)
 };
 
 /// Forward kinematics of the camera frame.  Allocation-free, no libm calls.

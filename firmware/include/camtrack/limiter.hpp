@@ -83,12 +83,12 @@ namespace camtrack {
 /// Status bits of a step (Controller::step, StepOutput::flags); the limiter sets
 /// kFlagSpeedScaled, kFlagAccelLimited, kFlagPositionLimited, kFlagInputInvalid.
 enum StepFlags : std::uint16_t {
-    kFlagTaskUndefined = 1u << 0,   ///< the task has no value here: the step only decelerates
-    kFlagEscaped = 1u << 1,         ///< escape region (|y1, y2| < escape_rho behind): task value raised to escape_rho
-    kFlagDamped = 1u << 2,          ///< damped least squares active
-    kFlagSpeedScaled = 1u << 3,     ///< speed limit scaled the increment
-    kFlagAccelLimited = 1u << 4,    ///< acceleration limit scaled the change
-    kFlagPositionLimited = 1u << 5, ///< a braking / soft-limit bound clamped a joint
+    kFlagTaskUndefined = 1u << 0,    ///< the task has no value here: the step only decelerates
+    kFlagEscaped = 1u << 1,          ///< escape region (|y1, y2| < escape_rho behind): task value raised to escape_rho
+    kFlagDamped = 1u << 2,           ///< damped least squares active
+    kFlagSpeedScaled = 1u << 3,      ///< speed limit scaled the increment
+    kFlagAccelLimited = 1u << 4,     ///< acceleration limit scaled the change
+    kFlagPositionLimited = 1u << 5,  ///< a braking / soft-limit bound clamped a joint
     /// input not valid (Controller::step, Limiter::limit): the step only
     /// decelerates, from the state made valid
     kFlagInputInvalid = 1u << 6,
@@ -105,7 +105,7 @@ enum class LimiterError : std::uint8_t {
 };
 
 class Limiter {
-public:
+  public:
     /// |q_i| at and beyond which limit() takes q as invalid (the fast sine and
     /// cosine of the step hold below it).
     static constexpr double kMaxAngle = 1e4;
@@ -146,7 +146,7 @@ public:
     /// header limiter_pairs.hpp (the step inlines the kernels).
     inline detail::LimitBounds bounds() const;
 
-private:
+  private:
     VecJ q_lo_ = VecJ::Zero(), q_hi_ = VecJ::Zero();
     VecJ dq_true_ = VecJ::Zero();  ///< v_max T
     VecJ dq_max_ = VecJ::Zero(), ddq_max_ = VecJ::Zero(), free_dist_ = VecJ::Zero();

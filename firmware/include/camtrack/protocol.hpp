@@ -18,8 +18,8 @@
 
 namespace camtrack::proto {
 
-constexpr std::size_t kDrives = 6;          ///< drives on the bus (joints 1..6)
-constexpr std::uint8_t kCounterModulo = 16; ///< alive counter: 0..15, +1 mod 16
+constexpr std::size_t kDrives = 6;           ///< drives on the bus (joints 1..6)
+constexpr std::uint8_t kCounterModulo = 16;  ///< alive counter: 0..15, +1 mod 16
 
 // ---------------------------------------------------------------- identifiers
 
@@ -75,11 +75,11 @@ struct Scale {
     std::int32_t raw_max;
 };
 
-constexpr Scale kIncrementScale{500000.0, -65000, 65000};        ///< 2e-6 rad, +-0.13 rad
-constexpr Scale kPositionScale{1000000.0, -7000000, 7000000};    ///< 1e-6 rad, +-7 rad
-constexpr Scale kLeaderPosScale{1000000.0, -8000000, 8000000};   ///< 1e-6 m, +-8 m
-constexpr Scale kSampleAgeScale{100000.0, 0, 50000};             ///< 10e-6 s, 0..0.5 s
-constexpr Scale kCycleTimeScale{1000000.0, 0, 65535};            ///< 1e-6 s, saturating
+constexpr Scale kIncrementScale{500000.0, -65000, 65000};       ///< 2e-6 rad, +-0.13 rad
+constexpr Scale kPositionScale{1000000.0, -7000000, 7000000};   ///< 1e-6 rad, +-7 rad
+constexpr Scale kLeaderPosScale{1000000.0, -8000000, 8000000};  ///< 1e-6 m, +-8 m
+constexpr Scale kSampleAgeScale{100000.0, 0, 50000};            ///< 10e-6 s, 0..0.5 s
+constexpr Scale kCycleTimeScale{1000000.0, 0, 65535};           ///< 1e-6 s, saturating
 
 enum class EncodeResult : std::uint8_t {
     Ok = 0,
@@ -133,7 +133,7 @@ constexpr std::uint8_t kDriveFaultCodeMax = 14;
 struct DriveFeedback {
     std::uint8_t drive = 0;  ///< 0..5 = joint 1..6; selects the id
     DriveStatus status = DriveStatus::Disabled;
-    double position = 0.0;   ///< rad, [-7, 7], resolution 1e-6 rad
+    double position = 0.0;        ///< rad, [-7, 7], resolution 1e-6 rad
     std::uint8_t fault_code = 0;  ///< Fault: 1..14; Disabled/Enabled: 0
 };
 
@@ -151,19 +151,19 @@ struct LeaderB {
 };
 
 /// CTRL_STATUS flags.
-constexpr std::uint8_t kStatusAutoRecovery = 1u << 0;  ///< faults restart by themselves (configured; off by default)
-constexpr std::uint8_t kStatusAwaitingAck = 1u << 1;   ///< in fault, waiting for an operator's acknowledge
+constexpr std::uint8_t kStatusAutoRecovery = 1u << 0;    ///< faults restart by themselves (configured; off by default)
+constexpr std::uint8_t kStatusAwaitingAck = 1u << 1;     ///< in fault, waiting for an operator's acknowledge
 constexpr std::uint8_t kStatusViewErrorStuck = 1u << 2;  ///< tracking: the view error is large and not decreasing
 constexpr std::uint8_t kStatusFlags = kStatusAutoRecovery | kStatusAwaitingAck | kStatusViewErrorStuck;
 
 /// CTRL_STATUS, controller -> bus, every N cycles.
 struct CtrlStatus {
     ControllerState state = ControllerState::Startup;
-    std::uint8_t fault_code = 0;   ///< the active fault (0 = none)
-    std::uint8_t last_fault = 0;   ///< the last fault since start, kept after an acknowledge (0 = none yet)
-    std::uint32_t fault_count = 0; ///< faults since start; sent saturated at 255
-    std::uint8_t flags = 0;        ///< kStatus* bits; the others are sent as 0
-    double cycle_time_hwm = 0.0;   ///< s, receive-to-send; 1e-6 s, sent saturated at 65.535 ms
+    std::uint8_t fault_code = 0;    ///< the active fault (0 = none)
+    std::uint8_t last_fault = 0;    ///< the last fault since start, kept after an acknowledge (0 = none yet)
+    std::uint32_t fault_count = 0;  ///< faults since start; sent saturated at 255
+    std::uint8_t flags = 0;         ///< kStatus* bits; the others are sent as 0
+    double cycle_time_hwm = 0.0;    ///< s, receive-to-send; 1e-6 s, sent saturated at 65.535 ms
 };
 
 /// CTRL_DIAG, controller -> bus, multiplexed by page; each value sent saturated at 65535.
@@ -192,7 +192,15 @@ struct OperatorCommand {
 };
 
 enum class Kind : std::uint8_t {
-    Sync, CommandA, CommandB, DriveFeedback, LeaderA, LeaderB, CtrlStatus, CtrlDiag, OperatorCmd
+    Sync,
+    CommandA,
+    CommandB,
+    DriveFeedback,
+    LeaderA,
+    LeaderB,
+    CtrlStatus,
+    CtrlDiag,
+    OperatorCmd
 };
 
 /// A decoded frame: `kind` says which one member holds the payload (the other
@@ -201,7 +209,7 @@ struct Message {
     Kind kind = Kind::Sync;
     std::uint8_t counter = 0;  ///< 0..15
     Sync sync;
-    Command command;           ///< Kind::CommandA and Kind::CommandB
+    Command command;  ///< Kind::CommandA and Kind::CommandB
     DriveFeedback feedback;
     LeaderA leader_a;
     LeaderB leader_b;
@@ -284,7 +292,7 @@ struct AliveResult {
 /// lost more than max_step - 1 frames is resynchronised by the receiver's
 /// stream timeout (reset(stream)), not by the frame itself.
 class AliveCounterCheck {
-public:
+  public:
     static constexpr std::uint8_t kDefaultMaxStep = 5;
     static constexpr std::uint8_t kMaxMaxStep = 8;  ///< above, a step back could not be told from a gap
 
@@ -326,7 +334,7 @@ public:
     /// True if the stream has a last counter (a frame was accepted since its reset).
     bool synchronised(std::size_t stream) const { return stream < kStreams && last_[stream] != kNone; }
 
-private:
+  private:
     static constexpr std::uint8_t kNone = 0xFF;
     std::uint8_t max_step_ = kDefaultMaxStep;
     std::uint8_t last_[kStreams] = {kNone, kNone, kNone, kNone, kNone, kNone, kNone,

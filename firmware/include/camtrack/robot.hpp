@@ -24,10 +24,10 @@ struct JointSpec {
 /// A whole robot description: base offset, 6 joints, fixed frames after the
 /// last joint up to the flange (URDF tool0), and the camera mount on the flange.
 struct RobotSpec {
-    Pose base;               ///< fixed transform world/base -> parent of joint 1
+    Pose base;  ///< fixed transform world/base -> parent of joint 1
     JointSpec joints[kJoints];
-    Pose flange;             ///< fixed transform last joint frame -> flange (tool0)
-    Pose camera;             ///< flange -> camera: origin = lens, z = view direction
+    Pose flange;  ///< fixed transform last joint frame -> flange (tool0)
+    Pose camera;  ///< flange -> camera: origin = lens, z = view direction
 };
 
 /// Per-joint limits, as vectors.
@@ -45,21 +45,21 @@ struct JointLimits {
 struct RobotModel {  // NOLINT(bugprone-reserved-identifier): clang-tidy 14 names the implicit copy of the arrays __i0
     Vec3 t[kJoints];
     Mat3 Rfix[kJoints];
-    bool has_rot[kJoints] = {};   ///< false where Rfix is exactly the identity
+    bool has_rot[kJoints] = {};       ///< false where Rfix is exactly the identity
     std::uint8_t axis[kJoints] = {};  ///< 0 = x, 1 = y, 2 = z
-    double sign[kJoints] = {};    ///< +1 or -1
-    Pose tool;                    ///< last joint frame -> camera
+    double sign[kJoints] = {};        ///< +1 or -1
+    Pose tool;                        ///< last joint frame -> camera
     JointLimits limits;
 };
 
 /// Why a RobotSpec was refused.
 enum class ModelError : std::uint8_t {
     Ok = 0,
-    ZeroAxis,          ///< a joint axis has (near) zero length
-    BadLimits,         ///< lower >= upper, or a limit is not finite
-    BadSpeedLimit,     ///< velocity limit not > 0 or not finite
-    BadAccelLimit,     ///< acceleration limit not > 0 or not finite
-    BadTransform,      ///< a transform is not finite or its rotation is not orthonormal
+    ZeroAxis,       ///< a joint axis has (near) zero length
+    BadLimits,      ///< lower >= upper, or a limit is not finite
+    BadSpeedLimit,  ///< velocity limit not > 0 or not finite
+    BadAccelLimit,  ///< acceleration limit not > 0 or not finite
+    BadTransform,   ///< a transform is not finite or its rotation is not orthonormal
 };
 
 /// Human-readable name of a ModelError (static string).

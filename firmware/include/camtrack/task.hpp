@@ -40,12 +40,12 @@ struct Target {
 
 /// The task evaluated at one state.
 struct TaskEval {
-    Vec2 psi = Vec2::Zero();    ///< task value (scaled for Stereographic)
-    Mat2J Jt = Mat2J::Zero();   ///< d psi / dq (scaled likewise)
-    Vec2 P = Vec2::Zero();      ///< time-dependent term of eq. 4 (scaled likewise)
-    Vec3 y = Vec3::Zero();      ///< R^T (p - x)/|p - x| (or R^T d), as used (after an escape)
-    bool defined = false;       ///< false where the parametrisation has no value or Jacobian
-    bool escaped = false;       ///< inside the escape region (TaskGeometry::escape_rho)
+    Vec2 psi = Vec2::Zero();   ///< task value (scaled for Stereographic)
+    Mat2J Jt = Mat2J::Zero();  ///< d psi / dq (scaled likewise)
+    Vec2 P = Vec2::Zero();     ///< time-dependent term of eq. 4 (scaled likewise)
+    Vec3 y = Vec3::Zero();     ///< R^T (p - x)/|p - x| (or R^T d), as used (after an escape)
+    bool defined = false;      ///< false where the parametrisation has no value or Jacobian
+    bool escaped = false;      ///< inside the escape region (TaskGeometry::escape_rho)
     /// factor the law applies to psi (>= 1; escape_rho / rho in the escape region, else 1):
     /// r = -K escape_gain psi - P
     double escape_gain = 1.0;

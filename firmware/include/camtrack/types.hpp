@@ -15,8 +15,8 @@ using Vec3 = Eigen::Matrix<double, 3, 1>;
 using Mat2 = Eigen::Matrix<double, 2, 2>;
 using Mat3 = Eigen::Matrix<double, 3, 3>;
 using VecJ = Eigen::Matrix<double, kJoints, 1>;
-using Mat6 = Eigen::Matrix<double, 6, kJoints>;  ///< geometric Jacobian, rows [v; w]
-using Mat2J = Eigen::Matrix<double, 2, kJoints>; ///< task Jacobian
+using Mat6 = Eigen::Matrix<double, 6, kJoints>;   ///< geometric Jacobian, rows [v; w]
+using Mat2J = Eigen::Matrix<double, 2, kJoints>;  ///< task Jacobian
 
 /// A rigid transform: x_parent = R * x_child + t.
 struct Pose {

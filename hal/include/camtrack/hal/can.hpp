@@ -11,9 +11,9 @@ namespace camtrack::hal {
 
 /// One classic CAN 2.0 frame with an 11-bit identifier.
 struct CanFrame {
-    std::uint32_t id = 0;        ///< 11-bit identifier (0 .. 0x7FF)
-    std::uint8_t len = 0;        ///< data length code, 0 .. 8
-    std::uint8_t data[8] = {};   ///< payload; bytes at index >= len are zero
+    std::uint32_t id = 0;            ///< 11-bit identifier (0 .. 0x7FF)
+    std::uint8_t len = 0;            ///< data length code, 0 .. 8
+    std::uint8_t data[8] = {};       ///< payload; bytes at index >= len are zero
     std::uint64_t timestamp_ns = 0;  ///< receive time on the Clock's time base
                                      ///< (kernel timestamp where the backend has one); 0 on send
 };
@@ -39,19 +39,19 @@ enum class IoResult : std::int8_t {
 
 /// Bus trouble, counted by the backend since it was opened.  Counters never decrease.
 struct BusCounters {
-    std::uint32_t rx_frames = 0;        ///< frames handed to the caller by receive()
-    std::uint32_t tx_frames = 0;        ///< frames accepted by send()
-    std::uint32_t rx_overflow = 0;      ///< frames the backend or kernel dropped on receive (queue full)
-    std::uint32_t tx_would_block = 0;   ///< send() calls answered WouldBlock
-    std::uint32_t error_frames = 0;     ///< bus error frames / error events seen
-    std::uint32_t bus_off = 0;          ///< transitions into BusOff
-    std::uint32_t error_passive = 0;    ///< transitions into ErrorPassive
-    std::uint32_t down = 0;             ///< transitions into Down
+    std::uint32_t rx_frames = 0;       ///< frames handed to the caller by receive()
+    std::uint32_t tx_frames = 0;       ///< frames accepted by send()
+    std::uint32_t rx_overflow = 0;     ///< frames the backend or kernel dropped on receive (queue full)
+    std::uint32_t tx_would_block = 0;  ///< send() calls answered WouldBlock
+    std::uint32_t error_frames = 0;    ///< bus error frames / error events seen
+    std::uint32_t bus_off = 0;         ///< transitions into BusOff
+    std::uint32_t error_passive = 0;   ///< transitions into ErrorPassive
+    std::uint32_t down = 0;            ///< transitions into Down
 };
 
 /// A CAN bus.  Implementations: platform_linux SocketCanBus, hal LoopbackBus.
 class CanBus {
-public:
+  public:
     virtual ~CanBus() = default;
 
     /// Queue one frame for transmission without blocking.

@@ -7,7 +7,7 @@ namespace camtrack::hal {
 
 /// A monotonic clock in nanoseconds and a wait until an absolute deadline.
 class Clock {
-public:
+  public:
     virtual ~Clock() = default;
 
     /// Monotonic time in ns.  Never decreases.  Cannot fail.
@@ -21,7 +21,7 @@ public:
 
 /// An outlet for diagnostics: short text lines, best effort, never blocking.
 class DiagOut {
-public:
+  public:
     virtual ~DiagOut() = default;
     /// Hand over one line (without newline).  May drop it if the outlet is
     /// full; must not block or allocate.  Returns true if it was taken.

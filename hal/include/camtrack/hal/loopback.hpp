@@ -9,7 +9,7 @@
 namespace camtrack::hal {
 
 class LoopbackBus final : public CanBus {
-public:
+  public:
     static constexpr int kCapacity = 512;  ///< receive queue length; beyond it frames are counted as rx_overflow
     static constexpr int kMaxPeers = 4;
 
@@ -70,7 +70,7 @@ public:
 
     int pending() const { return count_; }
 
-private:
+  private:
     Clock* clock_;
     LoopbackBus* peers_[kMaxPeers] = {};
     int npeers_ = 0;
@@ -82,7 +82,7 @@ private:
 
 /// A clock for tests and simulations: time moves only when told to.
 class ManualClock final : public Clock {
-public:
+  public:
     std::uint64_t now_ns() override { return now_; }
     std::uint64_t sleep_until(std::uint64_t deadline_ns) override {
         if (deadline_ns > now_) now_ = deadline_ns;
@@ -91,7 +91,7 @@ public:
     void set(std::uint64_t t) { now_ = t; }
     void advance(std::uint64_t dt) { now_ += dt; }
 
-private:
+  private:
     std::uint64_t now_ = 0;
 };
 
