@@ -70,7 +70,7 @@ int main(int argc, char** argv) {
         "camtrack-bus-sim: simulate the six drives and the leader on a CAN interface (vcan) for "
         "closed-loop tests of camtrack-follower; inject faults; write DIR/NAME.csv and DIR/NAME.json"};
     app.set_version_flag("--version", std::string("camtrack-bus-sim ") + CAMTRACK_VERSION);
-    std::string iface, scenario = "tracking", out_dir = "results", config_path, fault_file;
+    std::string iface, scenario = "tracking", out_dir = "results", config_path, fault_file, start_opt;
     double duration = -1, wait_s = 30, leader_period = -1, leader_delay = -1, servo_tau = -1;
     int priority = 0, cpu = -1;
     bool list = false, no_leader = false;
@@ -83,6 +83,9 @@ int main(int argc, char** argv) {
     app.add_option("--config", config_path, "YAML configuration file (robot, cycle, ids, simulator section)")
         ->check(CLI::ExistingFile);
     app.add_option("--duration", duration, "seconds of scenario time to run (default: the scenario's)");
+    app.add_option("--start", start_opt,
+                   "start the drives at rest at Q1,...,Q6 rad instead of the scenario's KR16-2 pose; the leader's "
+                   "path moves with the camera (another arm: a pose inside its range)");
     app.add_option("--wait", wait_s, "seconds to wait for the follower's first SYNC")->capture_default_str();
     app.add_flag("--no-leader", no_leader,
                  "play the drives only: the leader's frames come from elsewhere (e.g. canplayer replaying a log)");
@@ -154,7 +157,7 @@ int main(int argc, char** argv) {
     try {
         app.parse(args);
     } catch (const CLI::ParseError& e) {
-        return app.exit(e);
+        return platform::exit_status(app, e);
     }
     if (list) {
         for (const sim::Scenario& s : sim::scenarios())
@@ -287,10 +290,23 @@ int main(int argc, char** argv) {
         return 2;
     }
     sim::PeerOptions po;
-    po.scenario = *sc;
     if (build_model(cfg.robot, po.model) != ModelError::Ok) {
         std::fprintf(stderr, "camtrack-bus-sim: robot model refused\n");
         return 2;
+    }
+    {
+        // the scenarios are scripted for the KR16-2: another robot's start must lie inside its range
+        VecJ q_start;
+        if (!start_opt.empty() && !platform::parse_decimal_list(start_opt, q_start.data(), kJoints)) {
+            std::fprintf(stderr, "camtrack-bus-sim: --start needs 6 plain decimal joint angles in rad, got '%s'\n",
+                         start_opt.c_str());
+            return 2;
+        }
+        std::string err;
+        if (!sim::scenario_for(*sc, po.model, start_opt.empty() ? nullptr : &q_start, po.scenario, err)) {
+            std::fprintf(stderr, "camtrack-bus-sim: %s\n", err.c_str());
+            return 2;
+        }
     }
     po.cycle_s = cfg.follower.control.cycle_s;
     po.limit_margin = cfg.follower.control.limit_margin;

@@ -1,7 +1,8 @@
 // Numeric command-line options take plain decimal numbers only: CLI11 reads
 // numbers with the C library, which also takes "0x10" (16), "inf", "nan" and
 // values that overflow to infinity.  strict_numbers() adds a check to every
-// numeric option of a program (its option groups included).
+// numeric option of a program (its option groups included); exit_status() maps
+// a parse error to the programs' exit status.
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -37,6 +38,23 @@ inline bool plain_decimal(const std::string& t, double* out = nullptr) {
     return true;
 }
 
+/// `n` plain decimal numbers separated by commas ("0,-1.75,1.6"), into out[0..n-1].
+/// false for any other count, an empty item, a trailing comma, or an item that
+/// plain_decimal() refuses.
+inline bool parse_decimal_list(const std::string& s, double* out, int n) {
+    int i = 0;
+    std::size_t from = 0;
+    while (from <= s.size()) {
+        const std::size_t comma = s.find(',', from);
+        const std::string item = s.substr(from, comma == std::string::npos ? std::string::npos : comma - from);
+        if (i >= n || !plain_decimal(item, &out[i])) return false;
+        ++i;
+        if (comma == std::string::npos) break;
+        from = comma + 1;
+    }
+    return i == n;
+}
+
 /// Check every numeric option (CLI11 type INT, UINT, FLOAT, NUMBER, with or without a check) of `app`
 /// and of its option groups, except those named in `except` (e.g. a CAN id,
 /// conventionally written in hex).
@@ -63,5 +81,10 @@ inline void strict_numbers(CLI::App& app, const std::set<std::string>& except = 
     }
     for (CLI::App* g : app.get_subcommands([](CLI::App*) { return true; })) strict_numbers(*g, except);
 }
+
+/// CLI11's parse error as every camtrack program's exit status: --help and
+/// --version print to stdout and give 0, a usage error prints to stderr and
+/// gives 2 (CLI11's own codes, 105 to 109, are not used).
+inline int exit_status(const CLI::App& app, const CLI::ParseError& e) { return app.exit(e) == 0 ? 0 : 2; }
 
 }  // namespace camtrack::platform

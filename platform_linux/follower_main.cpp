@@ -46,7 +46,11 @@ int main(int argc, char** argv) {
            "drive bus protocol: camtrack-v1 or cia402 (default: bus.profile from the configuration, else camtrack-v1)")
         ->check(CLI::IsMember({"camtrack-v1", "cia402"}));
     platform::strict_numbers(app);
-    CLI11_PARSE(app, argc, argv);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return platform::exit_status(app, e);
+    }
 
     config::AppConfig cfg;
     if (!config_path.empty()) {

@@ -17,17 +17,6 @@ using namespace camtrack;
 
 namespace {
 
-bool parse_list(const std::string& s, double* out, int n) {
-    std::stringstream ss(s);
-    std::string item;
-    int i = 0;
-    while (std::getline(ss, item, ',')) {
-        if (i >= n || !platform::plain_decimal(item, &out[i])) return false;
-        ++i;
-    }
-    return i == n && (s.empty() || s.back() != ',');
-}
-
 /// A matrix as a flat row-major array.  nlohmann-json writes each double in the
 /// shortest form that reads back as the same double (as %.17g did, exactly),
 /// and NaN or infinity as null.
@@ -67,19 +56,18 @@ int main(int argc, char** argv) {
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        const int rc = app.exit(e);  // help and version go to stdout with 0, errors to stderr
-        return rc == 0 ? 0 : 2;
+        return platform::exit_status(app, e);
     }
 
     double qa[6], ta[3];
-    if (!parse_list(qs, qa, 6)) {
+    if (!platform::parse_decimal_list(qs, qa, 6)) {
         std::fprintf(stderr,
                      "camtrack-kin: --q needs 6 comma-separated plain decimal numbers (rad; no hex, inf or nan), "
                      "got '%s'\n",
                      qs.c_str());
         return 2;
     }
-    if (!parse_list(ts, ta, 3)) {
+    if (!platform::parse_decimal_list(ts, ta, 3)) {
         std::fprintf(stderr,
                      "camtrack-kin: --target needs 3 comma-separated plain decimal numbers (m; no hex, inf or nan), "
                      "got '%s'\n",

@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
         "camtrack-simulate: run a scenario of the camera-tracking controller against simulated drives "
         "(no bus) and write DIR/NAME.csv and DIR/NAME.json"};
     app.set_version_flag("--version", std::string("camtrack-simulate ") + CAMTRACK_VERSION);
-    std::string scenario, out_dir = "results", task_name, config_path;
+    std::string scenario, out_dir = "results", task_name, config_path, start_opt;
     bool list = false, no_ff = false;
     double servo_tau = -1, delay = -1, kp = -1;
     app.add_flag("--list", list, "list the scenarios and exit");
@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
         ->check(CLI::ExistingFile);
     app.add_option("--scenario", scenario, "scenario to run (see --list)");
     app.add_option("--out", out_dir, "output directory (created if missing)")->capture_default_str();
+    app.add_option("--start", start_opt,
+                   "start at rest at Q1,...,Q6 rad instead of the scenario's KR16-2 pose; the leader's path "
+                   "moves with the camera (another arm: a pose inside its range)");
     app.add_flag("--no-feedforward", no_ff, "the paper's variant: P omitted, latest leader position used as is");
     app.add_option("--task", task_name,
                    "override the scenario's task: stereographic, stereographic-unscaled, perspective, euler, "
@@ -31,7 +34,11 @@ int main(int argc, char** argv) {
     app.add_option("--delay", delay, "override the leader measurement delay, s");
     app.add_option("--kp", kp, "override the task gain K_p, 1/s");
     platform::strict_numbers(app);
-    CLI11_PARSE(app, argc, argv);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return platform::exit_status(app, e);
+    }
 
     if (list) {
         for (const sim::Scenario& s : sim::scenarios())
@@ -68,13 +75,18 @@ int main(int argc, char** argv) {
         s.leader_period_s = cfg.simulator.leader_period_s;
         s.delay_s = cfg.simulator.leader_delay_s;
     }
-    // the scenarios are scripted for the KR16-2: another robot must have their start inside its range
-    for (int i = 0; i < kJoints; ++i) {
-        if (!(s.q0[i] >= o.model.limits.q_min[i] && s.q0[i] <= o.model.limits.q_max[i])) {
-            std::fprintf(stderr,
-                         "camtrack-simulate: scenario '%s' starts joint %d at %.6g rad, outside the configured "
-                         "robot's range [%.10g, %.10g] rad (the scenarios start from KR16-2 poses)\n",
-                         s.name.c_str(), i + 1, s.q0[i], o.model.limits.q_min[i], o.model.limits.q_max[i]);
+    {
+        // the scenarios are scripted for the KR16-2: another robot's start must lie inside its range
+        VecJ q_start;
+        if (!start_opt.empty() && !platform::parse_decimal_list(start_opt, q_start.data(), kJoints)) {
+            std::fprintf(stderr, "camtrack-simulate: --start needs 6 plain decimal joint angles in rad, got '%s'\n",
+                         start_opt.c_str());
+            return 2;
+        }
+        std::string err;
+        const sim::Scenario scripted = s;
+        if (!sim::scenario_for(scripted, o.model, start_opt.empty() ? nullptr : &q_start, s, err)) {
+            std::fprintf(stderr, "camtrack-simulate: %s\n", err.c_str());
             return 2;
         }
     }

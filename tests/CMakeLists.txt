@@ -143,7 +143,7 @@ if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_BOARD_BUILD_DIR)
   set(_board_work ${CMAKE_BINARY_DIR}/board-tests)
   add_test(NAME "board: SocketCAN backend self-test on vcan0"
     COMMAND bash ${PROJECT_SOURCE_DIR}/platform_linux/tools/board_socketcan_test.sh --bin-dir ${CAMTRACK_BOARD_BUILD_DIR})
-  foreach(_t approach tracking inject faults jitter replay example-config cia402 cia402-faults)
+  foreach(_t approach tracking inject faults jitter replay example-config urdf cia402 cia402-faults)
     add_test(NAME "board: closed loop over vcan: ${_t}"
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/board/board_test.sh ${CAMTRACK_BOARD_BUILD_DIR} ${CMAKE_BINARY_DIR} ${_board_work} ${_t})
   endforeach()

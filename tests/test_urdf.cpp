@@ -714,3 +714,53 @@ TEST_CASE("Kinova adversarial: a target circling the base would wind joint 1 pas
         for (int i = 0; i < kJoints; ++i) CHECK(worst_excursion(r, m, i) <= -margin + 1e-9);
     }
 }
+
+TEST_CASE("a scenario rebased onto the Kinova: the camera sees the leader's path exactly as the KR16-2's camera did",
+          "[urdf]") {
+    const config::AppConfig cfg = kinova_config();
+    RobotModel kinova, kr16;
+    REQUIRE(build_model(cfg.robot, kinova) == ModelError::Ok);
+    build_model(kr16_spec(), kr16);
+    for (const char* name : {"approach", "tracking"}) {
+        INFO(name);
+        const sim::Scenario* s = sim::find_scenario(name);
+        REQUIRE(s != nullptr);
+        std::string err;
+        sim::Scenario out;
+        // as scripted, the KR16-2 pose is outside the Kinova's joint 2 range [0.82, 5.46]: refused
+        CHECK_FALSE(sim::scenario_for(*s, kinova, nullptr, out, err));
+        CHECK_THAT(err, Contains("starts joint 2 at -1.75 rad, outside the configured robot's range") &&
+                            Contains("give --start"));
+        REQUIRE(sim::scenario_for(*s, kinova, &kKinovaStart, out, err));
+        CHECK(out.q0 == kKinovaStart);
+        Kinematics from, to;
+        forward_kinematics(kr16, s->q0, from);
+        forward_kinematics(kinova, kKinovaStart, to);
+        double worst = 0.0, moved = 0.0;
+        for (double t = 0.0; t <= s->duration_s; t += 0.37) {
+            const Vec3 seen_before = from.R.transpose() * (s->leader(t) - from.x);
+            const Vec3 seen_now = to.R.transpose() * (out.leader(t) - to.x);
+            worst = std::max(worst, (seen_now - seen_before).norm());
+            moved = std::max(moved, (out.leader(t) - s->leader(t)).norm());
+        }
+        CHECK(worst < 1e-12);
+        CHECK(moved > 0.5);  // not the same points: carried over to the other camera
+    }
+    SECTION("onto the KR16-2 at its own start: the scenario as scripted") {
+        const sim::Scenario* s = sim::find_scenario("tracking");
+        sim::Scenario out;
+        std::string err;
+        REQUIRE(sim::scenario_for(*s, kr16, &s->q0, out, err));
+        for (double t = 0.0; t <= s->duration_s; t += 0.5) CHECK((out.leader(t) - s->leader(t)).norm() < 1e-12);
+    }
+    SECTION("a start outside the range: refused, naming the joint and --start") {
+        VecJ q = kKinovaStart;
+        q[2] = 0.2;  // joint 3's range starts at 0.33
+        sim::Scenario out;
+        std::string err;
+        CHECK_FALSE(sim::scenario_for(*sim::find_scenario("tracking"), kinova, &q, out, err));
+        CHECK_THAT(err, Contains("starts joint 3 at 0.2 rad") && Contains("(--start)"));
+        CHECK(sim::joint_outside_range(kinova, q) == 2);
+        CHECK(sim::joint_outside_range(kinova, kKinovaStart) == -1);
+    }
+}

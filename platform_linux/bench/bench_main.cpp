@@ -170,8 +170,7 @@ bool parse(int argc, char** argv, Options& o, int& rc) {
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        const int r = app.exit(e);  // help and version go to stdout with 0, errors to stderr
-        rc = r == 0 ? 0 : 2;
+        rc = platform::exit_status(app, e);
         return false;
     }
     for (const std::string& name : classes) {

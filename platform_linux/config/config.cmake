@@ -5,7 +5,8 @@
 # Defines
 #   camtrack_config              static library (app_config, urdf_loader)
 #   CAMTRACK_CONFIG_URDF         option: URDF support (default: ON where urdfdom is
-#                                found and the build is native); compile definition
+#                                found: natively, or the static arm64 libraries of
+#                                CAMTRACK_ARM64_SYSROOT); compile definition
 #                                CAMTRACK_HAVE_URDF on camtrack_config's users
 #   CAMTRACK_CONFIG_TESTS        absolute paths of its Catch2 test sources
 #   CAMTRACK_TEST_DATA_DIR       absolute path of tests/data
@@ -15,9 +16,9 @@
 include_guard(GLOBAL)
 
 # yaml-cpp: the host's (Debian libyaml-cpp-dev), or for the static arm64 board
-# build the static library that toolchain/arm64-sysroot.sh unpacks:
+# build the static library that toolchain/arm64-sysroot.sh unpacks (with urdfdom, below):
 #   -DCAMTRACK_ARM64_SYSROOT="$(bash toolchain/arm64-sysroot.sh)"
-set(CAMTRACK_ARM64_SYSROOT "" CACHE PATH "arm64 sysroot with static yaml-cpp (toolchain/arm64-sysroot.sh)")
+set(CAMTRACK_ARM64_SYSROOT "" CACHE PATH "arm64 sysroot with static yaml-cpp and urdfdom (toolchain/arm64-sysroot.sh)")
 if(CAMTRACK_ARM64_SYSROOT)
   set(_camtrack_yaml_a "${CAMTRACK_ARM64_SYSROOT}/usr/lib/aarch64-linux-gnu/libyaml-cpp.a")
   if(NOT EXISTS "${_camtrack_yaml_a}" OR NOT EXISTS "${CAMTRACK_ARM64_SYSROOT}/usr/include/yaml-cpp/yaml.h")
@@ -50,18 +51,50 @@ else()
   endif()
 endif()
 # URDF robots need urdfdom (Debian liburdfdom-dev).  On by default where it is
-# found and the build is native; the arm64 board build has no urdfdom in its
-# sysroot, so there robot.urdf is refused with a message saying so.
+# found: natively with find_package, for the static arm64 board build from the
+# static liburdfdom_model.a, libconsole_bridge.a and libtinyxml.a that
+# toolchain/arm64-sysroot.sh puts into CAMTRACK_ARM64_SYSROOT.
 set(_camtrack_urdf_default OFF)
-if(NOT CMAKE_CROSSCOMPILING)
+set(_camtrack_urdf_static "")
+if(CAMTRACK_ARM64_SYSROOT)
+  set(_camtrack_arm_lib "${CAMTRACK_ARM64_SYSROOT}/usr/lib/aarch64-linux-gnu")
+  set(_camtrack_urdf_static 1)
+  foreach(_l urdfdom_model console_bridge tinyxml)
+    if(NOT EXISTS "${_camtrack_arm_lib}/lib${_l}.a")
+      set(_camtrack_urdf_static "")
+    endif()
+  endforeach()
+  if(_camtrack_urdf_static)
+    set(_camtrack_urdf_default ON)
+  endif()
+elseif(NOT CMAKE_CROSSCOMPILING)
   find_package(urdfdom QUIET)
   if(urdfdom_FOUND)
     set(_camtrack_urdf_default ON)
   endif()
 endif()
 option(CAMTRACK_CONFIG_URDF "URDF robot descriptions in the configuration (needs urdfdom)" ${_camtrack_urdf_default})
-if(CAMTRACK_CONFIG_URDF AND NOT urdfdom_FOUND)
+if(CAMTRACK_CONFIG_URDF AND CAMTRACK_ARM64_SYSROOT AND NOT _camtrack_urdf_static)
+  message(FATAL_ERROR "camtrack_config: CAMTRACK_CONFIG_URDF=ON but CAMTRACK_ARM64_SYSROOT=${CAMTRACK_ARM64_SYSROOT} "
+                      "has no static liburdfdom_model.a, libconsole_bridge.a and libtinyxml.a in ${_camtrack_arm_lib}; "
+                      "run: bash toolchain/arm64-sysroot.sh")
+endif()
+if(CAMTRACK_CONFIG_URDF AND NOT CAMTRACK_ARM64_SYSROOT AND NOT urdfdom_FOUND)
   find_package(urdfdom REQUIRED)
+endif()
+if(CAMTRACK_CONFIG_URDF AND _camtrack_urdf_static AND NOT TARGET camtrack_urdfdom_static)
+  # link order: urdfdom_model needs console_bridge and tinyxml
+  add_library(camtrack_tinyxml_static STATIC IMPORTED)
+  set_target_properties(camtrack_tinyxml_static PROPERTIES IMPORTED_LOCATION "${_camtrack_arm_lib}/libtinyxml.a")
+  add_library(camtrack_console_bridge_static STATIC IMPORTED)
+  set_target_properties(camtrack_console_bridge_static PROPERTIES
+    IMPORTED_LOCATION "${_camtrack_arm_lib}/libconsole_bridge.a"
+    INTERFACE_COMPILE_DEFINITIONS CONSOLE_BRIDGE_STATIC_DEFINE)
+  add_library(camtrack_urdfdom_static STATIC IMPORTED)
+  set_target_properties(camtrack_urdfdom_static PROPERTIES
+    IMPORTED_LOCATION "${_camtrack_arm_lib}/liburdfdom_model.a"
+    INTERFACE_INCLUDE_DIRECTORIES "${CAMTRACK_ARM64_SYSROOT}/usr/include"
+    INTERFACE_LINK_LIBRARIES "camtrack_console_bridge_static;camtrack_tinyxml_static")
 endif()
 
 get_filename_component(_camtrack_cfg_root "${CMAKE_CURRENT_LIST_DIR}/../.." ABSOLUTE)
@@ -74,7 +107,9 @@ add_library(camtrack::config ALIAS camtrack_config)
 target_include_directories(camtrack_config PUBLIC ${_camtrack_cfg_root}/platform_linux)
 if(CAMTRACK_CONFIG_URDF)
   target_compile_definitions(camtrack_config PUBLIC CAMTRACK_HAVE_URDF=1)
-  if(TARGET urdfdom::urdfdom_model)
+  if(_camtrack_urdf_static)
+    target_link_libraries(camtrack_config PRIVATE camtrack_urdfdom_static)
+  elseif(TARGET urdfdom::urdfdom_model)
     target_link_libraries(camtrack_config PRIVATE urdfdom::urdfdom_model)
   else()
     target_include_directories(camtrack_config SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})

@@ -1,6 +1,7 @@
 #include "scenario.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <random>
 
@@ -178,6 +179,41 @@ const Scenario* find_scenario(const std::string& name) {
     for (const Scenario& s : scenarios())
         if (s.name == name) return &s;
     return nullptr;
+}
+
+Scenario rebased(const Scenario& s, const RobotModel& model, const VecJ& q0) {
+    const Kinematics from = fk(s.q0);  // the camera the scenario was scripted for
+    Kinematics to;
+    forward_kinematics(model, q0, to);
+    const Mat3 R = to.R * from.R.transpose();
+    const Vec3 x_from = from.x, x_to = to.x;
+    Scenario r = s;
+    r.q0 = q0;
+    r.leader = [leader = s.leader, R, x_from, x_to](double t) -> Vec3 { return x_to + R * (leader(t) - x_from); };
+    return r;
+}
+
+int joint_outside_range(const RobotModel& model, const VecJ& q) {
+    for (int i = 0; i < kJoints; ++i)
+        if (!(q[i] >= model.limits.q_min[i] && q[i] <= model.limits.q_max[i])) return i;
+    return -1;
+}
+
+bool scenario_for(const Scenario& s, const RobotModel& model, const VecJ* start, Scenario& out, std::string& err) {
+    const VecJ q0 = start ? *start : s.q0;
+    const int bad = joint_outside_range(model, q0);
+    if (bad >= 0) {
+        char buf[320];
+        std::snprintf(buf, sizeof buf,
+                      "scenario '%s' starts joint %d at %.6g rad, outside the configured robot's range "
+                      "[%.10g, %.10g] rad (%s)",
+                      s.name.c_str(), bad + 1, q0[bad], model.limits.q_min[bad], model.limits.q_max[bad],
+                      start ? "--start" : "the scenarios start from KR16-2 poses: give --start Q1,...,Q6");
+        err = buf;
+        return false;
+    }
+    out = start ? rebased(s, model, *start) : s;
+    return true;
 }
 
 }  // namespace camtrack::sim

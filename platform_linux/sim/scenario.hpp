@@ -27,6 +27,22 @@ const std::vector<Scenario>& scenarios();
 /// The scenario of that name, or nullptr.
 const Scenario* find_scenario(const std::string& name);
 
+/// The scenario carried over to another robot, or another start: the follower
+/// starts at rest at `q0` on `model`, and the whole leader path moves rigidly with
+/// the camera, so that the camera sees it at the start where the scripted
+/// scenario's camera (the KR16-2's, at the scenario's own q0) saw it: same
+/// distance, same angle from the view axis, same path relative to the camera.
+/// The scenarios are scripted for the KR16-2; this is how they run on any arm.
+Scenario rebased(const Scenario& s, const RobotModel& model, const VecJ& q0);
+
+/// The first joint (0-based) of q outside the model's position range, or -1.
+int joint_outside_range(const RobotModel& model, const VecJ& q);
+
+/// The scenario as camtrack-simulate and camtrack-bus-sim run it on `model`:
+/// rebased() onto *start when a start is given, else as scripted.  false, with
+/// `err` saying which joint, when the start lies outside the model's range.
+bool scenario_for(const Scenario& s, const RobotModel& model, const VecJ* start, Scenario& out, std::string& err);
+
 /// The leader of the `tracking` scenario: a person driving the leader with a
 /// gamepad.  The stick is held at a deflection for a random 0.4-1.6 s, then
 /// moved; stick deflection maps to a commanded velocity (0.22 m/s per axis

@@ -35,7 +35,11 @@ int main(int argc, char** argv) {
         ->capture_default_str();
     app.set_version_flag("--version", std::string("camtrack-ack ") + CAMTRACK_VERSION);
     platform::strict_numbers(app, {"--id"});  // (a CAN id may be written in hex)
-    CLI11_PARSE(app, argc, argv);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return platform::exit_status(app, e);
+    }
 
     proto::Ids ids;
     ids.operator_cmd = id;

@@ -80,8 +80,7 @@ int main(int argc, char** argv) {
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        const int rc = app.exit(e);  // help and version go to stdout with 0, errors to stderr
-        return rc == 0 ? 0 : 2;
+        return camtrack::platform::exit_status(app, e);
     }
     // (checked here, not by CLI11's required(): an unknown option is then reported first)
     if (iface.empty() || type.empty()) {

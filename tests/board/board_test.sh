@@ -2,7 +2,8 @@
 # The closed-loop tests over SocketCAN (vcan0 on the emulated arm64 board, or
 # on this host where vcan0 exists), as CTest runs them:
 #   board_test.sh BOARD_BUILD_DIR HOST_BUILD_DIR WORK_DIR TEST
-# TEST: approach | tracking | inject | faults | jitter | replay | example-config | cia402 | cia402-faults | endurance
+# TEST: approach | tracking | inject | faults | jitter | replay | example-config | urdf | cia402 | cia402-faults |
+#       endurance
 # (endurance: CAMTRACK_ENDURANCE_S seconds of tracking, 600 by default; not in
 # the CTest list: about 3.5 s of wall time per second of guest time)
 # Results stay in WORK_DIR/TEST; the checks print 'N passed, M failed'.
@@ -13,9 +14,10 @@ BOARD_BUILD=$1 HOST_BUILD=$2 WORK=$3 TEST=$4
 PY=/usr/bin/python3
 # the built-in defaults (4 ms cycle) unless CAMTRACK_BOARD_CONFIG names a file
 CONFIG=${CAMTRACK_BOARD_CONFIG-}
+WITH=""
 run() {  # out scenario seconds [args...]
   local out=$1; shift
-  bash "$HERE/run_closed_loop.sh" --out "$out" ${CONFIG:+--config "$CONFIG"} --board-bin "$BOARD_BUILD" \
+  bash "$HERE/run_closed_loop.sh" --out "$out" ${CONFIG:+--config "$CONFIG"} ${WITH:+--with "$WITH"} --board-bin "$BOARD_BUILD" \
     --host-bin "$HOST_BUILD/platform_linux" "$@" > "$out.log" 2>&1 || { cat "$out.log"; echo "board_test: run $out failed" >&2; return 1; }
 }
 mkdir -p "$WORK/$TEST"
@@ -81,6 +83,15 @@ case "$TEST" in
     SECS=${CAMTRACK_ENDURANCE_S:-600}
     CAMTRACK_BOARD_TIMEOUT=$((SECS * 6 + 600)) CAMTRACK_BOARD_MEMORY=1536 run "$D/run" endurance "$SECS"
     "$PY" "$HERE/check_closed_loop.py" endurance --dir "$D/run" --seconds "$SECS" ${CONFIG:+--config "$CONFIG"}
+    ;;
+  urdf)
+    # an arm other than the KR16-2, from a URDF, on the board: the Kinova j2s6s200 (four continuous
+    # joints), started from a working pose inside its ranges; the tracking scenario's leader moves with
+    # the camera (camtrack-bus-sim --start)
+    cp "$ROOT/tests/data/kinova_j2s6s200.urdf" "$D/"
+    printf 'robot:\n  urdf: kinova_j2s6s200.urdf\n  base_link: root\n  tip_link: j2s6s200_end_effector\n' >"$D/kinova.yaml"
+    CONFIG=$D/kinova.yaml WITH=$D/kinova_j2s6s200.urdf run "$D/run" tracking 20 --start 0,2.6,1.9,3.141592653589793,2.4,0
+    "$PY" "$HERE/check_closed_loop.py" urdf --dir "$D/run" --config "$D/kinova.yaml"
     ;;
   cia402)
     # the CiA 402 profile: bring-up, then tracking with feedforward, against

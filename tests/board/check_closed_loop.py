@@ -249,6 +249,55 @@ def cmd_runs(a):
           "cycles %d to %d: %d not tracking" % (t0, t1, other))
 
 
+def cmd_urdf(a):
+    """An arm other than the KR16-2 from a URDF, on the board: both programs loaded it (their notes
+    name its continuous joints), the loop tracked with the URDF's ranges held (checked a second time
+    by the independent decoder with that URDF), and the arm moved inside its own ranges, which
+    differ from the KR16-2's."""
+    a.name = "tracking"
+    cmd_runs(a)
+    for prog, log in (("camtrack-follower", "follower.log"), ("camtrack-bus-sim", "bus-sim.log")):
+        text = open(os.path.join(a.dir, log)).read()
+        notes = [l for l in text.splitlines() if l.startswith(prog + ": note: ") and "(continuous)" in l]
+        check("%s on the board loaded the URDF (a note for each of its 4 continuous joints)" % prog,
+              len(notes) == 4 and all(".urdf: joint " in l for l in notes),
+              "%d notes%s" % (len(notes), (": " + notes[0]) if notes else ""))
+    r = load(os.path.join(a.dir, "tracking.json"))
+    check("tracking within 1 deg on the URDF arm", r["max_error_deg"] < 1.0,
+          "max %.4f deg, final %.4f deg, %d tracking cycles" % (r["max_error_deg"], r["final_error_deg"],
+                                                               r["cycles_tracking"]))
+    import csv as _csv
+    q = []
+    with open(os.path.join(a.dir, "follower-cycles.csv")) as fc:
+        for x in _csv.DictReader(fc):
+            if not x["cycle"].startswith("#") and int(x["state"]) == 1:
+                q.append([float(x["q_fb%d" % (i + 1)]) for i in range(6)])
+    first = q[0] if q else [0.0] * 6
+    travel = max((max(abs(v - f) for v, f in zip(row, first)) for row in q), default=0.0)
+    j2 = [row[1] for row in q]
+    check("the arm moved while tracking", travel > 0.05, "largest joint travel %.3f rad" % travel)
+    # the Kinova's joint 2 range is [0.820, 5.463] rad, the KR16-2's A2 [-2.705, 0.611]: positions
+    # there are only possible on the URDF's model
+    check("joint 2 stayed inside the URDF's range, which lies outside the KR16-2's",
+          bool(j2) and min(j2) > 0.8203 and max(j2) < 5.4629 and min(j2) > 0.611,
+          "joint 2 in [%.3f, %.3f] rad" % (min(j2, default=0), max(j2, default=0)))
+    f = load(os.path.join(a.dir, "follower.json"))
+    inv = board_config.independent_invariants(a.dir, a.config)
+    URDF_FIGURES.update({
+        "robot": "Kinova j2s6s200 (tests/data/kinova_j2s6s200.urdf, 4 continuous joints)",
+        "scenario": "tracking, 20 s, --start 0,2.6,1.9,pi,2.4,0",
+        "max_error_deg": r["max_error_deg"], "rms_error_deg": r["rms_error_deg"],
+        "final_error_deg": r["final_error_deg"], "cycles_tracking": r["cycles_tracking"],
+        "invariant_violations_bus": r["invariant_violations"],
+        "invariant_violations_independent": inv["violations"], "cycles_checked_independent": inv["cycles_checked"],
+        "max_speed_ratio_independent": inv["max_speed_ratio"], "largest_joint_travel_rad": round(travel, 4),
+        "joint2_min_rad": round(min(j2, default=0), 4), "joint2_max_rad": round(max(j2, default=0), 4),
+        "deadline_overruns": f["deadline_overruns"], "cycles": f["cycles"]})
+
+
+URDF_FIGURES = {}  # the urdf class's figures, written to the work folder's summary.json
+
+
 def sync_to_feedback(run_dir, sync_id=0x080, fb_ids=tuple(range(0x181, 0x187))):
     """Per SYNC of the candump log: seconds from the SYNC to the last of the six
     DRIVE_FB frames carrying its alive counter.  Returns (latencies as
@@ -458,6 +507,9 @@ def main():
     en.add_argument("--dir", required=True)
     en.add_argument("--seconds", type=int, required=True)
     en.add_argument("--config")
+    ur = sub.add_parser("urdf")
+    ur.add_argument("--dir", required=True)
+    ur.add_argument("--config", required=True)
     ap = sub.add_parser("approach")
     ap.add_argument("--dir", required=True)
     a = p.parse_args()
@@ -467,11 +519,16 @@ def main():
     try:
         {"tracking": cmd_tracking, "approach": cmd_approach, "inject": cmd_inject, "jitter": cmd_jitter,
          "replay-extract": cmd_replay_extract, "replay": cmd_replay, "runs": cmd_runs,
-         "endurance": cmd_endurance}[a.cmd](a)
+         "endurance": cmd_endurance, "urdf": cmd_urdf}[a.cmd](a)
     except (OSError, KeyError, ValueError) as e:
         check("results readable", False, repr(e))
     failed = results.count(False)
     print("%d passed, %d failed" % (len(results) - failed, failed))
+    if a.cmd == "urdf":
+        # docs/results/board/urdf.json archives one
+        with open(os.path.join(os.path.dirname(os.path.abspath(a.dir)), "summary.json"), "w") as out:
+            json.dump({"checks": "%d passed, %d failed" % (len(results) - failed, failed),
+                       "figures": URDF_FIGURES}, out, indent=1)
     return 1 if failed else 0
 
 

@@ -2,25 +2,30 @@
 # Host side of a closed-loop test over SocketCAN: on the host's vcan0 if it
 # exists, else on the emulated arm64 board (toolchain/board/board.sh) with the
 # cross-compiled programs.  Leaves the results in OUT_DIR.
-#   run_closed_loop.sh --out OUT_DIR [--config FILE] [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [bus-sim options] [-- follower options]
+#   run_closed_loop.sh --out OUT_DIR [--config FILE [--with FILE]...] [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [bus-sim options] [-- follower options]
+# --config FILE is copied into OUT_DIR as camtrack.yaml; each --with FILE is copied next to it
+# (e.g. the URDF that the configuration names relative to its own directory).
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
 OUT="" BOARD_BIN="" HOST_BIN="" CONFIG=""
+WITH=()
 while (($#)); do
   case "$1" in
     --config) CONFIG=$2; shift 2 ;;
+    --with) WITH+=("$2"); shift 2 ;;
     --out) OUT=$2; shift 2 ;;
     --board-bin) BOARD_BIN=$2; shift 2 ;;
     --host-bin) HOST_BIN=$2; shift 2 ;;
     *) break ;;
   esac
 done
-[ -n "$OUT" ] && (($# >= 2)) || { echo "usage: $0 --out DIR [--config FILE] [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [args]" >&2; exit 2; }
+[ -n "$OUT" ] && (($# >= 2)) && { [ -n "$CONFIG" ] || ((${#WITH[@]} == 0)); } || { echo "usage: $0 --out DIR [--config FILE [--with FILE]...] [--board-bin DIR] [--host-bin DIR] SCENARIO SECONDS [args]" >&2; exit 2; }
 mkdir -p "$OUT"
 OUT=$(cd "$OUT" && pwd)
 if [ -n "$CONFIG" ]; then
   cp "$CONFIG" "$OUT/camtrack.yaml"
+  for f in "${WITH[@]}"; do cp "$f" "$OUT/"; done
   export CAMTRACK_CONFIG="$OUT/camtrack.yaml"
 fi
 if [ -z "${CAMTRACK_FORCE_BOARD:-}" ] && ip link show vcan0 >/dev/null 2>&1 && [ -n "$HOST_BIN" ]; then

@@ -17,6 +17,7 @@
 #                                               exit 2, a message naming the option
 #   camtrack-simulate --scenario nosuch         exit 2, a message naming the scenario
 #   camtrack-bus-sim --scenario nosuch          exit 2, a message naming the scenario
+#   camtrack-simulate/-bus-sim --start BAD      exit 2: not 6 plain decimals, or outside the robot's range
 #   camtrack-follower --config with an unknown key  exit 2, a message naming the key (full path)
 #   camtrack-follower --can nosuch0             non-zero, a message naming the interface and
 #                                               saying what is wrong (no such interface / no CAN)
@@ -106,14 +107,14 @@ for prog in "${programs[@]}"; do
   esac
   run "$prog" --no-such-option
   if [ ${#required[@]} -eq 0 ]; then
-    check "$name --no-such-option: non-zero exit, message naming the option on stderr, nothing on stdout" \
-      eval 'refused && has --no-such-option "$ERR" && empty "$OUT"'
+    check "$name --no-such-option: exit 2, message naming the option on stderr, nothing on stdout" \
+      eval '((RC == 2)) && has --no-such-option "$ERR" && empty "$OUT"'
   else
-    check "$name --no-such-option: non-zero exit, a message on stderr, nothing on stdout" \
-      eval 'refused && ! empty "$ERR" && empty "$OUT"'
+    check "$name --no-such-option: exit 2, a message on stderr, nothing on stdout" \
+      eval '((RC == 2)) && ! empty "$ERR" && empty "$OUT"'
     run "$prog" "${required[@]}" --no-such-option
-    check "$name ${required[*]} --no-such-option: non-zero exit, message naming the option, nothing on stdout" \
-      eval 'refused && has --no-such-option "$ERR" && empty "$OUT"'
+    check "$name ${required[*]} --no-such-option: exit 2, message naming the option, nothing on stdout" \
+      eval '((RC == 2)) && has --no-such-option "$ERR" && empty "$OUT"'
   fi
 done
 
@@ -179,6 +180,14 @@ for sim in camtrack-simulate camtrack-bus-sim; do
     run "$BIN/$sim" --scenario nosuch
     check "$sim --scenario nosuch: exit 2, message naming 'nosuch' on stderr, nothing on stdout" \
       eval '((RC == 2)) && has nosuch "$ERR" && has scenario "$ERR" && empty "$OUT"'
+    for bad in 0,1 0,-1.75,1.6,0,0.45,0x1 0,-1.75,1.6,0,0.45,0, 0,-1.75,1.6,0,nan,0; do
+      run "$BIN/$sim" --scenario approach --start "$bad" --out "$SCRATCH/start"
+      check "$sim --start $bad: exit 2, message naming --start and the 6 angles, nothing written" \
+        eval '((RC == 2)) && has "--start needs 6 plain decimal" "$ERR" && [ ! -e "$SCRATCH/start" ]'
+    done
+    run "$BIN/$sim" --scenario approach --start 0,-1.75,1.6,0,3,0 --out "$SCRATCH/start"
+    check "$sim --start with joint 5 outside the KR16-2's range: exit 2, naming joint 5 and its range" \
+      eval '((RC == 2)) && has "starts joint 5 at 3 rad, outside the configured robot" "$ERR" && [ ! -e "$SCRATCH/start" ]'
   fi
 done
 if [ -x "$BIN/camtrack-bus-sim" ]; then
@@ -203,8 +212,8 @@ fi
 # an option with a range check of its own may refuse with that check's message first
 strict() {  # strict PROGRAM OPTION VALUE
   run "$BIN/$1" "$2" "$3"
-  check "$1 $2 $3: refused before anything runs, message naming $2, nothing on stdout" \
-    eval "refused && has '$2' \"\$ERR\" && grep -qiE 'plain decimal|not in range' \"\$ERR\" && empty \"\$OUT\""
+  check "$1 $2 $3: exit 2 before anything runs, message naming $2, nothing on stdout" \
+    eval "((RC == 2)) && has '$2' \"\$ERR\" && grep -qiE 'plain decimal|not in range' \"\$ERR\" && empty \"\$OUT\""
 }
 [ -x "$BIN/camtrack-follower" ] && { strict camtrack-follower --duration nan; strict camtrack-follower --priority 0x10; strict camtrack-follower --duration 1e999; }
 [ -x "$BIN/camtrack-bus-sim" ] && { strict camtrack-bus-sim --servo-tau 0x10; strict camtrack-bus-sim --drop-feedback inf; }
