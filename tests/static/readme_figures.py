@@ -6,8 +6,8 @@
 
 Checked: the simulation table (docs/results/{ff,paper,compared,stereographic}),
 the board fault table and its number of checks (docs/results/board/faults.json),
-the endurance row (docs/results/board/endurance.json) and the two CiA 402 rows
-(docs/results/board/cia402.json).  Each figure is
+the endurance row (docs/results/board/endurance.json), the URDF arm's row
+(docs/results/board/urdf.json) and the two CiA 402 rows (docs/results/board/cia402.json).  Each figure is
 formatted from the JSON as the README prints it and must appear in its row.
 Prints 'N passed, M failed'.
 """
@@ -108,6 +108,16 @@ def main():
                                                                         max(ff["master_lost_emcy_ms"]))),
                        ("stuck", "Stuck drive refused after %.2f s" % ff["stuck_fault_s"])):
         figure(what, "CiA 402 faults", text)
+    ur = load("board/urdf.json")
+    uf = ur["figures"]
+    check("docs/results/board/urdf.json: every check passed", ur["checks"].endswith(", 0 failed"), ur["checks"])
+    for what, text in (("max error", "max view error %.4f deg" % uf["max_error_deg"]),
+                       ("final error", "final %.4f deg" % uf["final_error_deg"]),
+                       ("violations", "%d violations" % uf["invariant_violations_independent"]),
+                       ("cycles checked", "over {:,} cycles".format(uf["cycles_checked_independent"])),
+                       ("joint 2", "joint 2 in [%.3f, %.3f] rad" % (uf["joint2_min_rad"], uf["joint2_max_rad"])),
+                       ("overruns", "%d deadline overruns" % uf["deadline_overruns"])):
+        figure(what, "an arm from a URDF", text)
     failed = results.count(False)
     print("%d passed, %d failed" % (len(results) - failed, failed))
     return 1 if failed else 0
