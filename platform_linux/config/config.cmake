@@ -3,7 +3,8 @@
 # Include from the main build, after the firmware targets exist:
 #   include(${PROJECT_SOURCE_DIR}/platform_linux/config/config.cmake)
 # Defines
-#   camtrack_config              static library (app_config, urdf_loader)
+#   camtrack_config              static library (app_config: yaml_schema, section_readers,
+#                                cross_checks; urdf_loader)
 #   CAMTRACK_CONFIG_URDF         option: URDF support (default: ON where urdfdom is
 #                                found and the build is native); compile definition
 #                                CAMTRACK_HAVE_URDF on camtrack_config's users
@@ -68,6 +69,9 @@ get_filename_component(_camtrack_cfg_root "${CMAKE_CURRENT_LIST_DIR}/../.." ABSO
 
 add_library(camtrack_config STATIC
   ${CMAKE_CURRENT_LIST_DIR}/app_config.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/yaml_schema.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/section_readers.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/cross_checks.cpp
   ${CMAKE_CURRENT_LIST_DIR}/urdf_loader.cpp
 )
 add_library(camtrack::config ALIAS camtrack_config)
