@@ -4,7 +4,8 @@
 #                                apply_rt, StderrDiag (rt_runtime.cpp).  Headers: socketcan.hpp,
 #                                rt_runtime.hpp (#include "socketcan.hpp"; no Linux header inside).
 #   camtrack-can-inject          writes SocketCAN error frames (bus-off, passive, ...) for fault tests
-#   camtrack-socketcan-selftest  the board test of all of the above on vcan0 (board_socketcan_test.sh)
+#   camtrack-socketcan-selftest  the board test of all of the above on vcan0 (board_socketcan_test.sh;
+#                                Catch2 test cases, needs Catch2 2.13, header-only)
 #   CAMTRACK_LINUX_HOST_TESTS    (cache, INTERNAL) absolute paths of the host unit tests (Catch2,
 #                                test cases only): build them with a Catch2 main and link camtrack_linux.
 #
@@ -34,9 +35,19 @@ target_link_libraries(camtrack-can-inject PRIVATE CLI11::CLI11)
 target_compile_features(camtrack-can-inject PRIVATE cxx_std_17)
 target_compile_definitions(camtrack-can-inject PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 
-add_executable(camtrack-socketcan-selftest ${_camtrack_linux_dir}/tools/socketcan_selftest.cpp)
-target_link_libraries(camtrack-socketcan-selftest PRIVATE camtrack_linux)
-target_compile_definitions(camtrack-socketcan-selftest PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
+# The selftest's checks are Catch2 test cases with its own main(): Catch2 2.13
+# (Debian's catch2) is header-only, so the aarch64 cross build uses the host's
+# header as it does CLI11's, and socketcan_selftest.cpp compiles Catch2's
+# implementation for the target (CATCH_CONFIG_RUNNER).
+find_package(Catch2 2.13)
+if(Catch2_FOUND)
+  add_executable(camtrack-socketcan-selftest ${_camtrack_linux_dir}/tools/socketcan_selftest.cpp
+    ${_camtrack_linux_dir}/tools/socketcan_selftest_alloc.cpp)
+  target_link_libraries(camtrack-socketcan-selftest PRIVATE camtrack_linux Catch2::Catch2)
+  target_compile_definitions(camtrack-socketcan-selftest PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
+else()
+  message(WARNING "Catch2 2.13 not found (Debian catch2): camtrack-socketcan-selftest is not built")
+endif()
 
 set(CAMTRACK_LINUX_HOST_TESTS
   ${_camtrack_linux_root}/tests/test_socketcan_host.cpp

@@ -2,8 +2,9 @@
 # board_socketcan_test.sh - build camtrack-socketcan-selftest (+ camtrack-can-inject) and run it
 # where there is SocketCAN: natively if this host has vcan0 (`ip link show vcan0` works), else
 # on the emulated arm64 PREEMPT_RT board (toolchain/board/board.sh).  Exits with the selftest's
-# status (0 = every check passed), 1 build/setup error, 2 usage, board.sh's 124/125 on timeout
-# or board failure.
+# status (0 = no test case failed, 1 = one did), 1 build/setup error or no summary line from the
+# selftest, 2 usage, board.sh's 124/125 on timeout or board failure.  The selftest's Catch2 test
+# cases print PASS/FAIL/SKIP lines and 'selftest: N passed, M failed, K skipped (test cases; ...)'.
 set -euo pipefail
 
 readonly PROG=${0##*/}
@@ -103,6 +104,26 @@ EOF
     { tail -n 40 "$dir/build.log" >&2; die "build failed (log: $dir/build.log)"; }
 }
 
+# A run that exits 0 must also have printed the selftest's summary, with no failed test case
+# (a test spec among SELFTEST-ARGS may leave out any number of them; --list-tests and the like
+# print no summary).
+check_summary() {  # output file
+  local line
+  line=$(grep -E '^selftest: [0-9]+ passed, [0-9]+ failed, [0-9]+ skipped' "$1" | tail -n 1) || true
+  if [[ -z $line ]]; then
+    case " ${selftest_args[*]} " in
+      *" --help "*|*" -h "*|*" -? "*|*" --version "*|*" --list"*|*" -l "*|*" --libidentify "*) return 0 ;;
+    esac
+    echo "$PROG: the selftest exited 0 but printed no 'selftest: N passed, M failed, K skipped' line" >&2
+    return 1
+  fi
+  if [[ ! $line =~ ^selftest:\ [0-9]+\ passed,\ 0\ failed, ]]; then
+    echo "$PROG: the selftest exited 0 but reports a failure: $line" >&2
+    return 1
+  fi
+  echo "$PROG: $line"
+}
+
 if [[ $mode == native ]]; then
   if [[ -n $bin_dir ]]; then
     bins=$(find_bins "$bin_dir") || die "no camtrack-socketcan-selftest/camtrack-can-inject in $bin_dir"
@@ -111,11 +132,14 @@ if [[ $mode == native ]]; then
     build host "$build_dir"
     bins=$build_dir
   fi
+  out=$(mktemp "${TMPDIR:-/tmp}/camtrack-socketcan-native.XXXXXX")
   set +e
-  "$bins/camtrack-socketcan-selftest" --injector "$bins/camtrack-can-inject" "${selftest_args[@]}"
-  rc=$?
+  "$bins/camtrack-socketcan-selftest" --injector "$bins/camtrack-can-inject" "${selftest_args[@]}" | tee "$out"
+  rc=${PIPESTATUS[0]}
   set -e
   echo "$PROG: selftest exit status $rc"
+  if ((rc == 0)); then check_summary "$out" || rc=1; fi
+  rm -f "$out"
   exit "$rc"
 fi
 
@@ -141,6 +165,7 @@ set +e
 rc=$?
 set -e
 ((verbose)) || cat "$share/board-console.log" 2>/dev/null || true
+if ((rc == 0)) && ! check_summary "$share/board-console.log"; then rc=1; fi
 if ((rc != 0)); then
   sed 's/^/board.sh: /' "$share/board.stderr" >&2 || true
   echo "$PROG: FAILED (status $rc); files kept in $share" >&2

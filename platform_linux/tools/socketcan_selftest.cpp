@@ -3,11 +3,19 @@
 //
 // Two (three) SocketCanBus instances on one vcan interface exchange frames;
 // error frames are injected with camtrack-can-inject; the interface is taken
-// down, brought up, deleted and re-created with ip(8).  Prints PASS/FAIL/SKIP
-// per check, "info:" lines with the measured numbers, and finally
-// "selftest: N passed, M failed, K skipped".  Exit status 0 if nothing failed.
-// Without root (or with --no-link) the ip(8) and clock-step checks are skipped.
-#include <getopt.h>
+// down, brought up, deleted and re-created with ip(8).  The checks are Catch2
+// test cases (tags [open] [io] [timestamps] [filters] [alloc] [overflow]
+// [errors] [clock] [link] [rt], and [root] for those that need root), run in
+// the order they are declared: they share two buses and change the interface.
+// Prints one PASS/FAIL/SKIP line per test case, Catch2's report of each failed
+// check, "info:" lines with the measured numbers, and finally
+// "selftest: N passed, M failed, K skipped" (test cases).  Exit status 0 if
+// nothing failed.  Without root (or with --no-link) the ip(8) and clock-step
+// test cases are skipped, with --no-rt the [rt] ones.
+//
+// Catch2 2.13 (Debian 12) has no SKIP(): a test case that cannot run here is
+// not run at all (the test spec handed to Catch2 leaves it out), listed as
+// "SKIP: NAME -- REASON" before the run and counted as skipped, never as passed.
 #include <linux/can.h>
 #include <linux/can/raw.h>
 #include <net/if.h>
@@ -20,16 +28,18 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cerrno>
 #include <cstdarg>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
-#include <new>
 #include <string>
 #include <vector>
+
+// Catch2 2.13 is header-only: its implementation is compiled here, without its main().
+#define CATCH_CONFIG_RUNNER
+#include <catch2/catch.hpp>
 
 #include "rt_runtime.hpp"
 #include "socketcan.hpp"
@@ -41,45 +51,57 @@ using hal::CanFrame;
 using hal::IoResult;
 
 // ---------------------------------------------------------------------------
-// Allocation counter (to check that send/receive allocate nothing).
-static std::atomic<unsigned long> g_allocs{0};
-void* operator new(std::size_t n) {
-    g_allocs.fetch_add(1, std::memory_order_relaxed);
-    if (void* p = std::malloc(n ? n : 1)) return p;
-    throw std::bad_alloc();
+// Allocation counter (to check that send/receive allocate nothing).  Catch2
+// allocates too (for every assertion and message): the counter is read only
+// right before and right after the code under test, with no Catch2 macro in
+// between (test case "no heap allocation in send() and receive()").
+// (socketcan_selftest_alloc.cpp: every global operator new counts)
+namespace camtrack::selftest {
+unsigned long alloc_count();
 }
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
-int g_pass = 0, g_fail = 0, g_skip = 0;
 bool g_verbose = false;
 std::string g_if = "vcan0";
 std::string g_injector;
+int g_frames = 200;
 
-void check(bool ok, const char* name, const char* fmt = nullptr, ...) __attribute__((format(printf, 3, 4)));
-void check(bool ok, const char* name, const char* fmt, ...) {
-    std::printf("%s: %s", ok ? "PASS" : "FAIL", name);
-    if (fmt != nullptr && (!ok || g_verbose)) {
-        std::printf(" -- ");
-        va_list ap;
-        va_start(ap, fmt);
-        std::vprintf(fmt, ap);
-        va_end(ap);
-    }
-    std::printf("\n");
-    std::fflush(stdout);
-    (ok ? g_pass : g_fail)++;
+std::string strf(const char* format, ...) __attribute__((format(printf, 1, 2)));
+std::string strf(const char* format, ...) {
+    va_list ap;
+    va_start(ap, format);
+    char buf[512];
+    const int n = std::vsnprintf(buf, sizeof buf, format, ap);
+    va_end(ap);
+    if (n < 0) return "(format error)";
+    if (static_cast<std::size_t>(n) < sizeof buf) return std::string(buf, static_cast<std::size_t>(n));
+    std::string s(static_cast<std::size_t>(n) + 1, '\0');
+    va_start(ap, format);
+    std::vsnprintf(&s[0], s.size(), format, ap);
+    va_end(ap);
+    s.resize(static_cast<std::size_t>(n));
+    return s;
 }
 
-void skip(const char* name, const char* why) {
-    std::printf("SKIP: %s -- %s\n", name, why);
-    ++g_skip;
+std::string msg(const char* name, const std::string& detail) {
+    return detail.empty() ? std::string(name) : std::string(name) + " -- " + detail;
 }
+
+// One named check: one Catch2 assertion that passes or fails with the check's
+// name, and the measured details (DETAIL, a std::string, evaluated after COND)
+// when it fails or with --verbose.  A failed check does not end the test case.
+#define SELFTEST_CHECK(cond, name, detail)             \
+    do {                                               \
+        const bool selftest_ok_ = (cond);              \
+        const std::string selftest_detail_ = (detail); \
+        if (!selftest_ok_)                             \
+            FAIL_CHECK(msg(name, selftest_detail_));   \
+        else if (g_verbose)                            \
+            SUCCEED(msg(name, selftest_detail_));      \
+        else                                           \
+            SUCCEED(name);                             \
+    } while (false)
 
 void info(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
 void info(const char* fmt, ...) {
@@ -213,29 +235,76 @@ bool open_bus(SocketCanBus& bus, const CanFilter* f, std::size_t n, const Socket
     return r == 0;
 }
 
+// The two buses most test cases share, opened by the first test case that needs
+// them: a has the controller's filters, b is a monitor that receives everything.
+struct SharedBuses {
+    SocketCanBus a, b;
+    bool tried = false, ok = false;
+};
+SharedBuses g_buses;
+
+SharedBuses& shared_buses() {
+    if (!g_buses.tried) {
+        g_buses.tried = true;
+        g_buses.ok = open_bus(g_buses.a, filters::kController, 2) && open_bus(g_buses.b, filters::kAll, 1);
+    }
+    if (!g_buses.ok) FAIL("open two SocketCanBus instances on " << g_if);
+    return g_buses;
+}
+
+// SCHED_FIFO 80 on CPU 1 (0 on one CPU) with mlockall, as the follower's RT thread.
+RtStatus apply_test_rt(int& cpu) {
+    RtOptions o;
+    o.priority = 80;
+    o.cpu = sysconf(_SC_NPROCESSORS_ONLN) > 1 ? 1 : 0;
+    o.lock_memory = true;
+    cpu = o.cpu;
+    return apply_rt(o);
+}
+
+void back_to_sched_other() {
+    sched_param sp{};
+    sp.sched_priority = 0;
+    pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);
+}
+
+}  // namespace
+
 // ---------------------------------------------------------------------------
-void test_open_errors() {
+// The test cases, in the order they run.
+TEST_CASE("open: error cases (missing interface; not CAN; invalid filter; allow_down)", "[open]") {
     SocketCanBus b;
     std::string err;
     int r = SocketCanBus::open("nosuchcan0", filters::kController, 2, b, err);
-    check(r == -ENODEV && err.find("no such network interface") != std::string::npos,
-          "open: missing interface -> ENODEV, clear message", "r=%d '%s'", r, err.c_str());
+    SELFTEST_CHECK(r == -ENODEV && err.find("no such network interface") != std::string::npos,
+                   "open: missing interface -> ENODEV, clear message", strf("r=%d '%s'", r, err.c_str()));
     info("open(nosuchcan0): %s", err.c_str());
     r = SocketCanBus::open("lo", filters::kController, 2, b, err);
-    check(r == -ENOTTY && err.find("not a CAN interface") != std::string::npos, "open: lo -> not a CAN interface",
-          "r=%d '%s'", r, err.c_str());
+    SELFTEST_CHECK(r == -ENOTTY && err.find("not a CAN interface") != std::string::npos,
+                   "open: lo -> not a CAN interface", strf("r=%d '%s'", r, err.c_str()));
     const CanFilter bad[] = {{0x900, 0x7FF}};
     r = SocketCanBus::open(g_if.c_str(), bad, 1, b, err);
-    check(r == -EINVAL && err.find("filter 0") != std::string::npos, "open: invalid filter -> EINVAL naming it",
-          "r=%d '%s'", r, err.c_str());
+    SELFTEST_CHECK(r == -EINVAL && err.find("filter 0") != std::string::npos,
+                   "open: invalid filter -> EINVAL naming it", strf("r=%d '%s'", r, err.c_str()));
     SocketCanOptions o;
     o.allow_down = true;
     r = SocketCanBus::open("nosuchcan0", nullptr, 0, b, err, o);
-    check(r == 0 && b.state() == BusState::Down, "open: allow_down on a missing interface -> open, state Down",
-          "r=%d '%s'", r, err.c_str());
+    SELFTEST_CHECK(r == 0 && b.state() == BusState::Down, "open: allow_down on a missing interface -> open, state Down",
+                   strf("r=%d '%s'", r, err.c_str()));
 }
 
-void test_exchange(SocketCanBus& a, SocketCanBus& b, int nframes) {
+TEST_CASE("open: two buses on the interface; state ErrorActive", "[open][io]") {
+    SharedBuses& s = shared_buses();
+    SELFTEST_CHECK(s.a.state() == BusState::ErrorActive && s.b.state() == BusState::ErrorActive,
+                   "open: two buses, state ErrorActive", "");
+    info("open: ifindex %d, SO_RCVBUF %d bytes, offset sample window %llu ns", s.a.ifindex(), s.a.stats().rcvbuf_bytes,
+         static_cast<unsigned long long>(s.a.stats().offset_window_ns));
+}
+
+TEST_CASE("exchange and kernel timestamps", "[io][timestamps]") {
+    SocketCanBus& a = shared_buses().a;
+    SocketCanBus& b = shared_buses().b;
+    const int nframes = g_frames;
     drain(a);
     drain(b);
     Stats pre, post;
@@ -260,10 +329,11 @@ void test_exchange(SocketCanBus& a, SocketCanBus& b, int nframes) {
         pre.add(static_cast<double>(static_cast<std::int64_t>(g.timestamp_ns - t0)) / 1000.0);
         post.add(static_cast<double>(static_cast<std::int64_t>(t1 - g.timestamp_ns)) / 1000.0);
     }
-    check(lost == 0 && bad_data == 0, "exchange: frames sent by one bus arrive intact at the other",
-          "%d lost, %d corrupted of %d", lost, bad_data, nframes);
-    check(outside == 0, "timestamps: every kernel stamp lies between send() and receive()'s return (CLOCK_MONOTONIC)",
-          "%d of %d outside", outside, nframes);
+    SELFTEST_CHECK(lost == 0 && bad_data == 0, "exchange: frames sent by one bus arrive intact at the other",
+                   strf("%d lost, %d corrupted of %d", lost, bad_data, nframes));
+    SELFTEST_CHECK(outside == 0,
+                   "timestamps: every kernel stamp lies between send() and receive()'s return (CLOCK_MONOTONIC)",
+                   strf("%d of %d outside", outside, nframes));
     info(
         "timestamps over %d frames: send() -> kernel stamp median %.1f us, p99 %.1f us, max %.1f us; "
         "stamp -> receive() return median %.1f us, max %.1f us; offset window %llu ns, realtime-monotonic %lld ns",
@@ -280,19 +350,23 @@ void test_exchange(SocketCanBus& a, SocketCanBus& b, int nframes) {
     CanFrame g;
     const IoResult r = a.receive(g);
     const std::uint64_t t1 = now();
-    check(r == IoResult::Ok && same(f, g) && g.timestamp_ns >= t0 && g.timestamp_ns <= t_sent + 2'000'000ull &&
-              t1 - g.timestamp_ns >= 29'000'000ull,
-          "timestamps: a frame read 30 ms late keeps its arrival time", "r=%s stamp-send %.1f us, read-stamp %.1f us",
-          to_string(r), static_cast<double>(g.timestamp_ns - t0) / 1e3, static_cast<double>(t1 - g.timestamp_ns) / 1e3);
+    SELFTEST_CHECK(
+        r == IoResult::Ok && same(f, g) && g.timestamp_ns >= t0 && g.timestamp_ns <= t_sent + 2'000'000ull &&
+            t1 - g.timestamp_ns >= 29'000'000ull,
+        "timestamps: a frame read 30 ms late keeps its arrival time",
+        strf("r=%s stamp-send %.1f us, read-stamp %.1f us", to_string(r),
+             static_cast<double>(g.timestamp_ns - t0) / 1e3, static_cast<double>(t1 - g.timestamp_ns) / 1e3));
 
     // The other direction: the controller's CMD frame reaches the monitor (filter kAll).
     const CanFrame c = frame(0x100, 8, 7);
     CanFrame h;
-    check(a.send(c) == IoResult::Ok && recv_wait(b, h) == IoResult::Ok && same(c, h),
-          "exchange: the other direction (0x100)");
+    SELFTEST_CHECK(a.send(c) == IoResult::Ok && recv_wait(b, h) == IoResult::Ok && same(c, h),
+                   "exchange: the other direction (0x100)", "");
 }
 
-void test_filters(SocketCanBus& a, SocketCanBus& b) {
+TEST_CASE("filters: the controller's windows in the kernel", "[filters]") {
+    SocketCanBus& a = shared_buses().a;
+    SocketCanBus& b = shared_buses().b;
     drain(a);
     drain(b);
     const std::uint32_t pass[] = {0x180, 0x181, 0x182, 0x183, 0x184, 0x185, 0x186, 0x187, 0x200, 0x201};
@@ -324,21 +398,23 @@ void test_filters(SocketCanBus& a, SocketCanBus& b) {
         std::snprintf(t, sizeof t, "%03X ", id);
         gs += t;
     }
-    check(ok_send && raw_ok, "filters: test frames sent (incl. raw extended/remote ones)");
-    check(got == sent_pass,
-          "filters: controller windows pass 0x180..0x187 and 0x200..0x201, drop the rest, extended and remote",
-          "received: %s", gs.c_str());
-    check(a.stats().rx_skipped == 0, "filters: the kernel dropped extended/remote frames (none reached user space)",
-          "%u skipped", a.stats().rx_skipped);
+    SELFTEST_CHECK(ok_send && raw_ok, "filters: test frames sent (incl. raw extended/remote ones)", "");
+    SELFTEST_CHECK(got == sent_pass,
+                   "filters: controller windows pass 0x180..0x187 and 0x200..0x201, drop the rest, extended and remote",
+                   strf("received: %s", gs.c_str()));
+    SELFTEST_CHECK(a.stats().rx_skipped == 0,
+                   "filters: the kernel dropped extended/remote frames (none reached user space)",
+                   strf("%u skipped", a.stats().rx_skipped));
 }
 
-void test_would_block(SocketCanBus& a) {
+TEST_CASE("receive: WouldBlock on an empty queue", "[io]") {
+    SocketCanBus& a = shared_buses().a;
     drain(a);
     CanFrame g = frame(0x555, 3, 1);
     const CanFrame before = g;
     const IoResult r = a.receive(g);
-    check(r == IoResult::WouldBlock && same(g, before) && g.timestamp_ns == before.timestamp_ns,
-          "receive: empty queue -> WouldBlock at once, frame untouched", "r=%s", to_string(r));
+    SELFTEST_CHECK(r == IoResult::WouldBlock && same(g, before) && g.timestamp_ns == before.timestamp_ns,
+                   "receive: empty queue -> WouldBlock at once, frame untouched", strf("r=%s", to_string(r)));
     const std::uint64_t t0 = now();
     int wb = 0;
     for (int i = 0; i < 1000; ++i) wb += a.receive(g) == IoResult::WouldBlock;
@@ -346,11 +422,13 @@ void test_would_block(SocketCanBus& a) {
          static_cast<double>(now() - t0) / 1000.0 / 1e3, wb);
 }
 
-void test_no_alloc(SocketCanBus& a, SocketCanBus& b) {
+TEST_CASE("no heap allocation in send() and receive()", "[io][alloc]") {
+    SocketCanBus& a = shared_buses().a;
+    SocketCanBus& b = shared_buses().b;
     drain(a);
     drain(b);
     CanFrame g;
-    const unsigned long before = g_allocs.load();
+    const unsigned long before = selftest::alloc_count();
     int ok = 0;
     for (int i = 0; i < 500; ++i) {
         ok += b.send(frame(0x183, 6, static_cast<std::uint8_t>(i))) == IoResult::Ok;
@@ -362,21 +440,21 @@ void test_no_alloc(SocketCanBus& a, SocketCanBus& b) {
     }
     (void)a.state();
     (void)a.counters();
-    const unsigned long after = g_allocs.load();
-    check(after == before && ok == 500, "no heap allocation in 2000 send()/receive() calls", "%lu allocations",
-          after - before);
+    const unsigned long after = selftest::alloc_count();
+    SELFTEST_CHECK(after == before && ok == 500, "no heap allocation in 2000 send()/receive() calls",
+                   strf("%lu allocations", after - before));
     drain(a);
     drain(b);
 }
 
-void test_overflow(SocketCanBus& b) {
+TEST_CASE("overflow: dropped frames counted (SO_RXQ_OVFL)", "[io][overflow]") {
+    SocketCanBus& b = shared_buses().b;
     SocketCanBus c;
     SocketCanOptions o;
     o.rcvbuf_bytes = 1;  // the kernel's minimum
     const CanFilter f[] = {{0x3A0, 0x7FF}};
     if (!open_bus(c, f, 1, o)) {
-        check(false, "overflow: open the small-buffer receiver");
-        return;
+        FAIL("overflow: open the small-buffer receiver");
     }
     const int n = 300;
     int sent = 0, wb = 0;
@@ -393,73 +471,79 @@ void test_overflow(SocketCanBus& b) {
     const bool marker = b.send(frame(0x3A0, 1, 0xFF)) == IoResult::Ok && recv_wait(c, m) == IoResult::Ok;
     got += marker ? 1 : 0;
     const std::uint32_t ovf = c.counters().rx_overflow;
-    check(ovf > 0 && static_cast<int>(ovf) + got == sent + 1,
-          "overflow: a receiver that does not drain counts every dropped frame (SO_RXQ_OVFL)",
-          "sent %d (+1 marker), received %d, rx_overflow %u", sent, got, ovf);
+    SELFTEST_CHECK(ovf > 0 && static_cast<int>(ovf) + got == sent + 1,
+                   "overflow: a receiver that does not drain counts every dropped frame (SO_RXQ_OVFL)",
+                   strf("sent %d (+1 marker), received %d, rx_overflow %u", sent, got, ovf));
     info(
         "overflow: SO_RCVBUF %d bytes; %d frames sent (%d WouldBlock), %d received, %u counted as dropped "
         "(%u known before the marker frame); received + dropped = %d",
         c.stats().rcvbuf_bytes, sent, wb, got, ovf, ovf_before_marker, got + static_cast<int>(ovf));
 }
 
-void test_error_frames(SocketCanBus& a, SocketCanBus& b) {
+TEST_CASE("error frames: injected states; counters and the error filter", "[errors]") {
+    SocketCanBus& a = shared_buses().a;
+    SocketCanBus& b = shared_buses().b;
     if (access(g_injector.c_str(), X_OK) != 0) {
-        check(false, "error frames: injector present", "%s not executable", g_injector.c_str());
-        return;
+        FAIL(msg("error frames: injector present", strf("%s not executable", g_injector.c_str())));
     }
     drain(a);
     drain(b);
     const hal::BusCounters a0 = a.counters(), b0 = b.counters();
     const int v = sh(g_injector + " --can " + g_if + " --type warning --verify --quiet");
-    check(v == 0, "error frames: the kernel accepts an error frame from user space and loops it back (--verify)",
-          "exit %d", v);
-    check(wait_state(a, BusState::ErrorWarning), "error frames: injected warning -> ErrorWarning", "state %s",
-          to_string(a.state()));
-    check(inject("passive") == 0 && wait_state(a, BusState::ErrorPassive) &&
-              a.counters().error_passive == a0.error_passive + 1,
-          "error frames: injected passive -> ErrorPassive (counted)", "state %s, error_passive %u",
-          to_string(a.state()), a.counters().error_passive);
-    check(a.stats().tx_error_counter == 128, "error frames: CAN_ERR_CNT error counters read (TX 128)", "tx %u",
-          a.stats().tx_error_counter);
+    SELFTEST_CHECK(v == 0,
+                   "error frames: the kernel accepts an error frame from user space and loops it back (--verify)",
+                   strf("exit %d", v));
+    SELFTEST_CHECK(wait_state(a, BusState::ErrorWarning), "error frames: injected warning -> ErrorWarning",
+                   strf("state %s", to_string(a.state())));
+    SELFTEST_CHECK(inject("passive") == 0 && wait_state(a, BusState::ErrorPassive) &&
+                       a.counters().error_passive == a0.error_passive + 1,
+                   "error frames: injected passive -> ErrorPassive (counted)",
+                   strf("state %s, error_passive %u", to_string(a.state()), a.counters().error_passive));
+    SELFTEST_CHECK(a.stats().tx_error_counter == 128, "error frames: CAN_ERR_CNT error counters read (TX 128)",
+                   strf("tx %u", a.stats().tx_error_counter));
     const std::uint32_t to0 = a.stats().tx_timeout;
-    check(
+    SELFTEST_CHECK(
         inject("tx-timeout") == 0 && (drain(a), a.stats().tx_timeout == to0 + 1) && a.state() == BusState::ErrorPassive,
-        "error frames: TX timeout counted, state unchanged", "tx_timeout %u, state %s", a.stats().tx_timeout,
-        to_string(a.state()));
-    check(inject("active") == 0 && wait_state(a, BusState::ErrorActive),
-          "error frames: injected active (recovered) -> ErrorActive", "state %s", to_string(a.state()));
-    check(inject("busoff") == 0 && wait_state(a, BusState::BusOff) && a.counters().bus_off == a0.bus_off + 1,
-          "error frames: injected bus-off -> BusOff (counted)", "state %s, bus_off %u", to_string(a.state()),
-          a.counters().bus_off);
+        "error frames: TX timeout counted, state unchanged",
+        strf("tx_timeout %u, state %s", a.stats().tx_timeout, to_string(a.state())));
+    SELFTEST_CHECK(inject("active") == 0 && wait_state(a, BusState::ErrorActive),
+                   "error frames: injected active (recovered) -> ErrorActive", strf("state %s", to_string(a.state())));
+    SELFTEST_CHECK(inject("busoff") == 0 && wait_state(a, BusState::BusOff) && a.counters().bus_off == a0.bus_off + 1,
+                   "error frames: injected bus-off -> BusOff (counted)",
+                   strf("state %s, bus_off %u", to_string(a.state()), a.counters().bus_off));
     const std::uint32_t tx0 = a.counters().tx_frames;
     const IoResult s = a.send(frame(0x100, 8, 1));
-    check(s == IoResult::BusOff && a.counters().tx_frames == tx0,
-          "error frames: send() while BusOff -> BusOff, nothing sent", "send %s", to_string(s));
+    SELFTEST_CHECK(s == IoResult::BusOff && a.counters().tx_frames == tx0,
+                   "error frames: send() while BusOff -> BusOff, nothing sent", strf("send %s", to_string(s)));
     CanFrame g;
-    check(
+    SELFTEST_CHECK(
         b.send(frame(0x182, 6, 3)) == IoResult::Ok && recv_wait(a, g) == IoResult::Ok && a.state() == BusState::BusOff,
-        "error frames: receive() still works during BusOff (so the restart frame is seen)");
-    check(inject("restarted") == 0 && wait_state(a, BusState::ErrorActive) && a.stats().restarted >= 1,
-          "error frames: injected restarted -> ErrorActive", "state %s", to_string(a.state()));
-    check(a.send(frame(0x100, 8, 2)) == IoResult::Ok, "error frames: send() works again after the restart");
+        "error frames: receive() still works during BusOff (so the restart frame is seen)", "");
+    SELFTEST_CHECK(inject("restarted") == 0 && wait_state(a, BusState::ErrorActive) && a.stats().restarted >= 1,
+                   "error frames: injected restarted -> ErrorActive", strf("state %s", to_string(a.state())));
+    SELFTEST_CHECK(a.send(frame(0x100, 8, 2)) == IoResult::Ok, "error frames: send() works again after the restart",
+                   "");
     const std::uint32_t ov0 = a.counters().rx_overflow;
-    check(inject("rx-overflow") == 0 && (drain(a), a.counters().rx_overflow == ov0 + 1) &&
-              a.state() == BusState::ErrorActive,
-          "error frames: controller RX overflow counted in rx_overflow", "rx_overflow %u", a.counters().rx_overflow);
-    check(inject("passive", "--count 3") == 0 && wait_state(a, BusState::ErrorPassive) &&
-              a.counters().error_passive == a0.error_passive + 2,
-          "error frames: repeated passive frames count one transition", "error_passive %u", a.counters().error_passive);
+    SELFTEST_CHECK(inject("rx-overflow") == 0 && (drain(a), a.counters().rx_overflow == ov0 + 1) &&
+                       a.state() == BusState::ErrorActive,
+                   "error frames: controller RX overflow counted in rx_overflow",
+                   strf("rx_overflow %u", a.counters().rx_overflow));
+    SELFTEST_CHECK(inject("passive", "--count 3") == 0 && wait_state(a, BusState::ErrorPassive) &&
+                       a.counters().error_passive == a0.error_passive + 2,
+                   "error frames: repeated passive frames count one transition",
+                   strf("error_passive %u", a.counters().error_passive));
     inject("active");
     wait_state(a, BusState::ErrorActive);
     drain(a);
     drain(b);
     const std::uint32_t na = a.counters().error_frames - a0.error_frames,
                         nb = b.counters().error_frames - b0.error_frames;
-    check(na == 11 && nb == 11 && a.counters().rx_frames - a0.rx_frames == 1,
-          "error frames: every socket with the error filter sees each one; none is returned as data",
-          "A saw %u, B saw %u error frames (11 injected); A data frames %u", na, nb,
-          a.counters().rx_frames - a0.rx_frames);
-    check(b.state() == BusState::ErrorActive, "error frames: B followed to ErrorActive", "B %s", to_string(b.state()));
+    SELFTEST_CHECK(na == 11 && nb == 11 && a.counters().rx_frames - a0.rx_frames == 1,
+                   "error frames: every socket with the error filter sees each one; none is returned as data",
+                   strf("A saw %u, B saw %u error frames (11 injected); A data frames %u", na, nb,
+                        a.counters().rx_frames - a0.rx_frames));
+    SELFTEST_CHECK(b.state() == BusState::ErrorActive, "error frames: B followed to ErrorActive",
+                   strf("B %s", to_string(b.state())));
 
     // A bus without the error filter ignores them.
     SocketCanBus q;
@@ -468,23 +552,24 @@ void test_error_frames(SocketCanBus& a, SocketCanBus& b) {
     if (open_bus(q, filters::kAll, 1, o)) {
         inject("busoff");
         drain(q);
-        check(q.state() == BusState::ErrorActive && q.counters().error_frames == 0,
-              "error frames: error_mask 0 -> not received", "state %s", to_string(q.state()));
+        SELFTEST_CHECK(q.state() == BusState::ErrorActive && q.counters().error_frames == 0,
+                       "error frames: error_mask 0 -> not received", strf("state %s", to_string(q.state())));
     }
     inject("restarted");
     wait_state(a, BusState::ErrorActive);
     wait_state(b, BusState::ErrorActive);
 }
 
-void test_clock_step(SocketCanBus& a, SocketCanBus& b) {
+TEST_CASE("timestamps: wall-clock steps", "[clock][timestamps][root]") {
+    SocketCanBus& a = shared_buses().a;
+    SocketCanBus& b = shared_buses().b;
     // r re-samples only every 60 s, so only the per-frame check can see the step;
     // a uses the default 100 ms refresh (either path may see it first).
     SocketCanBus r;
     SocketCanOptions o;
     o.offset_refresh_ns = 60'000'000'000ull;
     if (!open_bus(r, filters::kController, 2, o)) {
-        check(false, "timestamps: open the long-refresh receiver");
-        return;
+        FAIL("timestamps: open the long-refresh receiver");
     }
     drain(a);
     drain(b);
@@ -499,8 +584,7 @@ void test_clock_step(SocketCanBus& a, SocketCanBus& b) {
         clock_gettime(CLOCK_REALTIME, &rt);
         rt.tv_sec += step_s;
         if (clock_settime(CLOCK_REALTIME, &rt) != 0) {
-            check(false, "timestamps: wall-clock step", "clock_settime: %s", std::strerror(errno));
-            return;
+            FAIL(msg("timestamps: wall-clock step", strf("clock_settime: %s", std::strerror(errno))));
         }
         const std::uint32_t sa = a.stats().offset_steps, sr = r.stats().offset_steps;
         const CanFrame f = frame(0x201, 8, 5);
@@ -521,55 +605,59 @@ void test_clock_step(SocketCanBus& a, SocketCanBus& b) {
                       a.stats().offset_steps - sa, r.stats().offset_steps - sr);
         detail += b2;
     }
-    check(all_ok, "timestamps: a wall-clock step (+5 s, -5 s) is detected at the next frame; stamps stay right", "%s",
-          detail.c_str());
+    SELFTEST_CHECK(all_ok,
+                   "timestamps: a wall-clock step (+5 s, -5 s) is detected at the next frame; stamps stay right",
+                   strf("%s", detail.c_str()));
     info("clock step: %s", detail.c_str());
 }
 
-void test_link(SocketCanBus& a, SocketCanBus& b) {
+TEST_CASE("link: down and up", "[link][root]") {
+    SocketCanBus& a = shared_buses().a;
+    SocketCanBus& b = shared_buses().b;
     drain(a);
     drain(b);
     const hal::BusCounters a0 = a.counters(), b0 = b.counters();
     if (sh("ip link set " + g_if + " down") != 0) {
-        check(false, "link: ip link set down");
-        return;
+        FAIL("link: ip link set down");
     }
     const IoResult s = a.send(frame(0x100, 8, 1));
     CanFrame g;
     const IoResult r = b.receive(g);
-    check(s == IoResult::Down && a.state() == BusState::Down && a.counters().down == a0.down + 1,
-          "link down: send() -> Down (ENETDOWN), counted", "send %s, state %s", to_string(s), to_string(a.state()));
-    check(r == IoResult::Down && b.state() == BusState::Down && b.counters().down == b0.down + 1,
-          "link down: receive() -> Down (socket error ENETDOWN), counted", "receive %s, state %s", to_string(r),
-          to_string(b.state()));
+    SELFTEST_CHECK(s == IoResult::Down && a.state() == BusState::Down && a.counters().down == a0.down + 1,
+                   "link down: send() -> Down (ENETDOWN), counted",
+                   strf("send %s, state %s", to_string(s), to_string(a.state())));
+    SELFTEST_CHECK(r == IoResult::Down && b.state() == BusState::Down && b.counters().down == b0.down + 1,
+                   "link down: receive() -> Down (socket error ENETDOWN), counted",
+                   strf("receive %s, state %s", to_string(r), to_string(b.state())));
     int downs = 0;
     const std::uint32_t probes0 = a.stats().probes;
     for (int i = 0; i < 160; ++i) {
         downs += a.send(frame(0x100, 8, 1)) == IoResult::Down;
         downs += b.receive(g) == IoResult::Down;
     }
-    check(downs == 320 && a.counters().down == a0.down + 1, "link down: stays Down while down, counted once",
-          "%d of 320 Down", downs);
+    SELFTEST_CHECK(downs == 320 && a.counters().down == a0.down + 1, "link down: stays Down while down, counted once",
+                   strf("%d of 320 Down", downs));
     info("link down: 160 send() calls made %u interface probes (probe_every %u)", a.stats().probes - probes0, 16u);
 
     std::string err;
     SocketCanBus d;
     const int ro = SocketCanBus::open(g_if.c_str(), filters::kAll, 1, d, err);
-    check(ro == -ENETDOWN && err.find("interface is down") != std::string::npos,
-          "open on a down interface -> ENETDOWN, clear message", "r=%d '%s'", ro, err.c_str());
+    SELFTEST_CHECK(ro == -ENETDOWN && err.find("interface is down") != std::string::npos,
+                   "open on a down interface -> ENETDOWN, clear message", strf("r=%d '%s'", ro, err.c_str()));
     info("open(down %s): %s", g_if.c_str(), err.c_str());
     SocketCanOptions od;
     od.allow_down = true;
     SocketCanBus e;
     const int re = SocketCanBus::open(g_if.c_str(), filters::kAll, 1, e, err, od);
-    check(re == 0 && e.state() == BusState::Down, "open with allow_down on a down interface -> state Down");
+    SELFTEST_CHECK(re == 0 && e.state() == BusState::Down, "open with allow_down on a down interface -> state Down",
+                   "");
 
     sh("ip link set " + g_if + " up");
     const int ca = calls_until_state(a, BusState::ErrorActive, true);
     const int cb = calls_until_state(b, BusState::ErrorActive, false);
     const int ce = calls_until_state(e, BusState::ErrorActive, false);
-    check(ca > 0 && cb > 0 && ce > 0, "link up: send()/receive() bring the state back to ErrorActive",
-          "after %d / %d / %d calls", ca, cb, ce);
+    SELFTEST_CHECK(ca > 0 && cb > 0 && ce > 0, "link up: send()/receive() bring the state back to ErrorActive",
+                   strf("after %d / %d / %d calls", ca, cb, ce));
     info("link up: back to ErrorActive after %d send() calls (A), %d receive() calls (B), %d (allow_down bus)", ca, cb,
          ce);
     drain(a);
@@ -577,53 +665,56 @@ void test_link(SocketCanBus& a, SocketCanBus& b) {
     drain(e);
     CanFrame h;
     const CanFrame f1 = frame(0x101, 8, 4), f2 = frame(0x184, 6, 5);
-    check(a.send(f1) == IoResult::Ok && recv_wait(b, h) == IoResult::Ok && same(f1, h) && b.send(f2) == IoResult::Ok &&
-              recv_wait(a, h) == IoResult::Ok && same(f2, h),
-          "link up: frames flow both ways again");
+    SELFTEST_CHECK(a.send(f1) == IoResult::Ok && recv_wait(b, h) == IoResult::Ok && same(f1, h) &&
+                       b.send(f2) == IoResult::Ok && recv_wait(a, h) == IoResult::Ok && same(f2, h),
+                   "link up: frames flow both ways again", "");
     drain(a);
-    check(a.counters().down == a0.down + 1 && b.counters().down == b0.down + 1 && a.state() == BusState::ErrorActive,
-          "link up: the stale socket error of the down event is not reported again", "A down %u, B down %u",
-          a.counters().down - a0.down, b.counters().down - b0.down);
+    SELFTEST_CHECK(
+        a.counters().down == a0.down + 1 && b.counters().down == b0.down + 1 && a.state() == BusState::ErrorActive,
+        "link up: the stale socket error of the down event is not reported again",
+        strf("A down %u, B down %u", a.counters().down - a0.down, b.counters().down - b0.down));
 }
 
-void test_recreate(SocketCanBus& a, SocketCanBus& b) {
+TEST_CASE("link: interface deleted and re-created", "[link][root]") {
+    SocketCanBus& a = shared_buses().a;
+    SocketCanBus& b = shared_buses().b;
     drain(a);
     drain(b);
     const hal::BusCounters a0 = a.counters(), b0 = b.counters();
     const int idx0 = a.ifindex();
     if (sh("ip link delete " + g_if) != 0) {
-        check(false, "recreate: ip link delete");
-        return;
+        FAIL("recreate: ip link delete");
     }
     CanFrame g;
     const IoResult s = a.send(frame(0x100, 8, 1));
     const IoResult r = b.receive(g);
-    check(s == IoResult::Down && r == IoResult::Down && a.counters().down == a0.down + 1 &&
-              b.counters().down == b0.down + 1,
-          "interface deleted: send()/receive() -> Down", "send %s, receive %s", to_string(s), to_string(r));
+    SELFTEST_CHECK(s == IoResult::Down && r == IoResult::Down && a.counters().down == a0.down + 1 &&
+                       b.counters().down == b0.down + 1,
+                   "interface deleted: send()/receive() -> Down",
+                   strf("send %s, receive %s", to_string(s), to_string(r)));
     SocketCanOptions od;
     od.allow_down = true;
     SocketCanBus e;
     std::string err;
     const int re = SocketCanBus::open(g_if.c_str(), filters::kController, 2, e, err, od);
-    check(re == 0 && e.state() == BusState::Down, "open with allow_down on a missing interface -> state Down",
-          "r=%d %s", re, err.c_str());
+    SELFTEST_CHECK(re == 0 && e.state() == BusState::Down, "open with allow_down on a missing interface -> state Down",
+                   strf("r=%d %s", re, err.c_str()));
     int downs = 0;
     for (int i = 0; i < 64; ++i)
         downs += (a.send(frame(0x100, 8, 1)) == IoResult::Down) + (b.receive(g) == IoResult::Down);
-    check(downs == 128, "interface missing: stays Down", "%d of 128", downs);
+    SELFTEST_CHECK(downs == 128, "interface missing: stays Down", strf("%d of 128", downs));
 
     if (sh("ip link add dev " + g_if + " type vcan && ip link set " + g_if + " up") != 0) {
-        check(false, "recreate: ip link add/up");
-        return;
+        FAIL("recreate: ip link add/up");
     }
     const int ca = calls_until_state(a, BusState::ErrorActive, true);
     const int cb = calls_until_state(b, BusState::ErrorActive, false);
     const int ce = calls_until_state(e, BusState::ErrorActive, false);
-    check(ca > 0 && cb > 0 && ce > 0 && a.stats().reopened == 1 && b.stats().reopened == 1 && a.ifindex() != idx0,
-          "interface re-created: the sockets are re-opened on the new ifindex, state ErrorActive",
-          "calls %d/%d/%d, reopened %u/%u, ifindex %d -> %d", ca, cb, ce, a.stats().reopened, b.stats().reopened, idx0,
-          a.ifindex());
+    SELFTEST_CHECK(
+        ca > 0 && cb > 0 && ce > 0 && a.stats().reopened == 1 && b.stats().reopened == 1 && a.ifindex() != idx0,
+        "interface re-created: the sockets are re-opened on the new ifindex, state ErrorActive",
+        strf("calls %d/%d/%d, reopened %u/%u, ifindex %d -> %d", ca, cb, ce, a.stats().reopened, b.stats().reopened,
+             idx0, a.ifindex()));
     info("re-create: ifindex %d -> %d; back after %d send() / %d receive() calls", idx0, a.ifindex(), ca, cb);
     drain(a);
     drain(b);
@@ -635,22 +726,19 @@ void test_recreate(SocketCanBus& a, SocketCanBus& b) {
     const bool first_is_pass = r1 == IoResult::Ok && h.id == 0x185;
     CanFrame h2;
     const IoResult r2 = recv_wait(e, h2);
-    check(sent && first_is_pass && r2 == IoResult::Ok && h2.id == 0x185,
-          "re-opened socket keeps its filters (0x300 dropped, 0x185 passed)", "A got %s id %03X", to_string(r1), h.id);
-    check(inject("busoff") == 0 && wait_state(a, BusState::BusOff) && inject("restarted") == 0 &&
-              wait_state(a, BusState::ErrorActive),
-          "re-opened socket keeps its error filter (bus-off, restarted)");
+    SELFTEST_CHECK(sent && first_is_pass && r2 == IoResult::Ok && h2.id == 0x185,
+                   "re-opened socket keeps its filters (0x300 dropped, 0x185 passed)",
+                   strf("A got %s id %03X", to_string(r1), h.id));
+    SELFTEST_CHECK(inject("busoff") == 0 && wait_state(a, BusState::BusOff) && inject("restarted") == 0 &&
+                       wait_state(a, BusState::ErrorActive),
+                   "re-opened socket keeps its error filter (bus-off, restarted)", "");
     wait_state(b, BusState::ErrorActive);
     wait_state(e, BusState::ErrorActive);
 }
 
-void test_rt() {
-    const bool root = geteuid() == 0;
-    RtOptions o;
-    o.priority = 80;
-    o.cpu = sysconf(_SC_NPROCESSORS_ONLN) > 1 ? 1 : 0;
-    o.lock_memory = true;
-    const RtStatus st = apply_rt(o);
+TEST_CASE("rt: SCHED_FIFO 80; mlockall and CPU affinity", "[rt][root]") {
+    int cpu = 0;
+    const RtStatus st = apply_test_rt(cpu);
     int pol = -1;
     sched_param sp{};
     pthread_getschedparam(pthread_self(), &pol, &sp);
@@ -664,25 +752,28 @@ void test_rt() {
             if (std::sscanf(line, "VmLck: %ld kB", &vmlck) == 1) break;
         std::fclose(f);
     }
-    if (root) {
-        check(st.fifo && pol == SCHED_FIFO && sp.sched_priority == 80, "rt: SCHED_FIFO 80 applied",
-              "policy %d prio %d errno %d", pol, sp.sched_priority, st.fifo_errno);
-        check(st.memory_locked && vmlck > 0, "rt: mlockall(MCL_CURRENT|MCL_FUTURE) applied", "VmLck %ld kB errno %d",
-              vmlck, st.mlock_errno);
-        check(st.affinity && CPU_COUNT(&set) == 1 && CPU_ISSET(static_cast<std::size_t>(o.cpu), &set),
-              "rt: CPU affinity applied", "cpu %d", o.cpu);
-    } else {
-        skip("rt: SCHED_FIFO/mlockall/affinity", "not root");
-    }
+    back_to_sched_other();
+    SELFTEST_CHECK(st.fifo && pol == SCHED_FIFO && sp.sched_priority == 80, "rt: SCHED_FIFO 80 applied",
+                   strf("policy %d prio %d errno %d", pol, sp.sched_priority, st.fifo_errno));
+    SELFTEST_CHECK(st.memory_locked && vmlck > 0, "rt: mlockall(MCL_CURRENT|MCL_FUTURE) applied",
+                   strf("VmLck %ld kB errno %d", vmlck, st.mlock_errno));
+    SELFTEST_CHECK(st.affinity && CPU_COUNT(&set) == 1 && CPU_ISSET(static_cast<std::size_t>(cpu), &set),
+                   "rt: CPU affinity applied", strf("cpu %d", cpu));
     info("rt: fifo %d (errno %d), locked %d (VmLck %ld kB), affinity cpu %d: %d, stack pre-faulted %zu bytes", st.fifo,
-         st.fifo_errno, st.memory_locked, vmlck, o.cpu, st.affinity, st.stack_prefaulted);
+         st.fifo_errno, st.memory_locked, vmlck, cpu, st.affinity, st.stack_prefaulted);
+}
 
+// As root at SCHED_FIFO 80 (applied again here), otherwise at SCHED_OTHER.
+TEST_CASE("rt: sleep_until never wakes before its deadline", "[rt]") {
+    int cpu = 0;
+    const bool fifo = geteuid() == 0 && apply_test_rt(cpu).fifo;
     MonotonicClock clock;
     const int n = 500;
     const std::uint64_t period = 1'000'000;
     std::uint64_t t = clock.now_ns();
     int early = 0, over1ms = 0;
     Stats late;
+    late.v.reserve(n);
     for (int i = 0; i < n; ++i) {
         t += period;
         const std::uint64_t w = clock.sleep_until(t);
@@ -692,16 +783,16 @@ void test_rt() {
         late.add(static_cast<double>(l) / 1e3);
         if (w > t + period) t = w;  // do not try to catch up after a stall
     }
-    check(early == 0, "rt: sleep_until (TIMER_ABSTIME) never wakes before its deadline", "%d of %d early", early, n);
+    back_to_sched_other();  // back to normal for whatever follows
+    SELFTEST_CHECK(early == 0, "rt: sleep_until (TIMER_ABSTIME) never wakes before its deadline",
+                   strf("%d of %d early", early, n));
     info(
         "rt: sleep_until 1 ms period x %d at %s: lateness median %.0f us, p99 %.0f us, max %.0f us, %d wake-ups > 1 ms "
         "late (TCG)",
-        n, st.fifo ? "SCHED_FIFO 80" : "SCHED_OTHER", late.pct(0.5), late.pct(0.99), late.max(), over1ms);
-
-    // Back to normal for whatever follows.
-    sp.sched_priority = 0;
-    pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);
+        n, fifo ? "SCHED_FIFO 80" : "SCHED_OTHER", late.pct(0.5), late.pct(0.99), late.max(), over1ms);
 }
+
+namespace {
 
 std::string default_injector(const char* argv0) {
     char buf[4096];
@@ -712,86 +803,138 @@ std::string default_injector(const char* argv0) {
     return dir + "/camtrack-can-inject";
 }
 
-void usage(FILE* f) {
-    std::fprintf(f,
-                 "Usage: camtrack-socketcan-selftest [--can IFACE] [--injector PATH] [--frames N] [--no-link] "
-                 "[--no-rt] [--verbose]\n"
-                 "\n"
-                 "Tests SocketCanBus and the RT runtime on a vcan interface (default vcan0): frame exchange and\n"
-                 "kernel timestamps, filters, WouldBlock, no allocation, RX overflow counting, injected error\n"
-                 "frames (camtrack-can-inject, default: next to this program), wall-clock steps, link down/up and\n"
-                 "delete/re-create (ip(8), needs root; the interface must be a vcan), SCHED_FIFO/mlockall and\n"
-                 "sleep_until.  Prints PASS/FAIL/SKIP lines and 'selftest: N passed, M failed, K skipped';\n"
-                 "exits 0 if nothing failed.\n");
+// The description above Catch2's list of options (--help).
+void print_description() {
+    std::printf(
+        "camtrack-socketcan-selftest: tests SocketCanBus and the RT runtime on a vcan interface (default vcan0):\n"
+        "frame exchange and kernel timestamps, filters, WouldBlock, no allocation, RX overflow counting,\n"
+        "injected error frames (camtrack-can-inject, default: next to this program), wall-clock steps, link\n"
+        "down/up and delete/re-create (ip(8), needs root; the interface must be a vcan), SCHED_FIFO/mlockall\n"
+        "and sleep_until.  Catch2 test cases with tags [open] [io] [timestamps] [filters] [alloc] [overflow]\n"
+        "[errors] [clock] [link] [rt] [root]; a test spec selects some (e.g. '[filters]', '~[rt]'), but they\n"
+        "share two buses and change the interface: run them in declaration order (the default).\n"
+        "Prints PASS/FAIL/SKIP per test case (SKIP: not root, --no-link, --no-rt; never counted as passed)\n"
+        "and 'selftest: N passed, M failed, K skipped'; exits 0 if nothing failed, 1 if something did,\n"
+        "2 on bad usage.\n");
 }
+
+// Why a test case is not run here (nullptr: it runs).
+const char* skip_reason(const Catch::TestCaseInfo& tc, bool root, bool no_link, bool no_rt) {
+    const auto has = [&tc](const char* tag) {
+        return std::find(tc.lcaseTags.begin(), tc.lcaseTags.end(), tag) != tc.lcaseTags.end();
+    };
+    if (no_rt && has("rt")) return "--no-rt";
+    if (no_link && (has("link") || has("clock"))) return "--no-link";
+    if (!root && has("root")) return "not root";
+    return nullptr;
+}
+
+// "PASS: NAME" or "FAIL: NAME" after each test case, and the totals for the summary line.
+Catch::Totals g_totals;
+bool g_console = true;
+
+struct SelftestListener : Catch::TestEventListenerBase {
+    using TestEventListenerBase::TestEventListenerBase;
+    void testCaseEnded(const Catch::TestCaseStats& s) override {
+        const Catch::Counts& a = s.totals.assertions;
+        if (g_console) {
+            if (a.failed == 0)
+                std::printf("PASS: %s\n", s.testInfo.name.c_str());
+            else
+                std::printf("FAIL: %s -- %zu of %zu checks failed\n", s.testInfo.name.c_str(), a.failed, a.total());
+        }
+        TestEventListenerBase::testCaseEnded(s);
+    }
+    void testRunEnded(const Catch::TestRunStats& s) override {
+        g_totals = s.totals;
+        TestEventListenerBase::testRunEnded(s);
+    }
+};
 
 }  // namespace
 
+CATCH_REGISTER_LISTENER(SelftestListener)
+
 int main(int argc, char** argv) {
-    bool link = true, rt = true;
-    int nframes = 200;
-    static const option longopts[] = {{"can", required_argument, nullptr, 'c'},
-                                      {"injector", required_argument, nullptr, 'i'},
-                                      {"frames", required_argument, nullptr, 'n'},
-                                      {"no-link", no_argument, nullptr, 'L'},
-                                      {"no-rt", no_argument, nullptr, 'R'},
-                                      {"verbose", no_argument, nullptr, 'v'},
-                                      {"help", no_argument, nullptr, 'h'},
-                                      {"version", no_argument, nullptr, 'V'},
-                                      {nullptr, 0, nullptr, 0}};
-    int c;
-    while ((c = getopt_long(argc, argv, "hv", longopts, nullptr)) != -1) {
-        switch (c) {
-            case 'c': g_if = optarg; break;
-            case 'i': g_injector = optarg; break;
-            case 'n': nframes = std::max(1, std::atoi(optarg)); break;
-            case 'L': link = false; break;
-            case 'R': rt = false; break;
-            case 'v': g_verbose = true; break;
-            case 'h': usage(stdout); return 0;
-            case 'V': std::printf("camtrack-socketcan-selftest %s\n", CAMTRACK_VERSION); return 0;
-            default: usage(stderr); return 2;
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);
+    Catch::Session session;
+    bool no_link = false, no_rt = false, version = false;
+    int frames = g_frames;
+    using Catch::clara::Opt;
+    session.cli(session.cli() | Opt(g_if, "IFACE")["--can"]("the vcan interface (default vcan0)") |
+                Opt(g_injector, "PATH")["--injector"]("camtrack-can-inject (default: next to this program)") |
+                Opt(frames, "N")["--frames"]("frames exchanged in 'exchange and kernel timestamps' (default 200)") |
+                Opt(no_link)["--no-link"]("skip the test cases that change the system: wall-clock steps, link "
+                                          "down/up, delete/re-create ([clock], [link])") |
+                Opt(no_rt)["--no-rt"]("skip the [rt] test cases (SCHED_FIFO, mlockall, sleep_until)") |
+                Opt(g_verbose)["--verbose"]("the details of every check, passed ones too, and the shell commands") |
+                Opt(version)["--version"]("print the version and exit"));
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "-h" || a == "--help" || a == "-?") {
+            print_description();
+            break;
         }
     }
+    // No colour codes in the board's console log (the guest's stdout is its serial console, a
+    // tty) unless asked for (--use-colour yes).
+    session.configData().useColour = Catch::UseColour::No;
+    if (session.applyCommandLine(argc, argv) != 0) return 2;  // Catch2 said what is wrong
+    Catch::ConfigData data = session.configData();
+    if (data.showHelp || data.libIdentify) return 0;
+    if (version) {
+        std::printf("camtrack-socketcan-selftest %s\n", CAMTRACK_VERSION);
+        return 0;
+    }
+    if (data.listTests || data.listTestNamesOnly || data.listTags || data.listReporters) {
+        session.run();  // (Catch2 2.13 returns the number of test cases listed)
+        return 0;
+    }
+    g_frames = std::max(1, frames);
+    if (g_verbose) data.showSuccessfulTests = true;
+    g_console = data.reporterName == "console";
     if (g_injector.empty()) g_injector = default_injector(argv[0]);
     const bool root = geteuid() == 0;
-    std::setvbuf(stdout, nullptr, _IOLBF, 0);
-    info("interface %s, injector %s, %s", g_if.c_str(), g_injector.c_str(), root ? "root" : "not root");
 
-    test_open_errors();
-    SocketCanBus a, b;  // a: the controller's filters; b: a monitor that receives everything
-    if (!open_bus(a, filters::kController, 2) || !open_bus(b, filters::kAll, 1)) {
-        check(false, "open two SocketCanBus instances on the interface");
-    } else {
-        check(a.state() == BusState::ErrorActive && b.state() == BusState::ErrorActive,
-              "open: two buses, state ErrorActive");
-        info("open: ifindex %d, SO_RCVBUF %d bytes, offset sample window %llu ns", a.ifindex(), a.stats().rcvbuf_bytes,
-             static_cast<unsigned long long>(a.stats().offset_window_ns));
-        test_exchange(a, b, nframes);
-        test_filters(a, b);
-        test_would_block(a);
-        test_no_alloc(a, b);
-        test_overflow(b);
-        test_error_frames(a, b);
-        if (link && root) {
-            test_clock_step(a, b);
-            test_link(a, b);
-            test_recreate(a, b);
-        } else {
-            skip("clock step, link down/up, delete/re-create", link ? "not root" : "--no-link");
+    // The test cases the test spec selects (all but hidden ones without a spec), less those that
+    // cannot run here: the spec handed to Catch2 then names the remaining ones (the names hold
+    // none of the test spec's special characters).
+    std::vector<std::string> run, skipped;
+    const Catch::TestSpec& spec = session.config().testSpec();
+    for (const Catch::TestCase& tc : Catch::getAllTestCasesSorted(session.config())) {
+        if (tc.name.find_first_of("[],*~\"\\") != std::string::npos) {  // checked on every run
+            std::fprintf(stderr, "camtrack-socketcan-selftest: test case name '%s' cannot be named in a test spec\n",
+                         tc.name.c_str());
+            return 1;
         }
+        if (spec.hasFilters() ? !spec.matches(tc) : tc.isHidden()) continue;
+        if (const char* why = skip_reason(tc, root, no_link, no_rt))
+            skipped.push_back(tc.name + " -- " + why);
+        else
+            run.push_back(tc.name);
+    }
+    if (!skipped.empty()) {
+        std::string names;
+        for (const std::string& n : run) names += (names.empty() ? "" : ",") + n;
+        data.testsOrTags = {names};
+    }
+    session.useConfigData(data);
+
+    info("interface %s, injector %s, %s", g_if.c_str(), g_injector.c_str(), root ? "root" : "not root");
+    for (const std::string& s : skipped) std::printf("SKIP: %s\n", s.c_str());
+    const int rc = run.empty() ? 0 : session.run();
+    if (g_buses.ok) {
+        const SocketCanBus& a = g_buses.a;
         const hal::BusCounters k = a.counters();
         info(
             "A counters: rx %u tx %u rx_overflow %u tx_would_block %u error_frames %u bus_off %u error_passive %u down "
-            "%u; "
-            "probes %u reopened %u offset samples %u (steps %u)",
+            "%u; probes %u reopened %u offset samples %u (steps %u)",
             k.rx_frames, k.tx_frames, k.rx_overflow, k.tx_would_block, k.error_frames, k.bus_off, k.error_passive,
             k.down, a.stats().probes, a.stats().reopened, a.stats().offset_samples, a.stats().offset_steps);
     }
-    if (rt)
-        test_rt();
-    else
-        skip("rt", "--no-rt");
-    std::printf("selftest: %d passed, %d failed, %d skipped\n", g_pass, g_fail, g_skip);
-    return g_fail == 0 ? 0 : 1;
+    const Catch::Counts& t = g_totals.testCases;
+    const Catch::Counts& c = g_totals.assertions;
+    std::printf("selftest: %zu passed, %zu failed, %zu skipped (test cases; checks: %zu passed, %zu failed)\n",
+                t.passed, t.failed, skipped.size(), c.passed, c.failed);
+    return rc == 0 && t.failed == 0 ? 0 : 1;
 }
