@@ -204,6 +204,8 @@ if(NOT CMAKE_CROSSCOMPILING)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/clang_tidy.sh ${CMAKE_BINARY_DIR})
   add_test(NAME "static: every C and C++ file is clang-formatted (and a badly formatted one is refused)"
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/clang_format.sh)
+  add_test(NAME "static: shellcheck is clean on the board scripts, every severity (and a bad snippet is refused)"
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/shellcheck_board.sh)
   add_test(NAME "static: cppcheck is clean on firmware/"
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/static/cppcheck.sh ${CMAKE_BINARY_DIR}/static)
   set_tests_properties("baremetal: Cortex-M7 image builds, has no heap or exception symbols, runs"
