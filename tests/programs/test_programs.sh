@@ -180,7 +180,7 @@ for sim in camtrack-simulate camtrack-bus-sim; do
     run "$BIN/$sim" --scenario nosuch
     check "$sim --scenario nosuch: exit 2, message naming 'nosuch' on stderr, nothing on stdout" \
       eval '((RC == 2)) && has nosuch "$ERR" && has scenario "$ERR" && empty "$OUT"'
-    for bad in 0,1 0,-1.75,1.6,0,0.45,0x1 0,-1.75,1.6,0,0.45,0, 0,-1.75,1.6,0,nan,0; do
+    for bad in 0,1 0,-1.75,1.6,0,0.45,0x1 "0,-1.75,1.6,0,0.45,0," 0,-1.75,1.6,0,nan,0; do
       run "$BIN/$sim" --scenario approach --start "$bad" --out "$SCRATCH/start"
       check "$sim --start $bad: exit 2, message naming --start and the 6 angles, nothing written" \
         eval '((RC == 2)) && has "--start needs 6 plain decimal" "$ERR" && [ ! -e "$SCRATCH/start" ]'
