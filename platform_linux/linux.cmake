@@ -45,6 +45,10 @@ if(Catch2_FOUND)
     ${_camtrack_linux_dir}/tools/socketcan_selftest_alloc.cpp)
   target_link_libraries(camtrack-socketcan-selftest PRIVATE camtrack_linux Catch2::Catch2)
   target_compile_definitions(camtrack-socketcan-selftest PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
+  # Catch2's implementation brings libstdc++'s <regex>: under the sanitizers GCC 12 reports a false
+  # -Wmaybe-uninitialized in it (as for tests/catch_main.cpp), so not in this file
+  set_source_files_properties(${_camtrack_linux_dir}/tools/socketcan_selftest.cpp PROPERTIES
+    COMPILE_OPTIONS -Wno-maybe-uninitialized)
 else()
   message(WARNING "Catch2 2.13 not found (Debian catch2): camtrack-socketcan-selftest is not built")
 endif()
