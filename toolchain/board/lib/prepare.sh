@@ -102,8 +102,6 @@ build_id() {
     cat "$GUEST_INIT" "$DEB_STAMP"; } | sha256sum | cut -c1-16
 }
 
-# Writes the guest's /init. Runs as PID 1 under busybox sh.
-
 # Resolve module names (dash/underscore insensitive) to an ordered list of paths relative to
 # lib/modules/, dependencies first, from the "depends=" field of each module's .modinfo.
 resolve_modules() {
