@@ -42,6 +42,7 @@ set(CAMTRACK_UNIT_TESTS
   test_task.cpp
   test_controller.cpp
   test_limiter.cpp
+  test_saturation.cpp
   test_estimator.cpp
   test_protocol.cpp
   test_canopen.cpp

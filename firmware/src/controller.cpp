@@ -8,6 +8,7 @@
 
 #include "chain_pass.hpp"
 #include "limiter_pairs.hpp"
+#include "saturation.hpp"
 
 namespace camtrack {
 
@@ -132,6 +133,44 @@ void Controller::invalid_input(const StepInput& in, StepOutput& out) const {
     out.residue = VecJ::Zero();
 }
 
+namespace {
+/// Saturation in the null space (saturation.hpp) on the step's pairs, where the
+/// limiter's stage 3 clamped a joint (kept out of line: the usual step does not
+/// carry it).
+__attribute__((noinline, cold)) void saturate_pairs(const ControllerParams& p, const JointBox& B, const d2* J0,
+                                                    const d2* J1, const d2* v0, d2* v, std::uint16_t& flags) {
+    double j0[kJoints], j1[kJoints], lo[kJoints], hi[kJoints], a[kJoints], b[kJoints];
+    for (int j = 0; j < 3; ++j) {
+        store2(j0 + 2 * j, J0[j]);
+        store2(j1 + 2 * j, J1[j]);
+        store2(lo + 2 * j, B.lo[j]);
+        store2(hi + 2 * j, B.hi[j]);
+        store2(a + 2 * j, v0[j]);
+        store2(b + 2 * j, v[j]);
+    }
+    const detail::Damping dmp{p.damping_sigma * p.damping_sigma, p.damping_max * p.damping_max};
+    if (detail::redistribute(j0, j1, p.mobility.data(), lo, hi, a, b, dmp) > 0) flags |= kFlagSaturated;
+    for (int j = 0; j < 3; ++j) v[j] = load2(b + 2 * j);
+}
+}  // namespace
+
+void Controller::limit_saturating(const StepInput& in, const double* des, const double* J0, const double* J1,
+                                  StepOutput& out) const {
+    const LimitBounds L = limiter_.bounds();
+    JointBox B;
+    joint_box(L, in.q.data(), in.dq_prev.data(), B);
+    d2 v[3], v0[3];
+    if (limit_box(L, B, des, v, v0, out.flags, out.speed_scale)) {
+        d2 r0[3], r1[3];
+        for (int j = 0; j < 3; ++j) {
+            r0[j] = load2(J0 + 2 * j);
+            r1[j] = load2(J1 + 2 * j);
+        }
+        saturate_pairs(params_, B, r0, r1, v0, v, out.flags);
+    }
+    quantise_pairs(L, B, v, in.residue.data(), out.dq.data(), out.residue.data());
+}
+
 void Controller::step(const StepInput& in, StepOutput& out) const {
     out.flags = 0;
     out.psi = Vec2::Zero();
@@ -178,9 +217,13 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
             out.qdot = VecJ::Zero();
             out.flags |= kFlagTaskUndefined;
         }
-        out.residue = in.residue;
-        out.dq =
-            limiter_.limit(in.q, in.dq_prev, out.qdot * params_.cycle_s, out.flags, &out.speed_scale, &out.residue);
+        const VecJ des = out.qdot * params_.cycle_s;
+        double J0[kJoints], J1[kJoints];
+        for (int i = 0; i < kJoints; ++i) {
+            J0[i] = e.Jt(0, i);
+            J1[i] = e.Jt(1, i);
+        }
+        limit_saturating(in, des.data(), J0, J1, out);
         return;
     }
 
@@ -400,7 +443,10 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         store2(out.qdot.data() + 2 * j, qd[j]);
         store2(des + 2 * j, dd[j]);
     }
-    limit_pairs(L, B, des, in.residue.data(), out.dq.data(), out.residue.data(), nullptr, out.flags, out.speed_scale);
+    d2 v[3], v0[3];
+    if (__builtin_expect(limit_box(L, B, des, v, v0, out.flags, out.speed_scale), 0))
+        saturate_pairs(params_, B, J0, J1, v0, v, out.flags);
+    quantise_pairs(L, B, v, in.residue.data(), out.dq.data(), out.residue.data());
 }
 
 }  // namespace camtrack

@@ -123,17 +123,20 @@ inline void joint_box(const LimitBounds& L, const double* q, const double* dq_pr
     }
 }
 
-/// The limiter of Limiter::limit on pairs, given the joint box of q and
-/// dq_prev; see there for the stages.  Branch-free except for configuration
+/// The limiter's stages on pairs, given the joint box of q and dq_prev; see
+/// Limiter::limit for the stages.  Branch-free except for configuration
 /// constants and the rare speed-scaled case, so its cost hardly depends on
 /// which limits are active.  The divide and square-root unit is the step's
 /// scarcest resource (each operation blocks it for several cycles): the scale
 /// factors are found with products by the bounds' reciprocals and one division
 /// for both, and each joint takes one square root, for its nearer soft limit.
-/// res_in / res_out: the quantiser's residue (controller.hpp, StepInput; limiter.hpp);
-/// limited (may be nullptr): the increment before quantisation.
-inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* dq_des, const double* res_in,
-                        double* dq_out, double* res_out, double* limited, std::uint16_t& flags, double& speed_scale) {
+/// res_in / res_out (quantise_pairs): the quantiser's residue (controller.hpp,
+/// StepInput; limiter.hpp).
+/// limit_box: stages 1 to 3, the limited increment v (before quantisation) and
+/// v0, the increment of stages 1 and 2 before the clamp of stage 3; returns
+/// whether stage 3 clamped a joint (kFlagPositionLimited).
+inline bool limit_box(const LimitBounds& L, const JointBox& B, const double* dq_des, d2* v, d2* v0,
+                      std::uint16_t& flags, double& speed_scale) {
     d2 des[3];
     for (int j = 0; j < 3; ++j) des[j] = load2(dq_des + 2 * j);
     // 1. speed: s = 1 / max(1, m_s), m_s = max_i |des_i| / dq_max_i: one factor
@@ -182,16 +185,20 @@ inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* d
     flags = flag_if(flags, accel, kFlagAccelLimited);
     // 3. per joint: into the box (speed, acceleration around dq_prev, braking)
     i2 clamped = {0, 0};
-    d2 v[3];
     for (int j = 0; j < 3; ++j) {
         // v > hi (or NaN): hi; then v < lo: lo (min2/max2 are exactly these selects)
-        const d2 v0 = B.dp[j] + sa * diff[j];
-        v[j] = max2(min2(v0, B.hi[j]), B.lo[j]);
-        clamped |= (v[j] != v0);
+        v0[j] = B.dp[j] + sa * diff[j];
+        v[j] = max2(min2(v0[j], B.hi[j]), B.lo[j]);
+        clamped |= (v[j] != v0[j]);
     }
-    flags = flag_if(flags, (clamped[0] | clamped[1]) != 0, kFlagPositionLimited);
-    if (limited)
-        for (int j = 0; j < 3; ++j) store2(limited + 2 * j, v[j]);
+    const bool any = (clamped[0] | clamped[1]) != 0;
+    flags = flag_if(flags, any, kFlagPositionLimited);
+    return any;
+}
+
+/// Stage 4 of the limiter: quantise the limited increment v with the residue.
+inline void quantise_pairs(const LimitBounds& L, const JointBox& B, const d2* v, const double* res_in, double* dq_out,
+                           double* res_out) {
     // 4. quantise with the residue r (controller.hpp): xc = clamp(v + r, xlo,
     //    xhi), the sent increment t = trunc(xc / quantum) quantum, toward zero
     //    (with the reciprocal: where the quotient is within rounding of a whole
@@ -230,6 +237,18 @@ inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* d
             }
         }
     }
+}
+
+/// The limiter of Limiter::limit on pairs, given the joint box of q and
+/// dq_prev: the four stages (limit_box, quantise_pairs).  limited (may be
+/// nullptr): the increment before quantisation.
+inline void limit_pairs(const LimitBounds& L, const JointBox& B, const double* dq_des, const double* res_in,
+                        double* dq_out, double* res_out, double* limited, std::uint16_t& flags, double& speed_scale) {
+    d2 v[3], v0[3];
+    limit_box(L, B, dq_des, v, v0, flags, speed_scale);
+    if (limited)
+        for (int j = 0; j < 3; ++j) store2(limited + 2 * j, v[j]);
+    quantise_pairs(L, B, v, res_in, dq_out, res_out);
 }
 
 }  // namespace

@@ -92,6 +92,9 @@ enum StepFlags : std::uint16_t {
     /// input not valid (Controller::step, Limiter::limit): the step only
     /// decelerates, from the state made valid
     kFlagInputInvalid = 1u << 6,
+    /// the limiter clamped a joint and the other joints took its share of the task
+    /// over (saturation in the null space, Controller::step; saturation.hpp)
+    kFlagSaturated = 1u << 7,
 };
 
 namespace detail {
