@@ -35,6 +35,16 @@ int redistribute(const double* J0, const double* J1, const double* m, const doub
     double lambda = 1e-9 * (g00 + g11) + 1e-300;
     if (lmin < damping.s2) lambda += damping.dm2 * (1.0 - lmin / damping.s2);
     const double tol = 1e-12 * scale;
+    {
+        // a clamp by rounding only (stages 1 and 2 put v0 on a bound of the box):
+        // no deficit worth a solve
+        double d0 = 0.0, d1 = 0.0;
+        for (int i = 0; i < kJoints; ++i) {
+            d0 += J0[i] * (v0[i] - v[i]);
+            d1 += J1[i] * (v0[i] - v[i]);
+        }
+        if (!(std::abs(d0) + std::abs(d1) > 1e-9 * scale)) return 0;
+    }
     int solves = 0;
     // bounded: each pass fixes a joint or releases one (at most kJoints each)
     for (int pass = 0; pass < 2 * kJoints + 1; ++pass) {
