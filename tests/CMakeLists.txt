@@ -136,6 +136,20 @@ if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_CONFIG_TESTS)
   endif()
 endif()
 
+# Global convergence from anywhere, no stall at a soft limit, the distance band
+# (issue #20): seeded closed loops on the KR16-2 and, through load_urdf
+# (camtrack_config, as test_urdf.cpp), the ABB IRB2400 and Kinova j2s6s200 of tests/data.
+if(CAMTRACK_BUILD_PLATFORM AND TARGET camtrack_config)
+  add_executable(camtrack_reachability_tests test_reachability.cpp)
+  target_link_libraries(camtrack_reachability_tests PRIVATE camtrack_firmware camtrack_catch_main)
+  camtrack_config_tests(camtrack_reachability_tests)
+  camtrack_catch_tests(camtrack_reachability_tests "reachability: ")
+  if(NOT CAMTRACK_CONFIG_URDF)
+    camtrack_unavailable_test("reachability: global convergence on the URDF arms (ABB IRB2400, Kinova j2s6s200)"
+      "built without URDF support (CAMTRACK_CONFIG_URDF=OFF; Debian liburdfdom-dev)")
+  endif()
+endif()
+
 # SocketCAN tests over vcan: on the emulated arm64 board with the cross-compiled
 # programs of CAMTRACK_BOARD_BUILD_DIR (or natively where this host has vcan0).
 # One at a time: each boots a 2-CPU board.

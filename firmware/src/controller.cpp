@@ -6,6 +6,8 @@
 
 #include <cmath>
 
+#include "camtrack/kinematics.hpp"
+
 #include "chain_pass.hpp"
 #include "limiter_pairs.hpp"
 #include "saturation.hpp"
@@ -25,6 +27,10 @@ const char* to_string(ParamError e) {
             return "increment quantum must be 0 or >= 1e-9 rad, and below a quarter of a_max T^2";
         case ParamError::BadGeometry: return "min distance must be > 0 and escape rho in (0, 0.5]";
         case ParamError::BadTaskDecel: return "task deceleration must be >= 0";
+        case ParamError::BadDistance:
+            return "distance band: distance_min 0 (off) or in [min_distance, 10] m, distance_decel in [0.1, 100] "
+                   "m/s^2, "
+                   "distance_speed in [0.01, 10] m/s";
     }
     return "unknown";
 }
@@ -45,6 +51,10 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
     if (!(p.nullspace_gain >= 0.0) || !(p.limit_band > 0.0)) return ParamError::BadNullspace;
     if (!(p.geometry.min_distance > 0.0) || !(p.geometry.escape_rho > 0.0 && p.geometry.escape_rho <= 0.5))
         return ParamError::BadGeometry;
+    if (!(p.distance_min == 0.0 || (p.distance_min >= p.geometry.min_distance && p.distance_min <= 10.0)) ||
+        !(p.distance_decel >= 0.1 && p.distance_decel <= 100.0) ||
+        !(p.distance_speed >= 0.01 && p.distance_speed <= 10.0))
+        return ParamError::BadDistance;
     switch (limiter_.configure(model.limits, p.cycle_s, p.limit_margin, p.increment_quantum)) {
         case LimiterError::Ok: break;
         case LimiterError::BadMargin: return ParamError::BadMargin;
@@ -69,6 +79,9 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
         band_hi_[i] = q_hi[i] - p.limit_band;
         null_k_[i] = p.mobility[i] * p.nullspace_gain * band_inv_[i];
     }
+    distance_watch_ = p.distance_min > 0.0 ? p.distance_min + kDistanceMargin +
+                                                 kDistanceWatchSpeed * kDistanceWatchSpeed / (2.0 * p.distance_decel)
+                                           : 0.0;
     model_ = model;
     params_ = p;
     configured_ = true;
@@ -151,6 +164,89 @@ __attribute__((noinline, cold)) void saturate_pairs(const ControllerParams& p, c
     const detail::Damping dmp{p.damping_sigma * p.damping_sigma, p.damping_max * p.damping_max};
     if (detail::redistribute(j0, j1, p.mobility.data(), lo, hi, a, b, dmp) > 0) flags |= kFlagSaturated;
     for (int j = 0; j < 3; ++j) v[j] = load2(b + 2 * j);
+}
+
+/// The distance band (ControllerParams::distance_min): the lens keeps
+/// distance_min from a point target.  With d = |p - x| and its rate
+///   d' = g . q' + y . p',  g_i = -y . (z_i x (x - o_i)),  y = (p - x) / d,
+/// the step requires d' >= v_d(d), a braking profile toward d_b = distance_min
+/// + kDistanceMargin at distance_decel:
+///   v_d = -sqrt(2 distance_decel (d - d_b))                       beyond d_b
+///         (the approach is braked so that it ends at d_b),
+///   v_d = +min(distance_speed, sqrt(2 distance_decel (d_b - d)))  inside it
+///         (the lens backs away).
+/// Where the limited increment v gives less, it is corrected within this
+/// cycle's box: first along the weighted null space of the view task, w = M g
+/// - M J^T (J M J^T + lambda I)^-1 J M g (the view's rate unchanged), then, if
+/// the box leaves that short, along M g itself (the distance before the view).
+/// Every correction is scaled to keep each joint inside its box, so every
+/// guarantee of the limiter holds.  Kept out of line: it runs only closer
+/// than the watch distance d_b + kDistanceWatchSpeed^2 / (2 distance_decel),
+/// from where an approach at up to kDistanceWatchSpeed is braked in time.
+__attribute__((noinline, cold)) void keep_distance(const RobotModel& model, const ControllerParams& p,
+                                                   const JointBox& B, const StepInput& in, double d, const d2* J0,
+                                                   const d2* J1, d2* v, std::uint16_t& flags) {
+    Kinematics k;
+    forward_kinematics(model, in.q, k);
+    const Vec3 y = (in.target.p - k.x) / d;
+    double g[kJoints], j0[kJoints], j1[kJoints], lo[kJoints], hi[kJoints], x[kJoints];
+    for (int j = 0; j < 3; ++j) {
+        store2(j0 + 2 * j, J0[j]);
+        store2(j1 + 2 * j, J1[j]);
+        store2(lo + 2 * j, B.lo[j]);
+        store2(hi + 2 * j, B.hi[j]);
+        store2(x + 2 * j, v[j]);
+    }
+    const double T = p.cycle_s;
+    const double* m = p.mobility.data();
+    double dd = y.dot(in.target.v) * T;  // the change of d this cycle
+    for (int i = 0; i < kJoints; ++i) {
+        g[i] = -y.dot(k.z[i].cross(k.x - k.o[i]));
+        dd += g[i] * x[i];
+    }
+    const double d_b = p.distance_min + kDistanceMargin;
+    const double prof = std::sqrt(2.0 * p.distance_decel * std::abs(d - d_b));
+    const double v_d = d > d_b ? -prof : mind(p.distance_speed, prof);
+    double need = v_d * T - dd;  // the missing change of d
+    if (!(need > 0.0)) return;
+    flags |= kFlagDistance;
+    // the weighted null space of the view task on the movable joints
+    double a00 = 0.0, a01 = 0.0, a11 = 0.0, b0 = 0.0, b1 = 0.0;
+    for (int i = 0; i < kJoints; ++i) {
+        a00 += m[i] * j0[i] * j0[i];
+        a01 += m[i] * j0[i] * j1[i];
+        a11 += m[i] * j1[i] * j1[i];
+        b0 += j0[i] * m[i] * g[i];
+        b1 += j1[i] * m[i] * g[i];
+    }
+    const double lambda = 1e-9 * (a00 + a11) + 1e-300;
+    a00 += lambda;
+    a11 += lambda;
+    const double det = a00 * a11 - a01 * a01;
+    double w[kJoints];
+    for (int pass = 0; pass < 2 && need > 0.0; ++pass) {
+        double s0 = 0.0, s1 = 0.0;
+        if (pass == 0 && det > 0.0) {
+            s0 = (a11 * b0 - a01 * b1) / det;
+            s1 = (a00 * b1 - a01 * b0) / det;
+        }
+        double gw = 0.0;
+        for (int i = 0; i < kJoints; ++i) {
+            w[i] = m[i] * g[i] - (pass == 0 ? m[i] * (j0[i] * s0 + j1[i] * s1) : 0.0);
+            gw += g[i] * w[i];
+        }
+        // g . w = g^T N M g >= 0; where it is (near) zero this direction cannot move the lens
+        if (!(gw > 1e-12)) continue;
+        double a = need / gw;
+        for (int i = 0; i < kJoints; ++i) {
+            if (w[i] == 0.0) continue;
+            const double room = (w[i] > 0.0 ? hi[i] - x[i] : lo[i] - x[i]) / w[i];
+            a = mind(a, maxd(room, 0.0));
+        }
+        for (int i = 0; i < kJoints; ++i) x[i] = maxd(mind(x[i] + a * w[i], hi[i]), lo[i]);
+        need -= a * gw;
+    }
+    for (int j = 0; j < 3; ++j) v[j] = load2(x + 2 * j);
 }
 }  // namespace
 
@@ -446,6 +542,8 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     d2 v[3], v0[3];
     if (__builtin_expect(limit_box(L, B, des, v, v0, out.flags, out.speed_scale), 0))
         saturate_pairs(params_, B, J0, J1, v0, v, out.flags);
+    if (__builtin_expect(point && n < distance_watch_, 0))
+        keep_distance(model_, params_, B, in, n, J0, J1, v, out.flags);
     quantise_pairs(L, B, v, in.residue.data(), out.dq.data(), out.residue.data());
 }
 

@@ -42,6 +42,16 @@ struct ControllerParams {
     double limit_band = 0.35;         ///< rad inside the soft limits where avoidance acts
     double limit_margin = 0.02;       ///< rad: soft limit = hard limit -/+ margin
     double increment_quantum = 2e-6;  ///< rad: increments are whole multiples (0 = not quantised)
+    /// Distance band (docs/controller.md): the lens keeps at least distance_min
+    /// from a point target.  Its approach along the view line is braked at
+    /// distance_decel so that it ends at distance_min + kDistanceMargin, and
+    /// closer than that the lens backs away at up to distance_speed,
+    /// in the null space of the view task where the limits allow, else before
+    /// the view.  distance_min 0: off.  0.3 m: a camera watching a tool
+    /// stays out of the tool's reach and within a usual close-focus range.
+    double distance_min = 0.3;    ///< m
+    double distance_decel = 2.0;  ///< m/s^2
+    double distance_speed = 0.5;  ///< m/s, the fastest retreat
     TaskGeometry geometry;
 };
 
@@ -56,6 +66,7 @@ enum class ParamError : std::uint8_t {
     BadQuantum,       ///< quantum neither 0 nor >= 1e-9, or not small against a_max T^2
     BadGeometry,      ///< min_distance <= 0, escape_rho not in (0, 0.5]
     BadTaskDecel,     ///< task_decel < 0
+    BadDistance,      ///< distance_min not 0 or in [min_distance, 10]; decel not in [0.1, 100]; speed not in [0.01, 10]
 };
 const char* to_string(ParamError e);
 
@@ -173,9 +184,16 @@ class Controller {
     /// the joint translations t_i and the tool's as (t_x, 0, t_y, 0, t_z, 0): the
     /// step moves (point, rate) pairs by (t, 0) in one operation per component
     double trans_pairs_[kJoints + 1][6] = {};
-    bool zyyxyx_ = false;        ///< the KR16's axis pattern, no fixed rotations (the step's folded path)
-    bool tool_about_y_ = false;  ///< tool rotation about its y axis only
+    bool zyyxyx_ = false;          ///< the KR16's axis pattern, no fixed rotations (the step's folded path)
+    bool tool_about_y_ = false;    ///< tool rotation about its y axis only
+    double distance_watch_ = 0.0;  ///< closer than this the distance band is evaluated (0: off)
     bool configured_ = false;
 };
+
+/// m: the distance band brakes the approach to distance_min + this.
+constexpr double kDistanceMargin = 0.05;
+/// m/s: the fastest approach of the lens along its view line that the distance
+/// band brakes at distance_decel (it is evaluated from d_b + this^2 / (2 decel)).
+constexpr double kDistanceWatchSpeed = 2.0;
 
 }  // namespace camtrack

@@ -95,6 +95,8 @@ enum StepFlags : std::uint16_t {
     /// the limiter clamped a joint and the other joints took its share of the task
     /// over (saturation in the null space, Controller::step; saturation.hpp)
     kFlagSaturated = 1u << 7,
+    /// the distance band corrected the increment (Controller::step, ControllerParams::distance_min)
+    kFlagDistance = 1u << 8,
 };
 
 namespace detail {
