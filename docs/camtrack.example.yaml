@@ -34,11 +34,14 @@ control:
   limit_band: 0.35              # rad, band inside the soft limits where avoidance acts, (0, pi]
   limit_margin: 0.02            # rad, soft limit = hard limit -/+ this, [0, 0.5]
   min_distance: 0.05            # m, a target closer to the lens is unusable, (0, 10]
+  distance_min: 0.3             # m, the lens keeps this far from the target, 0 (off) or [min_distance, 10]
+  distance_decel: 2.0           # m/s^2, the approach is braked at this deceleration, [0.1, 100]
+  distance_speed: 0.5           # m/s, the fastest retreat, [0.01, 10]
 
 estimator:
   feedforward: true             # true: leader velocity feedforward; false: the paper's variant
   window: 6                     # samples in the line fit, [2, 16]
-  lead_s: 0.004                 # s, extrapolate this far beyond now, [0, 0.5]
+  lead_s: 0.006                 # s, the feedforward's lead: the drives' servo lag (docs/lead.md), [0, 0.5]
 
 watchdog:
   leader_stale_cycles: 3        # cycles without a valid leader sample before holding, [1, 10000]

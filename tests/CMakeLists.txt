@@ -70,6 +70,11 @@ if(CAMTRACK_BUILD_PLATFORM)
     test_hostile_bus.cpp test_cia402.cpp alloc_counter.cpp)
   target_link_libraries(camtrack_scenario_tests PRIVATE camtrack_sim camtrack_catch_main)
   camtrack_catch_tests(camtrack_scenario_tests "scenario: ")
+  # The feedforward's lead against the drives' servo lag, and the leader-speed
+  # sweep (issue #20, items 5 and 6; docs/lead.md)
+  add_executable(camtrack_lead_tests test_lead.cpp)
+  target_link_libraries(camtrack_lead_tests PRIVATE camtrack_sim camtrack_catch_main)
+  camtrack_catch_tests(camtrack_lead_tests "lead: ")
 endif()
 
 # The independent candump/DBC decoder (Debian's python3-can; the system python, not a pyenv one).

@@ -73,7 +73,9 @@ bool same(const AppConfig& a, const AppConfig& b) {
            c.mobility == d.mobility && c.damping_sigma == d.damping_sigma && c.damping_max == d.damping_max &&
            c.nullspace_gain == d.nullspace_gain && c.limit_band == d.limit_band && c.limit_margin == d.limit_margin &&
            c.increment_quantum == d.increment_quantum && c.geometry.min_distance == d.geometry.min_distance &&
-           c.geometry.escape_rho == d.geometry.escape_rho && c.geometry.singular_eps == d.geometry.singular_eps &&
+           c.distance_min == d.distance_min && c.distance_decel == d.distance_decel &&
+           c.distance_speed == d.distance_speed && c.geometry.escape_rho == d.geometry.escape_rho &&
+           c.geometry.singular_eps == d.geometry.singular_eps &&
            // estimator
            e.feedforward == f.feedforward && e.window == f.window && e.lead_s == f.lead_s &&
            // watchdog
@@ -175,7 +177,10 @@ control:
   limit_band: 0.2
   limit_margin: 0.05
   min_distance: 0.1
-estimator: {feedforward: false, window: 8, lead_s: 0.006}
+  distance_min: 0.4
+  distance_decel: 3
+  distance_speed: 0.2
+estimator: {feedforward: false, window: 8, lead_s: 0.009}
 watchdog:
   leader_stale_cycles: 5
   leader_max_speed_mps: 3.5
@@ -230,9 +235,12 @@ simulator: {servo_tau_s: 0.01, leader_period_s: 0.01, leader_delay_s: 0.02}
     CHECK(p.limit_band == 0.2);
     CHECK(p.limit_margin == 0.05);
     CHECK(p.geometry.min_distance == 0.1);
+    CHECK(p.distance_min == 0.4);
+    CHECK(p.distance_decel == 3.0);
+    CHECK(p.distance_speed == 0.2);
     CHECK_FALSE(c.follower.estimator.feedforward);
     CHECK(c.follower.estimator.window == 8);
-    CHECK(c.follower.estimator.lead_s == 0.006);
+    CHECK(c.follower.estimator.lead_s == 0.009);
     const WatchdogParams& w = c.follower.watchdog;
     CHECK(w.leader_stale_cycles == 5);
     CHECK(w.leader_max_speed_mps == 3.5);
@@ -758,4 +766,26 @@ TEST_CASE("bus.profile cia402: the CANopen keys, its own default ids, and every 
                Contains("can.ids.leader_b an id outside it"));
     // a heartbeat lost time not above its period
     CHECK_THAT(refused("bus:\n  profile: cia402\n  cia402:\n    drive_lost_s: 0.02\n"), Contains("bus.cia402"));
+}
+
+TEST_CASE("the distance band's keys: ranges, and below min_distance refused with the key", "[config]") {
+    const auto e = errors_of(R"(
+control:
+  distance_decel: 0
+  distance_speed: .inf
+)");
+    CHECK_THAT(message_for(e, "control.distance_decel"), Contains("must be in [0.1, 100] m/s^2, got 0"));
+    CHECK_THAT(message_for(e, "control.distance_speed"), Contains("control.distance_speed"));
+    CHECK(e.size() == 2);
+    // a band inside min_distance (where the task is already unusable): refused by Controller::configure
+    const auto f = errors_of(R"(
+control:
+  min_distance: 0.5
+  distance_min: 0.3
+)");
+    CHECK_THAT(message_for(f, "control.distance_min"), Contains("refused by Controller::configure: distance band"));
+    CHECK(f.size() == 1);
+    // 0: the band off
+    const AppConfig off = load_ok("control: {distance_min: 0}\n");
+    CHECK(off.follower.control.distance_min == 0.0);
 }

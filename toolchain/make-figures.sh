@@ -55,3 +55,50 @@ num() { sed -n "/.*\"$2\": /{s/.*\"$2\": \([^,]*\),*/\1/p;q}" "$1"; }
 # keep the JSON summaries and the markdown; the CSVs are large and reproducible
 find "$OUT" -name '*.csv' -delete
 echo "make-figures: wrote $OUT/simulation.md and $FIG/*.png"
+
+# The leader-speed sweep (issue #20, item 6; docs/lead.md): a leader at constant
+# speed on a circle, 0.1 to 2 m/s, with and without feedforward; its JSON in
+# docs/results/speed-sweep/ and its table in docs/results/speed-sweep.md.
+"$SIM" --scenario speed-sweep --out "$OUT/speed-sweep" >/dev/null
+python3 - "$OUT/speed-sweep/speed-sweep.json" >"$OUT/speed-sweep.md" <<'PY'
+import json
+import sys
+
+j = json.load(open(sys.argv[1]))
+rows = j["rows"]
+ff = [r for r in rows if r["feedforward"]]
+paper = {r["speed_mps"]: r for r in rows if not r["feedforward"]}
+dist = (min(r["leader_min_distance_m"] for r in rows), max(r["leader_max_distance_m"] for r in rows))
+print("# Leader-speed sweep")
+print()
+print("Reproduce: `bash toolchain/make-figures.sh` (after `cmake -S . -B build/host && cmake --build build/host`),")
+print("or `camtrack-simulate --scenario speed-sweep` ([lead.md](../lead.md)).")
+print("KUKA KR16-2, cycle %g ms, K_p = %g 1/s, drive servo lag %g ms, feedforward lead `lead_s` = %g ms,"
+      % (j["cycle_s"] * 1e3, j["kp"], j["servo_tau_s"] * 1e3, j["lead_s"] * 1e3))
+print("leader positions %g ms old, one every %g ms, %s task."
+      % (j["leader_delay_s"] * 1e3, j["leader_period_s"] * 1e3, j["task"]))
+print()
+print("The leader moves on a horizontal circle of radius %g m through the point 2 m along the camera's" % j["circle_radius_m"])
+print("view axis at the start (the tracking scenario's centre), %.2f to %.2f m from the lens. It starts" % dist)
+laps = "once" if j["laps"] == 1 else "%g times" % j["laps"]
+print("at rest where the camera looks, reaches its speed smoothly in %g s and then goes round %s at" % (j["ramp_s"], laps))
+print("constant speed. The errors are over the laps at constant speed; with the ramp included, the largest error")
+print("with feedforward is %.4f deg. The KR16-2 followed every lap within its limits (no speed scaling, the"
+      % max(r["max_error_with_ramp_deg"] for r in ff))
+print("invariants held).")
+print()
+print("| leader speed (m/s) | centripetal acceleration (m/s²) | with feedforward: max error (deg) | rms (deg) "
+      "| without (paper): max error (deg) | rms (deg) | max error without / with |")
+print("|---|---|---|---|---|---|---|")
+for r in ff:
+    p = paper[r["speed_mps"]]
+    v = r["speed_mps"]
+    print("| %g | %.3g | %.4f | %.4f | %.4f | %.4f | %.0f |"
+          % (v, v * v / j["circle_radius_m"], r["max_error_deg"], r["rms_error_deg"], p["max_error_deg"],
+             p["rms_error_deg"], p["max_error_deg"] / r["max_error_deg"]))
+ok = all(r["invariants_ok"] and r["speed_scaled_cycles"] == 0 for r in rows)
+if not ok:
+    print()
+    print("**Limits bound or invariants violated in some run: see the JSON.**")
+PY
+echo "make-figures: wrote $OUT/speed-sweep.md"

@@ -203,6 +203,7 @@ void check_cross_keys(Ctx& c, const AppConfig& cfg, bool accel_given) {
             case ParamError::BadQuantum: key = "control.cycle_s"; break;
             case ParamError::BadGeometry: key = "control.min_distance"; break;
             case ParamError::BadTaskDecel: key = "control.task_decel"; break;
+            case ParamError::BadDistance: key = "control.distance_min"; break;
             default: break;  // a newer error: reported under "control"
         }
         if (!c.is_bad(key) && !c.has_error(accel_key))

@@ -195,9 +195,10 @@ bool read_robot(const Section& top, const std::string& base_dir, AppConfig& cfg)
 }
 
 void read_control(const Section& top, ControllerParams& p) {
-    const Section s(top.ctx(), top.get("control"), top.key("control"),
-                    {"cycle_s", "kp", "task_decel", "task", "mobility", "damping_sigma", "damping_max",
-                     "nullspace_gain", "limit_band", "limit_margin", "min_distance"});
+    const Section s(
+        top.ctx(), top.get("control"), top.key("control"),
+        {"cycle_s", "kp", "task_decel", "task", "mobility", "damping_sigma", "damping_max", "nullspace_gain",
+         "limit_band", "limit_margin", "min_distance", "distance_min", "distance_decel", "distance_speed"});
     number(s, "cycle_s", p.cycle_s, "s", in_range(0.0005, 0.1, "s"));
     // the upper bound 0.5 / cycle_s is checked with the other cross-key rules
     number(s, "kp", p.kp, "1/s", {[](double) { return true; }, ""});
@@ -228,6 +229,10 @@ void read_control(const Section& top, ControllerParams& p) {
     number(s, "limit_band", p.limit_band, "rad", above(0.0, kPi, "rad"));
     number(s, "limit_margin", p.limit_margin, "rad", in_range(0.0, 0.5, "rad"));
     number(s, "min_distance", p.geometry.min_distance, "m", above(0.0, 10.0, "m"));
+    // 0 turns the band off; otherwise at least min_distance (cross_checks: Controller::configure)
+    number(s, "distance_min", p.distance_min, "m", in_range(0.0, 10.0, "m"));
+    number(s, "distance_decel", p.distance_decel, "m/s^2", in_range(0.1, 100.0, "m/s^2"));
+    number(s, "distance_speed", p.distance_speed, "m/s", in_range(0.01, 10.0, "m/s"));
 }
 
 void read_estimator(const Section& top, EstimatorParams& p) {

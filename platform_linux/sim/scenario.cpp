@@ -170,6 +170,42 @@ std::vector<Scenario> make() {
 
 }  // namespace
 
+double CirclePath::duration_s() const { return ramp_s + laps * 2.0 * kPi * radius_m / speed_mps; }
+
+Scenario circle_scenario(const CirclePath& c) {
+    Scenario s;
+    s.name = "circle";
+    char d[200];
+    std::snprintf(d, sizeof d,
+                  "leader at %.3g m/s on a horizontal circle of radius %.3g m through the point 2 m along the view "
+                  "axis, %.3g s ramp, %.3g laps",
+                  c.speed_mps, c.radius_m, c.ramp_s, c.laps);
+    s.description = d;
+    s.q0 = home();
+    s.duration_s = c.duration_s();
+    const Kinematics k = fk(s.q0);
+    const Vec3 start = k.x + 2.0 * k.R.col(2);  // where the camera looks, as in tracking
+    Vec3 ahead = k.R.col(2);
+    ahead.z() = 0.0;
+    ahead.normalize();                                         // the view axis, horizontal
+    const Vec3 left = Vec3::UnitZ().cross(ahead);              // the camera's left, horizontal
+    const Vec3 centre = start + c.radius_m * left;             // the circle's centre
+    const Vec3 e0 = -c.radius_m * left;                        // centre to start
+    const Vec3 e1 = Vec3::UnitZ().cross(e0);                   // centre to a quarter lap on (= radius ahead)
+    const double w = c.speed_mps / c.radius_m, tr = c.ramp_s;  // rad/s at constant speed
+    s.leader = [centre, e0, e1, w, tr](double t) {
+        double a = 0.0;  // angle travelled
+        if (t >= tr)
+            a = w * (0.5 * tr + (t - tr));
+        else if (t > 0.0) {
+            const double u = t / tr, u3 = u * u * u;  // integral of the speed's 3u^2 - 2u^3
+            a = w * tr * (u3 - 0.5 * u3 * u);
+        }
+        return Vec3(centre + std::cos(a) * e0 + std::sin(a) * e1);
+    };
+    return s;
+}
+
 const std::vector<Scenario>& scenarios() {
     static const std::vector<Scenario> all = make();
     return all;

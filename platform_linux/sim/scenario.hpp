@@ -43,6 +43,31 @@ int joint_outside_range(const RobotModel& model, const VecJ& q);
 /// `err` saying which joint, when the start lies outside the model's range.
 bool scenario_for(const Scenario& s, const RobotModel& model, const VecJ* start, Scenario& out, std::string& err);
 
+/// The leader of the speed sweep (camtrack-simulate --scenario speed-sweep,
+/// speed_sweep.hpp): a horizontal circle through the point 2 m along the view
+/// axis of the KR16-2's camera at the tracking scenario's start (the tracking
+/// leader's centre), its centre radius_m to the camera's left, so that the
+/// camera starts looking at the leader.  The leader starts there at rest, moving
+/// away from the camera, reaches speed_mps smoothly over ramp_s (speed
+/// speed_mps (3u^2 - 2u^3), u = t / ramp_s: peak tangential acceleration
+/// 1.5 speed_mps / ramp_s) and then goes round `laps` times at constant speed
+/// (centripetal acceleration speed_mps^2 / radius_m).  With the defaults the
+/// leader stays 1.5 to 2.5 m from the lens.
+struct CirclePath {
+    double speed_mps = 1.0;  ///< constant speed after the ramp, > 0
+    double radius_m = 0.5;   ///< > 0
+    double ramp_s = 1.0;     ///< from rest to speed_mps, >= 0
+    double laps = 1.0;       ///< at constant speed, after the ramp, > 0
+    /// when the constant speed is reached (the ramp's end)
+    double steady_from_s() const { return ramp_s; }
+    /// the run's length: the ramp and the laps at constant speed
+    double duration_s() const;
+};
+
+/// The scenario "circle": the follower starts at rest at the tracking
+/// scenario's pose looking at the leader, which moves on the CirclePath.
+Scenario circle_scenario(const CirclePath& c);
+
 /// The leader of the `tracking` scenario: a person driving the leader with a
 /// gamepad.  The stick is held at a deflection for a random 0.4-1.6 s, then
 /// moved; stick deflection maps to a commanded velocity (0.22 m/s per axis

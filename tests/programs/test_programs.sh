@@ -18,6 +18,10 @@
 #   camtrack-simulate --scenario nosuch         exit 2, a message naming the scenario
 #   camtrack-bus-sim --scenario nosuch          exit 2, a message naming the scenario
 #   camtrack-simulate/-bus-sim --start BAD      exit 2: not 6 plain decimals, or outside the robot's range
+#   camtrack-simulate --scenario speed-sweep    listed; runs, writes DIR/speed-sweep.json with a row per speed
+#                                               and feedforward on/off; --speeds BAD, --speeds without the
+#                                               sweep, --no-feedforward with it: exit 2, naming the option
+#   camtrack-simulate --lead outside [0, 0.5]   exit 2, naming --lead
 #   camtrack-follower --config with an unknown key  exit 2, a message naming the key (full path)
 #   camtrack-follower --can nosuch0             non-zero, a message naming the interface and
 #                                               saying what is wrong (no such interface / no CAN)
@@ -228,6 +232,27 @@ fi
 if [ -x "$BIN/camtrack-simulate" ]; then
   run "$BIN/camtrack-simulate" --list
   check "camtrack-simulate --list: exit 0, lists the tracking scenario" eval '((RC == 0)) && has tracking "$OUT"'
+  check "camtrack-simulate --list: lists the speed sweep" has speed-sweep "$OUT"
+  run "$BIN/camtrack-simulate" --scenario speed-sweep --speeds 0.5,2 --out "$SCRATCH/sweep"
+  check "camtrack-simulate --scenario speed-sweep --speeds 0.5,2: exit 0, a table, 4 rows in DIR/speed-sweep.json" \
+    eval '((RC == 0)) && has "with feedforward" "$OUT" && empty "$ERR" &&
+          (($(grep -c "\"speed_mps\":" "$SCRATCH/sweep/speed-sweep.json") == 4))'
+  for bad in 0 "1," 0x1 -1 11 nan; do
+    run "$BIN/camtrack-simulate" --scenario speed-sweep --speeds "$bad" --out "$SCRATCH/sweep-bad"
+    check "camtrack-simulate --scenario speed-sweep --speeds $bad: exit 2, message naming --speeds, nothing written" \
+      eval '((RC == 2)) && has "--speeds" "$ERR" && empty "$OUT" && [ ! -e "$SCRATCH/sweep-bad" ]'
+  done
+  run "$BIN/camtrack-simulate" --scenario tracking --speeds 1 --out "$SCRATCH/sweep-bad"
+  check "camtrack-simulate --scenario tracking --speeds 1: exit 2, --speeds is for the sweep only" \
+    eval '((RC == 2)) && has "--speeds is for --scenario speed-sweep" "$ERR" && [ ! -e "$SCRATCH/sweep-bad" ]'
+  for bad in -0.001 0.6; do
+    run "$BIN/camtrack-simulate" --scenario tracking --lead "$bad" --out "$SCRATCH/sweep-bad"
+    check "camtrack-simulate --lead $bad: exit 2, message naming --lead and its range" \
+      eval '((RC == 2)) && has "--lead must be in [0, 0.5] s" "$ERR" && [ ! -e "$SCRATCH/sweep-bad" ]'
+  done
+  run "$BIN/camtrack-simulate" --scenario speed-sweep --no-feedforward --out "$SCRATCH/sweep-bad"
+  check "camtrack-simulate --scenario speed-sweep --no-feedforward: exit 2, the sweep runs both" \
+    eval '((RC == 2)) && has "--no-feedforward" "$ERR" && [ ! -e "$SCRATCH/sweep-bad" ]'
 fi
 
 if [ -x "$BIN/camtrack-follower" ]; then

@@ -2,9 +2,10 @@
 //
 // A least-squares straight line through the last `window` samples (each at its
 // measurement time, i.e. receive time minus the age the leader reports), then
-// evaluated at the time the command will act.  This gives the velocity for the
-// feedforward term P (eq. 19) and compensates the measurement delay by
-// extrapolating the position over it.  Deterministic, fixed storage.
+// evaluated the feedforward's lead (EstimatorParams::lead_s) beyond now.  This
+// gives the velocity for the feedforward term P (eq. 19) and compensates the
+// measurement delay by extrapolating the position over it.  Deterministic,
+// fixed storage.
 //
 // Whatever the samples say, the estimate stays plausible (issue 11.1):
 //   - its speed never exceeds max_speed_mps (the fit's velocity is scaled down);
@@ -23,7 +24,18 @@ namespace camtrack {
 struct EstimatorParams {
     bool feedforward = true;  ///< false: the paper's variant (latest sample, P = 0)
     int window = 6;           ///< samples in the fit, 2 .. kMaxWindow
-    double lead_s = 0.004;    ///< extrapolate this far beyond "now" (the command acts one cycle later)
+    /// The feedforward's lead, s: how far ahead of the leader the commanded
+    /// camera looks.  The command of the cycle at time t is reached at t + T (the
+    /// drives interpolate it over the next cycle) and the step carries the
+    /// estimate over that cycle with P T, so the estimate is taken at t + lead_s
+    /// and the commanded position reached at any time t' looks at the leader's
+    /// position at t' + lead_s.  The drives' position loop lags its reference by
+    /// its servo lag tau (a first-order lag delays a ramp by tau), so the camera
+    /// itself looks at the leader's position at t' + lead_s - tau: lead_s = tau
+    /// and it neither leads nor lags.  Default: the simulated drives' 6 ms
+    /// (sim::DriveParams::servo_tau_s; docs/lead.md).  0: the commanded camera
+    /// looks at the leader now.
+    double lead_s = 0.006;
 };
 
 /// The plausibility bounds of the estimate (the Follower sets them from its watchdog).
@@ -50,9 +62,9 @@ class LeaderEstimator {
     /// is not later than the previous sample's or a value is not finite.
     bool push(double t, const Vec3& p);
 
-    /// Position and velocity at time t + lead_s, within the bounds above.  With
-    /// feedforward off: the latest sample and zero velocity.  Returns false if
-    /// there is no sample.
+    /// Position and velocity at time t + lead_s (the feedforward's lead, above),
+    /// within the bounds above.  With feedforward off: the latest sample and
+    /// zero velocity.  Returns false if there is no sample.
     bool estimate(double t, Vec3& p, Vec3& v) const { return at(t + params_.lead_s, p, v); }
 
     /// Position predicted at t (no lead) by the bounded fit, with feedforward on
