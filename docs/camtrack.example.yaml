@@ -34,7 +34,7 @@ control:
   limit_band: 0.35              # rad, band inside the soft limits where avoidance acts, (0, pi]
   limit_margin: 0.02            # rad, soft limit = hard limit -/+ this, [0, 0.5]
   min_distance: 0.05            # m, a target closer to the lens is unusable, (0, 10]
-  distance_min: 0.3             # m, the lens keeps this far from the target, 0 (off) or [min_distance, 10]
+  distance_min: 0.3             # m, the lens keeps this far from the target, [0, 10], 0: off
   distance_decel: 2.0           # m/s^2, the approach is braked at this deceleration, [0.1, 100]
   distance_speed: 0.5           # m/s, the fastest retreat, [0.01, 10]
 

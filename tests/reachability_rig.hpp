@@ -44,6 +44,10 @@ constexpr double kDistanceTol = 0.01;
 
 /// ControllerParams::distance_min, the distance band's d_min (0.3 m by default).
 double distance_min(const ControllerParams& p) { return p.distance_min; }
+/// The distance at which the band holds the lens (its approach is braked to end
+/// there): distance_min + kDistanceMargin.  The oracle's poses keep it, as the
+/// controller's do; the checks that the lens never comes closer use distance_min.
+double band_rest(const ControllerParams& p) { return p.distance_min + kDistanceMargin; }
 
 VecJ qv(double a, double b, double c, double d, double e, double f) { return (VecJ() << a, b, c, d, e, f).finished(); }
 

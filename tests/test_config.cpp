@@ -768,7 +768,7 @@ TEST_CASE("bus.profile cia402: the CANopen keys, its own default ids, and every 
     CHECK_THAT(refused("bus:\n  profile: cia402\n  cia402:\n    drive_lost_s: 0.02\n"), Contains("bus.cia402"));
 }
 
-TEST_CASE("the distance band's keys: ranges, and below min_distance refused with the key", "[config]") {
+TEST_CASE("the distance band's keys: ranges, and 0 turns it off", "[config]") {
     const auto e = errors_of(R"(
 control:
   distance_decel: 0
@@ -777,14 +777,13 @@ control:
     CHECK_THAT(message_for(e, "control.distance_decel"), Contains("must be in [0.1, 100] m/s^2, got 0"));
     CHECK_THAT(message_for(e, "control.distance_speed"), Contains("control.distance_speed"));
     CHECK(e.size() == 2);
-    // a band inside min_distance (where the task is already unusable): refused by Controller::configure
-    const auto f = errors_of(R"(
-control:
-  min_distance: 0.5
-  distance_min: 0.3
-)");
-    CHECK_THAT(message_for(f, "control.distance_min"), Contains("refused by Controller::configure: distance band"));
-    CHECK(f.size() == 1);
+    const auto f = errors_of("control: {distance_min: -0.1, distance_decel: 200}\n");
+    CHECK_THAT(message_for(f, "control.distance_min"), Contains("must be in [0, 10] m, got -0.1"));
+    CHECK_THAT(message_for(f, "control.distance_decel"), Contains("must be in [0.1, 100] m/s^2, got 200"));
+    CHECK(f.size() == 2);
+    // a min_distance above the band's default is a configuration of its own (the band then acts inside it)
+    const AppConfig far = load_ok("control: {min_distance: 0.5}\n");
+    CHECK(far.follower.control.geometry.min_distance == 0.5);
     // 0: the band off
     const AppConfig off = load_ok("control: {distance_min: 0}\n");
     CHECK(off.follower.control.distance_min == 0.0);

@@ -122,7 +122,7 @@ Experiment run_experiment(const Arm& arm, std::uint64_t seed) {
     REQUIRE(c.configure(arm.model, params) == ParamError::Ok);
     const int cycles = cycles_for(c, arm.run_s);
     std::mt19937_64 rng(seed);
-    const Oracle oracle(arm.model, c.soft_min(), c.soft_max(), params.mobility, distance_min(params));
+    const Oracle oracle(arm.model, c.soft_min(), c.soft_max(), params.mobility, band_rest(params));
     Experiment ex;
     ex.runs.reserve(static_cast<std::size_t>(kRunsPerArm));
     Trace tr;
@@ -256,8 +256,9 @@ void print_set(const Arm& arm, const Controller& c, const Experiment& ex, bool b
 /// change that brought saturation in the null space and the distance band,
 /// with a margin for other compilers' rounding of these long closed loops;
 /// the code before it fails the KR16-2's and the ABB's (79 and 129 runs not
-/// settled, 59 KR16-2 runs closer than d_min - 0.01 m; the Kinova had 3 at 10
-/// s, now 2, its ratchet 3).  Lower them as the controller improves.
+/// settled, 59 KR16-2 runs closer than d_min - 0.01 m, the ABB's 0.047 m; the
+/// Kinova had 3 at 10 s, now 2, its ratchet 3).  Lower them as the controller
+/// improves.
 struct Ratchet {
     long max_failures;   ///< runs not settled although the oracle found a pose
     long max_too_close;  ///< runs closer than d_min - kDistanceTol after reaching d_min (check_distance)
@@ -323,7 +324,7 @@ void global_convergence(const Arm& arm, std::uint64_t seed, bool check_distance,
 
 TEST_CASE("global convergence, seeded: KR16-2, 2,000 static targets 1 to 3 m away settle within 5 s or are unreachable",
           "[reachability]") {
-    global_convergence(kr16_arm(), 20200520u, true, Ratchet{35, 10});
+    global_convergence(kr16_arm(), 20200520u, true, Ratchet{35, 0});
 }
 
 #ifdef CAMTRACK_HAVE_URDF
@@ -331,13 +332,15 @@ TEST_CASE(
     "global convergence, seeded: ABB IRB2400 (URDF), 2,000 static targets 1 to 3 m away settle within 5 s or are "
     "unreachable",
     "[reachability]") {
-    global_convergence(abb_arm(), 20200521u, false, Ratchet{85, 0});
+    global_convergence(abb_arm(), 20200521u, true, Ratchet{85, 0});
 }
 
 TEST_CASE(
     "global convergence, seeded: Kinova j2s6s200 (URDF), 2,000 static targets 1 to 3 m away settle within 10 s (its "
     "slow joints) or are unreachable",
     "[reachability]") {
+    // the distance measured only: the Kinova's slow joints cannot brake the lens at the default
+    // distance_decel of 2 m/s^2 (5 runs closer than 0.29 m; such an arm needs a lower one)
     global_convergence(kinova_arm(), 20200522u, false, Ratchet{3, 0});
 }
 #endif

@@ -161,3 +161,108 @@ TEST_CASE("the redistribution leaves locked joints alone", "[saturation]") {
     std::printf("locked joints: %ld redistributed steps\n", saturated);
     CHECK(saturated > 0);
 }
+
+TEST_CASE("an empty box keeps the limiter's rule: the lower end wins, whatever the redistribution does",
+          "[saturation][limits]") {
+    // A joint heading out of its soft limit at full speed (valid input, never
+    // reached by the controller itself): its box is empty and the limiter's clamp
+    // gives the lower end, dq >= dq_prev - a_max T^2.  With quantum 0 no later
+    // clamp would hide a redistribution that moved it (the reviewer's case).
+    const RobotModel m = kr16();
+    ControllerParams p;
+    p.increment_quantum = 0.0;
+    Controller c;
+    REQUIRE(c.configure(m, p) == ParamError::Ok);
+    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    int cases = 0;
+    for (int a = 0; a < 5; ++a) {
+        for (int b = 0; b < 5; ++b) {
+            if (a == b) continue;
+            for (int side = 0; side < 4; ++side) {
+                StepInput in;
+                in.q << 0.3, -1.2, 0.9, 0.4, 0.8, 0.2;
+                const bool up_a = side & 1, up_b = side & 2;
+                in.q[a] = up_a ? c.soft_max()[a] : c.soft_min()[a];
+                in.q[b] = up_b ? c.soft_max()[b] : c.soft_min()[b];
+                in.dq_prev[a] = up_a ? dqm[a] : -dqm[a];
+                in.dq_prev[b] = up_b ? dqm[b] : -dqm[b];
+                Kinematics k;
+                forward_kinematics(m, in.q, k);
+                in.target.p = k.x - 2.0 * k.R.col(2);
+                StepOutput out;
+                c.step(in, out);
+                for (int i : {a, b}) {
+                    INFO("joints " << a << ", " << b << ", side " << side << ", joint " << i << ": dq_prev "
+                                   << in.dq_prev[i] << ", dq " << out.dq[i]);
+                    // toward q_hi the acceleration bound holds (the lower end); toward q_lo the braking bound
+                    if (in.dq_prev[i] > 0.0)
+                        CHECK(out.dq[i] >= in.dq_prev[i] - ddqm[i] * (1.0 + 1e-12));
+                    else
+                        CHECK(out.dq[i] >= 0.0);
+                }
+                ++cases;
+            }
+        }
+    }
+    CHECK(cases == 80);
+}
+
+TEST_CASE("the stop paths only decelerate: no redistribution, no distance correction", "[saturation][distance]") {
+    // a target velocity that overflows the law: the task is undefined and the
+    // step from rest must stay at rest, although the target is inside the band
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    StepInput in;
+    in.q << 0.3, -1.2, 0.9, 0.4, 0.8, 0.2;
+    Kinematics k;
+    forward_kinematics(m, in.q, k);
+    in.target.p = k.x + 0.2 * k.R.col(2);
+    in.target.v = -1.7e308 * k.R.col(2);
+    StepOutput out;
+    c.step(in, out);
+    CHECK((out.flags & (kFlagTaskUndefined | kFlagInputInvalid)) != 0);
+    CHECK((out.flags & (kFlagSaturated | kFlagDistance)) == 0);
+    CHECK(out.dq.cwiseAbs().maxCoeff() == 0.0);
+}
+
+TEST_CASE("the distance band backs the lens away from a static target, within every bound", "[saturation][distance]") {
+    const RobotModel m = kr16();
+    Controller c;
+    const ControllerParams p;
+    REQUIRE(c.configure(m, p) == ParamError::Ok);
+    StepInput in;
+    in.q << 0.3, -1.2, 0.9, 0.4, 0.8, 0.2;
+    Kinematics k;
+    forward_kinematics(m, in.q, k);
+    in.target.p = k.x + 0.15 * k.R.col(2);  // inside distance_min, straight ahead
+    StepOutput out;
+    int corrected = 0;
+    double d = 0.0;
+    for (int n = 0; n < 500; ++n) {
+        c.step(in, out);
+        require_bounds(c, in, out);
+        corrected += (out.flags & kFlagDistance) ? 1 : 0;
+        in.q += out.dq;
+        in.dq_prev = out.dq;
+        in.residue = out.residue;
+        forward_kinematics(m, in.q, k);
+        d = (in.target.p - k.x).norm();
+    }
+    std::printf("distance band: %d corrected cycles, %.4f m after 2 s\n", corrected, d);
+    CHECK(corrected > 0);
+    CHECK(d >= p.distance_min);
+    CHECK(view_deg(c, in.q, in.target) < 0.5);
+    // and off: the lens stays where it is
+    ControllerParams off = p;
+    off.distance_min = 0.0;
+    Controller c0;
+    REQUIRE(c0.configure(m, off) == ParamError::Ok);
+    StepInput i0;
+    i0.q << 0.3, -1.2, 0.9, 0.4, 0.8, 0.2;
+    forward_kinematics(m, i0.q, k);
+    i0.target.p = k.x + 0.15 * k.R.col(2);
+    c0.step(i0, out);
+    CHECK((out.flags & kFlagDistance) == 0);
+    CHECK(out.dq.cwiseAbs().maxCoeff() == 0.0);  // pointing already, nothing to do
+}

@@ -28,8 +28,7 @@ const char* to_string(ParamError e) {
         case ParamError::BadGeometry: return "min distance must be > 0 and escape rho in (0, 0.5]";
         case ParamError::BadTaskDecel: return "task deceleration must be >= 0";
         case ParamError::BadDistance:
-            return "distance band: distance_min 0 (off) or in [min_distance, 10] m, distance_decel in [0.1, 100] "
-                   "m/s^2, "
+            return "distance band: distance_min in [0, 10] m (0: off), distance_decel in [0.1, 100] m/s^2, "
                    "distance_speed in [0.01, 10] m/s";
     }
     return "unknown";
@@ -51,8 +50,7 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
     if (!(p.nullspace_gain >= 0.0) || !(p.limit_band > 0.0)) return ParamError::BadNullspace;
     if (!(p.geometry.min_distance > 0.0) || !(p.geometry.escape_rho > 0.0 && p.geometry.escape_rho <= 0.5))
         return ParamError::BadGeometry;
-    if (!(p.distance_min == 0.0 || (p.distance_min >= p.geometry.min_distance && p.distance_min <= 10.0)) ||
-        !(p.distance_decel >= 0.1 && p.distance_decel <= 100.0) ||
+    if (!(p.distance_min >= 0.0 && p.distance_min <= 10.0) || !(p.distance_decel >= 0.1 && p.distance_decel <= 100.0) ||
         !(p.distance_speed >= 0.01 && p.distance_speed <= 10.0))
         return ParamError::BadDistance;
     switch (limiter_.configure(model.limits, p.cycle_s, p.limit_margin, p.increment_quantum)) {
@@ -208,45 +206,66 @@ __attribute__((noinline, cold)) void keep_distance(const RobotModel& model, cons
     const double prof = std::sqrt(2.0 * p.distance_decel * std::abs(d - d_b));
     const double v_d = d > d_b ? -prof : mind(p.distance_speed, prof);
     double need = v_d * T - dd;  // the missing change of d
-    if (!(need > 0.0)) return;
-    flags |= kFlagDistance;
-    // the weighted null space of the view task on the movable joints
-    double a00 = 0.0, a01 = 0.0, a11 = 0.0, b0 = 0.0, b1 = 0.0;
-    for (int i = 0; i < kJoints; ++i) {
-        a00 += m[i] * j0[i] * j0[i];
-        a01 += m[i] * j0[i] * j1[i];
-        a11 += m[i] * j1[i] * j1[i];
-        b0 += j0[i] * m[i] * g[i];
-        b1 += j1[i] * m[i] * g[i];
+    if (!(need > 0.0) || !std::isfinite(need)) return;
+    // free: movable joints with a nonempty box; a joint that reaches its bound is
+    // fixed there and the rest solved again (as in saturation.hpp), first in the
+    // weighted null space of the view task over the free joints, then along M g
+    bool free[kJoints];
+    for (int i = 0; i < kJoints; ++i) free[i] = m[i] > 0.0 && lo[i] < hi[i];
+    bool moved = false;
+    // phase 1 (the distance before the view) only closer than distance_min itself;
+    // in the margin above it the view keeps its priority
+    const int phases = d < p.distance_min ? 2 : 1;
+    for (int phase = 0; phase < phases; ++phase) {
+        for (int pass = 0; pass < kJoints && need > 0.0; ++pass) {
+            double a00 = 0.0, a01 = 0.0, a11 = 0.0, b0 = 0.0, b1 = 0.0;
+            for (int i = 0; i < kJoints; ++i) {
+                if (!free[i]) continue;
+                a00 += m[i] * j0[i] * j0[i];
+                a01 += m[i] * j0[i] * j1[i];
+                a11 += m[i] * j1[i] * j1[i];
+                b0 += j0[i] * m[i] * g[i];
+                b1 += j1[i] * m[i] * g[i];
+            }
+            double s0 = 0.0, s1 = 0.0;
+            if (phase == 0) {
+                const double lambda = 1e-9 * (a00 + a11) + 1e-300;
+                const double det = (a00 + lambda) * (a11 + lambda) - a01 * a01;
+                if (!(det > 0.0)) break;
+                s0 = ((a11 + lambda) * b0 - a01 * b1) / det;
+                s1 = ((a00 + lambda) * b1 - a01 * b0) / det;
+            }
+            double w[kJoints], gw = 0.0;
+            for (int i = 0; i < kJoints; ++i) {
+                w[i] = free[i] ? m[i] * (g[i] - (j0[i] * s0 + j1[i] * s1)) : 0.0;
+                gw += g[i] * w[i];
+            }
+            // g . w = g^T N M g >= 0; where it is (near) zero these joints cannot move the lens
+            if (!(gw > 1e-12) || !std::isfinite(gw)) break;
+            double a = need / gw;
+            int critical = -1;
+            for (int i = 0; i < kJoints; ++i) {
+                if (w[i] == 0.0) continue;
+                const double room = maxd((w[i] > 0.0 ? hi[i] - x[i] : lo[i] - x[i]) / w[i], 0.0);
+                if (room < a) {
+                    a = room;
+                    critical = i;
+                }
+            }
+            for (int i = 0; i < kJoints; ++i)
+                if (free[i]) x[i] = maxd(mind(x[i] + a * w[i], hi[i]), lo[i]);
+            moved = moved || a > 0.0;
+            need -= a * gw;
+            if (critical < 0) break;
+            free[critical] = false;  // at its bound: solve again without it
+        }
+        if (!(need > 0.0)) break;
+        // the null space left the distance short: the joints still free, along M g
+        for (int i = 0; i < kJoints; ++i) free[i] = m[i] > 0.0 && lo[i] < hi[i];
     }
-    const double lambda = 1e-9 * (a00 + a11) + 1e-300;
-    a00 += lambda;
-    a11 += lambda;
-    const double det = a00 * a11 - a01 * a01;
-    double w[kJoints];
-    for (int pass = 0; pass < 2 && need > 0.0; ++pass) {
-        double s0 = 0.0, s1 = 0.0;
-        if (pass == 0 && det > 0.0) {
-            s0 = (a11 * b0 - a01 * b1) / det;
-            s1 = (a00 * b1 - a01 * b0) / det;
-        }
-        double gw = 0.0;
-        for (int i = 0; i < kJoints; ++i) {
-            w[i] = m[i] * g[i] - (pass == 0 ? m[i] * (j0[i] * s0 + j1[i] * s1) : 0.0);
-            gw += g[i] * w[i];
-        }
-        // g . w = g^T N M g >= 0; where it is (near) zero this direction cannot move the lens
-        if (!(gw > 1e-12)) continue;
-        double a = need / gw;
-        for (int i = 0; i < kJoints; ++i) {
-            if (w[i] == 0.0) continue;
-            const double room = (w[i] > 0.0 ? hi[i] - x[i] : lo[i] - x[i]) / w[i];
-            a = mind(a, maxd(room, 0.0));
-        }
-        for (int i = 0; i < kJoints; ++i) x[i] = maxd(mind(x[i] + a * w[i], hi[i]), lo[i]);
-        need -= a * gw;
-    }
+    if (!moved) return;
     for (int j = 0; j < 3; ++j) v[j] = load2(x + 2 * j);
+    flags |= kFlagDistance;
 }
 }  // namespace
 
@@ -256,7 +275,15 @@ void Controller::limit_saturating(const StepInput& in, const double* des, const 
     JointBox B;
     joint_box(L, in.q.data(), in.dq_prev.data(), B);
     d2 v[3], v0[3];
-    if (limit_box(L, B, des, v, v0, out.flags, out.speed_scale)) {
+    const bool clamped = limit_box(L, B, des, v, v0, out.flags, out.speed_scale);
+    if ((out.flags & (kFlagTaskUndefined | kFlagInputInvalid)) != 0) {
+        // a stop path (limiter.hpp): decelerate, without the residue
+        const VecJ zero = VecJ::Zero();
+        quantise_pairs(L, B, v, zero.data(), out.dq.data(), out.residue.data());
+        out.residue = VecJ::Zero();
+        return;
+    }
+    if (clamped) {
         d2 r0[3], r1[3];
         for (int j = 0; j < 3; ++j) {
             r0[j] = load2(J0 + 2 * j);
@@ -540,9 +567,11 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
         store2(des + 2 * j, dd[j]);
     }
     d2 v[3], v0[3];
-    if (__builtin_expect(limit_box(L, B, des, v, v0, out.flags, out.speed_scale), 0))
-        saturate_pairs(params_, B, J0, J1, v0, v, out.flags);
-    if (__builtin_expect(point && n < distance_watch_, 0))
+    const bool clamped = limit_box(L, B, des, v, v0, out.flags, out.speed_scale);
+    // (the stop paths, an undefined task or an overflowing law, only decelerate)
+    const bool stop = (out.flags & (kFlagTaskUndefined | kFlagInputInvalid)) != 0;
+    if (__builtin_expect(clamped && !stop, 0)) saturate_pairs(params_, B, J0, J1, v0, v, out.flags);
+    if (__builtin_expect(point && n < distance_watch_ && !stop, 0))
         keep_distance(model_, params_, B, in, n, J0, J1, v, out.flags);
     quantise_pairs(L, B, v, in.residue.data(), out.dq.data(), out.residue.data());
 }

@@ -9,7 +9,10 @@ namespace camtrack {
 namespace detail {
 
 namespace {
-inline double clampd(double x, double lo, double hi) { return x > hi ? hi : (x < lo ? lo : x); }
+/// into [lo, hi], the lower end last: where the box is empty (lo > hi, a joint
+/// heading into a soft limit faster than it can brake) lo wins, as in the
+/// limiter's own clamp (limiter.hpp)
+inline double clampd(double x, double lo, double hi) { return maxd(mind(x, hi), lo); }
 }  // namespace
 
 int redistribute(const double* J0, const double* J1, const double* m, const double* lo, const double* hi,
@@ -17,9 +20,12 @@ int redistribute(const double* J0, const double* J1, const double* m, const doub
     // the objective f(v) = |J (v - v0)|^2 + lambda sum_i (v_i - v0_i)^2 / m_i over the
     // movable joints, in the box; the clamped joints start fixed at their bounds
     bool movable[kJoints], fixed[kJoints];
+    double v_in[kJoints];
+    for (int i = 0; i < kJoints; ++i) v_in[i] = v[i];
     double g00 = 0.0, g01 = 0.0, g11 = 0.0, scale = 0.0;
     for (int i = 0; i < kJoints; ++i) {
-        movable[i] = m[i] > 0.0;
+        // an empty box (lo >= hi) leaves no choice: such a joint stays where the limiter put it
+        movable[i] = m[i] > 0.0 && lo[i] < hi[i];
         fixed[i] = !movable[i] || v[i] != v0[i];
         if (!movable[i]) continue;
         g00 += m[i] * J0[i] * J0[i];
@@ -100,7 +106,7 @@ int redistribute(const double* J0, const double* J1, const double* m, const doub
         }
         if (critical >= 0) {
             // blocked: that joint saturates at its bound, the rest is solved again
-            v[critical] = p[critical] > 0.0 ? hi[critical] : lo[critical];
+            v[critical] = clampd(p[critical] > 0.0 ? hi[critical] : lo[critical], lo[critical], hi[critical]);
             fixed[critical] = true;
             continue;
         }
@@ -114,7 +120,7 @@ int redistribute(const double* J0, const double* J1, const double* m, const doub
         int release = -1;
         double best = tol;
         for (int i = 0; i < kJoints; ++i) {
-            if (!movable[i] || !fixed[i] || !(lo[i] < hi[i])) continue;
+            if (!movable[i] || !fixed[i]) continue;
             const double g = J0[i] * e0 + J1[i] * e1 + lambda * (v[i] - v0[i]) / m[i];
             // at the upper bound a positive gradient asks to go down, at the lower bound a negative one up
             const double gain = v[i] >= hi[i] ? g : (v[i] <= lo[i] ? -g : 0.0);
@@ -126,7 +132,9 @@ int redistribute(const double* J0, const double* J1, const double* m, const doub
         if (release < 0) break;
         fixed[release] = false;
     }
-    return solves;
+    bool changed = false;
+    for (int i = 0; i < kJoints; ++i) changed = changed || v[i] != v_in[i];
+    return changed ? solves : 0;
 }
 
 }  // namespace detail

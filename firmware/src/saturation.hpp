@@ -42,8 +42,9 @@ struct Damping {
 /// J0, J1: the rows of the task Jacobian (per joint); m: the mobilities (0:
 /// locked, never moved here); lo, hi: this cycle's box of the increment;
 /// v0: the increment of the limiter's stages 1 and 2; v: in, v0 clamped into
-/// the box (stage 3); out, with the deficit redistributed.  Returns the number
-/// of solves (0: nothing to redistribute).
+/// the box (stage 3); out, with the deficit redistributed.  A joint whose box
+/// is empty (lo >= hi) is not moved.  Returns the number of solves where v
+/// changed, 0 where it did not (nothing to redistribute).
 int redistribute(const double* J0, const double* J1, const double* m, const double* lo, const double* hi,
                  const double* v0, double* v, const Damping& damping);
 
