@@ -145,9 +145,10 @@ bool parse(int argc, char** argv, Options& o, int& rc) {
         ->capture_default_str()
         ->check(CLI::Range(1, 100000000));
     std::vector<std::string> classes;
-    app.add_option("--class", classes, "only this class (repeatable): random projection singular limits saturated")
+    app.add_option("--class", classes,
+                   "only this class (repeatable): random projection singular limits saturated saturating")
         ->allow_extra_args(false)
-        ->check(CLI::IsMember({"random", "projection", "singular", "limits", "saturated"}));
+        ->check(CLI::IsMember({"random", "projection", "singular", "limits", "saturated", "saturating"}));
     app.add_option("--seed", o.seed, "input seed")->capture_default_str();
     app.add_option("--json", o.json, "write the results as JSON to this file");
     app.add_option("--ir", o.ir_file, "instruction counts from callgrind.sh (class mode ir lines) to add to the table");

@@ -69,6 +69,7 @@ const char* to_string(InputClass c) {
         case InputClass::Singular: return "singular";
         case InputClass::Limits: return "limits";
         case InputClass::Saturated: return "saturated";
+        case InputClass::Saturating: return "saturating";
     }
     return "unknown";
 }
@@ -163,6 +164,25 @@ std::vector<StepInput> make_inputs(const Controller& ctl, InputClass cls, int n,
                 in.dq_prev = dq;
                 break;
             }
+            case InputClass::Saturating: break;  // below: it needs the step's flags
+        }
+        if (cls == InputClass::Saturating) {
+            // two to four joints at a soft limit, at rest; kept only where the law
+            // asks a clamped joint to go on, so that the re-solves run
+            in.q = random_q_soft(ctl, rng, 0.5);
+            const int n_at = 2 + static_cast<int>(u(rng) * 3.0);
+            for (int j = 0; j < n_at; ++j) {
+                const int i = static_cast<int>(u(rng) * 5.0);  // A1 to A5 (A6 is locked by default)
+                in.q[i] = u(rng) < 0.5 ? ctl.soft_max()[i] : ctl.soft_min()[i];
+            }
+            forward_kinematics(m, in.q, k);
+            in.target.p = k.x + (1.5 + 3.5 * u(rng)) * random_dir(rng);
+            in.target.v = random_dir(rng) * 0.5 * u(rng);
+            in.dq_prev = VecJ::Zero();
+            StepOutput o;
+            if (!in_leader_range(in.target.p)) continue;
+            ctl.step(in, o);
+            if ((o.flags & kFlagSaturated) == 0) continue;
         }
         if (!in_leader_range(in.target.p)) continue;
         out.push_back(in);

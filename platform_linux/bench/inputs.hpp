@@ -17,8 +17,12 @@ enum class InputClass : std::uint8_t {
     Singular = 2,    ///< stretched elbow, target at (within 1e-3 m of) p_s of Proposition 1
     Limits = 3,      ///< every joint inside its avoidance band, a third of them at the soft limit
     Saturated = 4,   ///< large view error, target 3-5 m away, moving at full speed: speed scaling active
+    /// two to four joints at a soft limit at rest and a target that asks them to
+    /// go on: the limiter clamps them, saturation in the null space re-solves
+    /// (kFlagSaturated on every input)
+    Saturating = 5,
 };
-constexpr int kClasses = 5;
+constexpr int kClasses = 6;
 
 const char* to_string(InputClass c);
 bool parse_class(const std::string& name, InputClass& out);

@@ -40,7 +40,7 @@ check("config: steps, reps, inputs, seed, model as given",
 check("config: timer overhead is a non-negative number", isinstance(c["timer_overhead_ns"], (int, float))
       and c["timer_overhead_ns"] >= 0, c)
 check("every class, in the bench's order", list(d["classes"]) == ["random", "projection", "singular", "limits",
-                                                                 "saturated"], list(d["classes"]))
+                                                                 "saturated", "saturating"], list(d["classes"]))
 keys = ["median_ns", "p99_ns", "p999_ns", "max_ns", "min_ns", "worst_min_of_k_ns", "batch_median_ns"]
 for name, v in d["classes"].items():
     for mode in ("step", "cycle"):

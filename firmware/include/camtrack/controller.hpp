@@ -66,7 +66,7 @@ enum class ParamError : std::uint8_t {
     BadQuantum,       ///< quantum neither 0 nor >= 1e-9, or not small against a_max T^2
     BadGeometry,      ///< min_distance <= 0, escape_rho not in (0, 0.5]
     BadTaskDecel,     ///< task_decel < 0
-    BadDistance,      ///< distance_min not in [0, 10], distance_decel not in [0.1, 100], distance_speed not in [0.01, 10]
+    BadDistance,  ///< distance_min not in [0, 10], distance_decel not in [0.1, 100], distance_speed not in [0.01, 10]
 };
 const char* to_string(ParamError e);
 
