@@ -6,8 +6,6 @@
 
 #include <cmath>
 
-#include "camtrack/kinematics.hpp"
-
 #include "chain_pass.hpp"
 #include "limiter_pairs.hpp"
 #include "saturation.hpp"
@@ -164,6 +162,25 @@ __attribute__((noinline, cold)) void saturate_pairs(const ControllerParams& p, c
     for (int j = 0; j < 3; ++j) v[j] = load2(b + 2 * j);
 }
 
+/// g_i = d|p - x| / dq_i = -y . (z_i x (p - o_i)) = -s_i (P_i x y_i)_a: the
+/// backward pass of the view task's columns (chain_pass.hpp) with lane 0 = y,
+/// the unit vector to the target in the camera frame (y_cam), instead of a1.
+template <typename Ax>
+__attribute__((noinline, cold)) void distance_gradient(const Ax& ax, const RobotModel& M, bool tool_y, const d2* C,
+                                                       const d2* S, const double (*P)[3], const double* y_cam,
+                                                       double* g) {
+    d2 X = {y_cam[0], 0.0}, Y = {y_cam[1], 0.0}, Z = {y_cam[2], 0.0};
+    if (tool_y)
+        mul3_y(M.tool.R, false, X, Z);
+    else
+        mul3(M.tool.R, false, X, Y, Z);
+    d2 Jc[kJoints];
+    point_columns(ax, M, C, S, X, Y, Z, P, Jc);
+    d2 G0[3], G1[3];
+    jacobian_rows(M, Jc, -1.0, G0, G1);
+    for (int j = 0; j < 3; ++j) store2(g + 2 * j, G0[j]);
+}
+
 /// The distance band (ControllerParams::distance_min): the lens keeps
 /// distance_min from a point target.  With d = |p - x| and its rate
 ///   d' = g . q' + y . p',  g_i = -y . (z_i x (x - o_i)),  y = (p - x) / d,
@@ -181,13 +198,12 @@ __attribute__((noinline, cold)) void saturate_pairs(const ControllerParams& p, c
 /// guarantee of the limiter holds.  Kept out of line: it runs only closer
 /// than the watch distance d_b + kDistanceWatchSpeed^2 / (2 distance_decel),
 /// from where an approach at up to kDistanceWatchSpeed is braked in time.
-__attribute__((noinline, cold)) void keep_distance(const RobotModel& model, const ControllerParams& p,
-                                                   const JointBox& B, const StepInput& in, double d, const d2* J0,
-                                                   const d2* J1, d2* v, std::uint16_t& flags) {
-    Kinematics k;
-    forward_kinematics(model, in.q, k);
-    const Vec3 y = (in.target.p - k.x) / d;
-    double g[kJoints], j0[kJoints], j1[kJoints], lo[kJoints], hi[kJoints], x[kJoints];
+/// g comes from a third backward pass over the chain with y in place of (a1,
+/// a2) (distance_gradient); ypv = y . p'.
+__attribute__((noinline, cold)) void keep_distance(const ControllerParams& p, const JointBox& B, double d,
+                                                   const double* g, double ypv, const d2* J0, const d2* J1, d2* v,
+                                                   std::uint16_t& flags) {
+    double j0[kJoints], j1[kJoints], lo[kJoints], hi[kJoints], x[kJoints];
     for (int j = 0; j < 3; ++j) {
         store2(j0 + 2 * j, J0[j]);
         store2(j1 + 2 * j, J1[j]);
@@ -197,11 +213,8 @@ __attribute__((noinline, cold)) void keep_distance(const RobotModel& model, cons
     }
     const double T = p.cycle_s;
     const double* m = p.mobility.data();
-    double dd = y.dot(in.target.v) * T;  // the change of d this cycle
-    for (int i = 0; i < kJoints; ++i) {
-        g[i] = -y.dot(k.z[i].cross(k.x - k.o[i]));
-        dd += g[i] * x[i];
-    }
+    double dd = ypv * T;  // the change of d this cycle
+    for (int i = 0; i < kJoints; ++i) dd += g[i] * x[i];
     const double d_b = p.distance_min + kDistanceMargin;
     const double prof = std::sqrt(2.0 * p.distance_decel * std::abs(d - d_b));
     const double v_d = d > d_b ? -prof : mind(p.distance_speed, prof);
@@ -571,8 +584,16 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     // (the stop paths, an undefined task or an overflowing law, only decelerate)
     const bool stop = (out.flags & (kFlagTaskUndefined | kFlagInputInvalid)) != 0;
     if (__builtin_expect(clamped && !stop, 0)) saturate_pairs(params_, B, J0, J1, v0, v, out.flags);
-    if (__builtin_expect(point && n < distance_watch_ && !stop, 0))
-        keep_distance(model_, params_, B, in, n, J0, J1, v, out.flags);
+    if (__builtin_expect(point && n < distance_watch_ && !stop, 0)) {
+        const double y_cam[3] = {zx / n, zy / n, zz / n};
+        double g[kJoints];
+        if (zyyxyx)
+            distance_gradient(AxesZYYXYX{}, M, tool_y, C, S, P, y_cam, g);
+        else
+            distance_gradient(ModelAxes{M}, M, tool_y, C, S, P, y_cam, g);
+        // y . p' = (z / n) . (w / kd) = z . w, w = kd R^T p'
+        keep_distance(params_, B, n, g, zx * wx + zy * wy + zz * wz, J0, J1, v, out.flags);
+    }
     quantise_pairs(L, B, v, in.residue.data(), out.dq.data(), out.residue.data());
 }
 
