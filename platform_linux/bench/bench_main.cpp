@@ -126,6 +126,7 @@ struct Options {
     bool peer = true;
     bool no_peer = false;
     std::string model = "kr16";
+    double distance_min = ControllerParams{}.distance_min;
 };
 
 /// The command line (CLI11, as the other programs): false with the exit code
@@ -160,6 +161,10 @@ bool parse(int argc, char** argv, Options& o, int& rc) {
                    "rotated too, so the model has fixed rotations and the step takes its general-model code")
         ->capture_default_str()
         ->check(CLI::IsMember({"kr16", "kr16-tilted"}));
+    app.add_option("--distance-min", o.distance_min,
+                   "ControllerParams::distance_min, m (0: the distance band off; its cost apart)")
+        ->capture_default_str()
+        ->check(CLI::Range(0.0, 10.0));
     app.add_flag("--no-peer", o.no_peer, "do not time the KDL peer");
     app.add_option("--count-only", o.count_only,
                    "execute exactly N calls of one --class in --mode, no timing (for callgrind.sh), then exit")
@@ -397,7 +402,8 @@ int main(int argc, char** argv) {
         return 3;
     }
     Controller ctl;
-    const ControllerParams params{};
+    ControllerParams params{};
+    params.distance_min = o.distance_min;
     if (ctl.configure(model, params) != ParamError::Ok) {
         std::fprintf(stderr, "camtrack-bench: default parameters refused\n");
         return 3;
@@ -462,9 +468,10 @@ int main(int argc, char** argv) {
     const double overhead = timer_overhead();
     const std::map<std::string, double> ir = read_ir(o.ir_file);
     std::printf(
-        "camtrack-bench: %s, default ControllerParams; %ld timed calls per class and mode, %d inputs per "
-        "class, min of %d repetitions per input; mean clock_gettime bracket %.1f ns subtracted\n",
-        o.model == "kr16" ? "KR16" : "KR16 tilted (general-model code)", o.steps, o.inputs, o.reps, overhead);
+        "camtrack-bench: %s, default ControllerParams (distance_min %g m); %ld timed calls per class and mode, %d "
+        "inputs per class, min of %d repetitions per input; mean clock_gettime bracket %.1f ns subtracted\n",
+        o.model == "kr16" ? "KR16" : "KR16 tilted (general-model code)", o.distance_min, o.steps, o.inputs, o.reps,
+        overhead);
     std::vector<ClassResult> results;
     for (InputClass cls : o.classes) {
         ClassResult r;
