@@ -41,6 +41,17 @@ void require_bounds(const Controller& c, const StepInput& in, const StepOutput& 
     }
 }
 
+/// The pose of the tests, at rest, the target `along` m along the camera's view
+/// axis (negative: behind the camera).
+StepInput at_test_pose(const RobotModel& m, double along) {
+    StepInput in;
+    in.q << 0.3, -1.2, 0.9, 0.4, 0.8, 0.2;
+    Kinematics k;
+    forward_kinematics(m, in.q, k);
+    in.target.p = k.x + along * k.R.col(2);
+    return in;
+}
+
 }  // namespace
 
 TEST_CASE("a joint held at its soft limit hands its share of the view to the others", "[saturation]") {
@@ -51,11 +62,7 @@ TEST_CASE("a joint held at its soft limit hands its share of the view to the oth
     const RobotModel m = kr16();
     Controller c;
     REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
-    StepInput in;
-    in.q << 0.3, -1.2, 0.9, 0.4, 0.8, 0.2;
-    Kinematics k;
-    forward_kinematics(m, in.q, k);
-    in.target.p = k.x - 1.5 * k.R.col(2);
+    StepInput in = at_test_pose(m, -1.5);
     REQUIRE(view_deg(c, in.q, in.target) > 179.999);
     StepOutput out;
     int saturated = 0, limited = 0;
@@ -213,11 +220,9 @@ TEST_CASE("the stop paths only decelerate: no redistribution, no distance correc
     const RobotModel m = kr16();
     Controller c;
     REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
-    StepInput in;
-    in.q << 0.3, -1.2, 0.9, 0.4, 0.8, 0.2;
+    StepInput in = at_test_pose(m, 0.2);
     Kinematics k;
     forward_kinematics(m, in.q, k);
-    in.target.p = k.x + 0.2 * k.R.col(2);
     in.target.v = -1.7e308 * k.R.col(2);
     StepOutput out;
     c.step(in, out);
@@ -231,11 +236,8 @@ TEST_CASE("the distance band backs the lens away from a static target, within ev
     Controller c;
     const ControllerParams p;
     REQUIRE(c.configure(m, p) == ParamError::Ok);
-    StepInput in;
-    in.q << 0.3, -1.2, 0.9, 0.4, 0.8, 0.2;
+    StepInput in = at_test_pose(m, 0.15);  // inside distance_min, straight ahead
     Kinematics k;
-    forward_kinematics(m, in.q, k);
-    in.target.p = k.x + 0.15 * k.R.col(2);  // inside distance_min, straight ahead
     StepOutput out;
     int corrected = 0;
     double d = 0.0;
@@ -258,10 +260,7 @@ TEST_CASE("the distance band backs the lens away from a static target, within ev
     off.distance_min = 0.0;
     Controller c0;
     REQUIRE(c0.configure(m, off) == ParamError::Ok);
-    StepInput i0;
-    i0.q << 0.3, -1.2, 0.9, 0.4, 0.8, 0.2;
-    forward_kinematics(m, i0.q, k);
-    i0.target.p = k.x + 0.15 * k.R.col(2);
+    const StepInput i0 = at_test_pose(m, 0.15);
     c0.step(i0, out);
     CHECK((out.flags & kFlagDistance) == 0);
     CHECK(out.dq.cwiseAbs().maxCoeff() == 0.0);  // pointing already, nothing to do

@@ -143,22 +143,33 @@ void Controller::invalid_input(const StepInput& in, StepOutput& out) const {
 }
 
 namespace {
+/// The step's pairs as the cold solves read them: the rows of the task
+/// Jacobian and the box of the increment, joint by joint.
+struct Unpacked {
+    double j0[kJoints], j1[kJoints], lo[kJoints], hi[kJoints];
+    Unpacked(const JointBox& B, const d2* J0, const d2* J1) {
+        for (int j = 0; j < 3; ++j) {
+            store2(j0 + 2 * j, J0[j]);
+            store2(j1 + 2 * j, J1[j]);
+            store2(lo + 2 * j, B.lo[j]);
+            store2(hi + 2 * j, B.hi[j]);
+        }
+    }
+};
+
 /// Saturation in the null space (saturation.hpp) on the step's pairs, where the
 /// limiter's stage 3 clamped a joint (kept out of line: the usual step does not
 /// carry it).
 __attribute__((noinline, cold)) void saturate_pairs(const ControllerParams& p, const JointBox& B, const d2* J0,
                                                     const d2* J1, const d2* v0, d2* v, std::uint16_t& flags) {
-    double j0[kJoints], j1[kJoints], lo[kJoints], hi[kJoints], a[kJoints], b[kJoints];
+    const Unpacked u(B, J0, J1);
+    double a[kJoints], b[kJoints];
     for (int j = 0; j < 3; ++j) {
-        store2(j0 + 2 * j, J0[j]);
-        store2(j1 + 2 * j, J1[j]);
-        store2(lo + 2 * j, B.lo[j]);
-        store2(hi + 2 * j, B.hi[j]);
         store2(a + 2 * j, v0[j]);
         store2(b + 2 * j, v[j]);
     }
     const detail::Damping dmp{p.damping_sigma * p.damping_sigma, p.damping_max * p.damping_max};
-    if (detail::redistribute(j0, j1, p.mobility.data(), lo, hi, a, b, dmp) > 0) flags |= kFlagSaturated;
+    if (detail::redistribute(u.j0, u.j1, p.mobility.data(), u.lo, u.hi, a, b, dmp) > 0) flags |= kFlagSaturated;
     for (int j = 0; j < 3; ++j) v[j] = load2(b + 2 * j);
 }
 
@@ -203,14 +214,10 @@ __attribute__((noinline, cold)) void distance_gradient(const Ax& ax, const Robot
 __attribute__((noinline, cold)) void keep_distance(const ControllerParams& p, const JointBox& B, double d,
                                                    const double* g, double ypv, const d2* J0, const d2* J1, d2* v,
                                                    std::uint16_t& flags) {
-    double j0[kJoints], j1[kJoints], lo[kJoints], hi[kJoints], x[kJoints];
-    for (int j = 0; j < 3; ++j) {
-        store2(j0 + 2 * j, J0[j]);
-        store2(j1 + 2 * j, J1[j]);
-        store2(lo + 2 * j, B.lo[j]);
-        store2(hi + 2 * j, B.hi[j]);
-        store2(x + 2 * j, v[j]);
-    }
+    const Unpacked u(B, J0, J1);
+    const double *j0 = u.j0, *j1 = u.j1, *lo = u.lo, *hi = u.hi;
+    double x[kJoints];
+    for (int j = 0; j < 3; ++j) store2(x + 2 * j, v[j]);
     const double T = p.cycle_s;
     const double* m = p.mobility.data();
     double dd = ypv * T;  // the change of d this cycle
