@@ -8,6 +8,12 @@ set(CAMTRACK_FIRMWARE_SOURCES
   src/controller.cpp
   src/estimator.cpp
   src/follower.cpp
+  src/follower_setup.cpp
+  src/follower_leader.cpp
+  src/follower_supervise.cpp
+  src/follower_report.cpp
+  src/camtrack_bus.cpp
+  src/cia402_bus.cpp
   src/canopen.cpp
   src/canopen_master.cpp
 )

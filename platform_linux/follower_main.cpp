@@ -76,14 +76,15 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "camtrack-follower: robot model refused (joint %d): %s\n", bad + 1, to_string(me));
         return 2;
     }
+    static DriveBuses buses;  // the drive bus of the configured profile (static: outlives the loop)
     Follower follower;
-    const ConfigError ce = follower.configure(model, cfg.follower);
+    const ConfigError ce = follower.configure(model, cfg.follower, buses.of(cfg.follower.profile));
     if (ce != ConfigError::Ok) {
         std::string why;
         if (ce == ConfigError::Controller) why = std::string(": ") + to_string(follower.controller_error());
-        if (ce == ConfigError::Canopen) why = std::string(": ") + canopen::to_string(follower.canopen_error());
+        if (ce == ConfigError::Canopen) why = std::string(": ") + canopen::to_string(buses.cia402.canopen_error());
         if (ce == ConfigError::IdCollision) {
-            const IdCollision& k = follower.collision();
+            const IdCollision& k = buses.cia402.collision();
             char b[160];
             std::snprintf(b, sizeof b, ": %s 0x%03X is %s of node %u", k.frame, k.id, canopen::to_string(k.use),
                           static_cast<unsigned>(k.node));
@@ -94,28 +95,15 @@ int main(int argc, char** argv) {
     }
     const bool cia402 = cfg.follower.profile == BusProfile::Cia402;
 
-    // kernel filters: exactly the frames the follower takes (docs/protocol.md)
-    const proto::Ids& ids = cfg.follower.ids;
-    std::uint32_t fb_lo = ids.drive_fb[0], fb_hi = ids.drive_fb[0];
-    for (std::uint32_t id : ids.drive_fb) {
-        fb_lo = std::min(fb_lo, id);
-        fb_hi = std::max(fb_hi, id);
+    // kernel filters: exactly the frames the follower takes (docs/protocol.md, docs/cia402.md)
+    RxFilter rx[64];
+    const int nrx = follower.rx_filters(rx, 64);
+    if (nrx > 64) {  // (27 at most today)
+        std::fprintf(stderr, "camtrack-follower: %d receive filters, room for 64\n", nrx);
+        return 1;
     }
     std::vector<platform::CanFilter> filters;
-    if (cia402) {
-        // every drive's EMCY, TPDO1, SDO answers and heartbeat / boot-up
-        for (const canopen::DriveNode& d : cfg.follower.canopen.drives)
-            for (std::uint32_t base :
-                 {canopen::kIdEmcyBase, canopen::kIdTpdo1, canopen::kIdSdoTx, canopen::kIdHeartbeat})
-                filters.push_back({base + d.node, 0x7FF});
-    } else if ((fb_lo & ~0x7u) == (fb_hi & ~0x7u)) {
-        filters.push_back({fb_lo & ~0x7u, 0x7F8});  // the feedback window: unused ids in it reach us as "unknown"
-    } else {
-        for (std::uint32_t id : ids.drive_fb) filters.push_back({id, 0x7FF});
-    }
-    filters.push_back({ids.leader_a, 0x7FF});
-    filters.push_back({ids.leader_b, 0x7FF});
-    filters.push_back({ids.operator_cmd, 0x7FF});  // the operator's acknowledge and stop
+    for (int i = 0; i < nrx; ++i) filters.push_back({rx[i].id, rx[i].mask});
 
     platform::StderrDiag diag;
     platform::SocketCanBus bus;
@@ -153,6 +141,7 @@ int main(int argc, char** argv) {
     info.iface = cfg.can_interface;
     info.rt_fifo = rs.fifo;
     info.rt_locked = rs.memory_locked;
+    if (cia402) info.master = &buses.cia402.master();
     std::fprintf(stderr, "camtrack-follower: running on %s, cycle %.3f ms, bus profile %s\n", cfg.can_interface.c_str(),
                  static_cast<double>(period) * 1e-6, to_string(cfg.follower.profile));
     int startup_failed_cycles = -1;  // cia402: bring-up failed; quick stop for a few cycles, then exit
@@ -200,7 +189,7 @@ int main(int argc, char** argv) {
     }
     if (startup_failed_cycles >= 0) {
         char b[256];
-        canopen::describe(follower.master().fault(), b, sizeof b);
+        canopen::describe(buses.cia402.master().fault(), b, sizeof b);
         std::fprintf(stderr, "camtrack-follower: drive bring-up failed, not starting: %s\n", b);
         return 4;
     }

@@ -56,6 +56,47 @@ void each_counter(const Follower& fw, const hal::CanBus& bus, F f) {
 }
 }  // namespace
 
+namespace {
+/// v rounded to `decimals` decimal places, as the summary's printf formats wrote it
+/// before (%.3f, %.6f): the same value, written by nlohmann-json in the shortest
+/// form that reads back as it.  NaN and infinity stay as they are and become null.
+double rounded(double v, int decimals) {
+    if (!std::isfinite(v)) return v;
+    char b[64];
+    std::snprintf(b, sizeof b, "%.*f", decimals, v);
+    return std::strtod(b, nullptr);
+}
+/// A histogram quantile (the upper edge of a bin, whole nanoseconds) as an integer.
+std::uint64_t quantile_ns(const Histogram& h, double q) {
+    return static_cast<std::uint64_t>(histogram_quantile_ns(h, q));
+}
+}  // namespace
+
+namespace {
+/// The CANopen master's phase, fault and counters, as the summaries report them.
+nlohmann::ordered_json cia402_fields(const canopen::Master& m) {
+    nlohmann::ordered_json j;
+    char d[256];
+    canopen::describe(m.fault(), d, sizeof d);
+    j["cia402_phase"] = to_string(m.phase());
+    j["cia402_bringup_s"] = rounded(static_cast<double>(m.bringup_ns()) * 1e-9, 6);
+    j["cia402_fault"] = d;
+    j["cia402_fault_kind"] = to_string(m.fault().kind);
+    j["cia402_fault_node"] = static_cast<unsigned>(m.fault().node);
+    j["cia402_sdo_transfers"] = m.counters().sdo_transfers;
+    j["cia402_sdo_retries"] = m.counters().sdo_retries;
+    j["cia402_emcy"] = m.counters().emcy;
+    j["cia402_last_emcy_node"] = static_cast<unsigned>(m.last_emcy().node);
+    j["cia402_last_emcy_code"] = static_cast<unsigned>(m.last_emcy().error_code);
+    j["cia402_last_emcy_register"] = static_cast<unsigned>(m.last_emcy().error_register);
+    j["cia402_heartbeats"] = m.counters().heartbeats;
+    j["cia402_bringups"] = m.counters().bringups;
+    j["cia402_own_frames"] = m.counters().own_frames;
+    j["cia402_tx_failed"] = m.counters().tx_failed;
+    return j;
+}
+}  // namespace
+
 void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus& bus, const FollowerRunInfo& info) {
     const TimingStats& t = fw.timing();
     std::fprintf(f, "camtrack-follower summary (%s, %.1f s, SCHED_FIFO %s, memory locked %s)\n", info.iface.c_str(),
@@ -81,36 +122,16 @@ void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus&
         std::fprintf(f, "%s %s=%llu", (n++ % 4 == 0) ? "\n   " : "", k, static_cast<unsigned long long>(v));
     });
     std::fprintf(f, "\n  log records dropped %llu\n", static_cast<unsigned long long>(info.log_dropped));
-    if (fw.cia402()) {
-        const canopen::Master& m = fw.master();
-        char d[256];
-        canopen::describe(m.fault(), d, sizeof d);
-        std::fprintf(f, "  cia402: %s, bring-up %.3f s, CANopen fault: %s\n", to_string(m.phase()),
-                     static_cast<double>(m.bringup_ns()) * 1e-9, d);
-        std::fprintf(f,
-                     "  cia402: SDO transfers %u, retries %u, EMCY %u (last: node %u, code 0x%04X, register 0x%02X), "
-                     "heartbeats %u, bring-ups %u\n",
-                     m.counters().sdo_transfers, m.counters().sdo_retries, m.counters().emcy,
-                     static_cast<unsigned>(m.last_emcy().node), m.last_emcy().error_code, m.last_emcy().error_register,
-                     m.counters().heartbeats, m.counters().bringups);
+    if (info.master) {
+        // the same fields as the JSON summary's, from one place
+        std::fprintf(f, "  cia402:");
+        int k = 0;
+        const nlohmann::ordered_json fields = cia402_fields(*info.master);
+        for (const auto& x : fields.items())
+            std::fprintf(f, "%s %s=%s", (k++ % 3 == 0) ? "\n   " : "", x.key().c_str(), x.value().dump().c_str());
+        std::fprintf(f, "\n");
     }
 }
-
-namespace {
-/// v rounded to `decimals` decimal places, as the summary's printf formats wrote it
-/// before (%.3f, %.6f): the same value, written by nlohmann-json in the shortest
-/// form that reads back as it.  NaN and infinity stay as they are and become null.
-double rounded(double v, int decimals) {
-    if (!std::isfinite(v)) return v;
-    char b[64];
-    std::snprintf(b, sizeof b, "%.*f", decimals, v);
-    return std::strtod(b, nullptr);
-}
-/// A histogram quantile (the upper edge of a bin, whole nanoseconds) as an integer.
-std::uint64_t quantile_ns(const Histogram& h, double q) {
-    return static_cast<std::uint64_t>(histogram_quantile_ns(h, q));
-}
-}  // namespace
 
 std::string follower_json(const Follower& fw, const hal::CanBus& bus, const FollowerRunInfo& info) {
     // Built once, after the run (never in the control cycle).  Key order is the
@@ -156,26 +177,7 @@ std::string follower_json(const Follower& fw, const hal::CanBus& bus, const Foll
     j["log_dropped"] = info.log_dropped;
     each_counter(fw, bus, [&](const char* k, std::uint64_t v) { j[k] = v; });
     j["profile"] = to_string(fw.config_profile());
-    if (fw.cia402()) {
-        const canopen::Master& m = fw.master();
-        char d[256];
-        canopen::describe(m.fault(), d, sizeof d);
-        j["cia402_phase"] = to_string(m.phase());
-        j["cia402_bringup_s"] = rounded(static_cast<double>(m.bringup_ns()) * 1e-9, 6);
-        j["cia402_fault"] = d;
-        j["cia402_fault_kind"] = to_string(m.fault().kind);
-        j["cia402_fault_node"] = static_cast<unsigned>(m.fault().node);
-        j["cia402_sdo_transfers"] = m.counters().sdo_transfers;
-        j["cia402_sdo_retries"] = m.counters().sdo_retries;
-        j["cia402_emcy"] = m.counters().emcy;
-        j["cia402_last_emcy_node"] = static_cast<unsigned>(m.last_emcy().node);
-        j["cia402_last_emcy_code"] = static_cast<unsigned>(m.last_emcy().error_code);
-        j["cia402_last_emcy_register"] = static_cast<unsigned>(m.last_emcy().error_register);
-        j["cia402_heartbeats"] = m.counters().heartbeats;
-        j["cia402_bringups"] = m.counters().bringups;
-        j["cia402_own_frames"] = m.counters().own_frames;
-        j["cia402_tx_failed"] = m.counters().tx_failed;
-    }
+    if (info.master) j.update(cia402_fields(*info.master));
     // strict UTF-8 would throw on an interface name that is not valid UTF-8:
     // replace such bytes with U+FFFD instead (the name is still recognisable)
     return j.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";

@@ -17,6 +17,8 @@ struct FollowerRunInfo {
     std::string iface;
     bool rt_fifo = false, rt_locked = false;
     double duration_s = 0;
+    /// cia402: the drive bus's CANopen master (its phase, fault and counters are reported), else nullptr
+    const canopen::Master* master = nullptr;
 };
 
 /// The JSON summary (nlohmann-json; strings escaped, NaN/inf as null), as written by write_follower_json.

@@ -33,6 +33,7 @@ struct Rig {
     CreepingClock clock;         ///< the follower's clock (creeps on each read when told to)
     hal::ManualClock bus_clock;  ///< stamps frames: nominal cycle time (the peers run on it)
     hal::LoopbackBus fbus{&bus_clock}, pbus{&bus_clock};
+    DriveBuses buses;  ///< the follower's drive bus: buses.of(cfg.profile)
     Follower follower;
     sim::BusPeers peers;
     FollowerConfig cfg;
@@ -59,7 +60,7 @@ struct Rig {
         REQUIRE(fbus.connect(pbus));
         RobotModel m;
         REQUIRE(build_model(spec, m) == ModelError::Ok);
-        REQUIRE(follower.configure(m, cfg) == ConfigError::Ok);
+        REQUIRE(follower.configure(m, cfg, buses.of(cfg.profile)) == ConfigError::Ok);
     }
     /// Called before each cycle with the cycle index and its nominal time: send
     /// extra frames into `pbus` here (they reach the follower in this cycle).

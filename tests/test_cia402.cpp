@@ -34,9 +34,9 @@ sim::PeerOptions cia402_peers(const std::string& scenario, const sim::Cia402Faul
     return o;
 }
 
-std::string master_text(const Follower& f) {
+std::string master_text(const Cia402Bus& bus) {
     char b[256];
-    canopen::describe(f.master().fault(), b, sizeof b);
+    canopen::describe(bus.master().fault(), b, sizeof b);
     return b;
 }
 
@@ -56,8 +56,8 @@ TEST_CASE("cia402: bring-up from power-on to operation enabled on all six in und
           "[cia402]") {
     Rig r(cia402_peers("tracking"), cia402_config());
     r.run(250);  // 1 s
-    const canopen::Master& m = r.follower.master();
-    INFO("master: " << to_string(m.phase()) << ", " << master_text(r.follower));
+    const canopen::Master& m = r.buses.cia402.master();
+    INFO("master: " << to_string(m.phase()) << ", " << master_text(r.buses.cia402));
     REQUIRE(m.running());
     const sim::Cia402Drives& d = *r.peers.cia402();
     REQUIRE(d.all_enabled_s() > 0.0);
@@ -119,7 +119,7 @@ TEST_CASE("cia402: the invariant check on the bus and the drive both catch a tar
     CHECK(r.peers.stats().invariant_violations >= 1u);
     CHECK(r.peers.cia402()->stats().refused_targets == 1u);  // the drive faulted (EMCY 0x8611)
     CHECK(r.follower.fault() == FaultCode::DriveEmergency);
-    CHECK(r.follower.master().fault().emcy_code == 0x8611);
+    CHECK(r.buses.cia402.master().fault().emcy_code == 0x8611);
 }
 
 TEST_CASE("cia402: an SDO abort during configuration refuses to start, naming the node, the object and the abort code",
@@ -130,11 +130,11 @@ TEST_CASE("cia402: an SDO abort during configuration refuses to start, naming th
     f.sdo_abort_code = canopen::abort_code::kValueRange;
     Rig r(cia402_peers("tracking", f), cia402_config());
     r.run(250);
-    const std::string text = master_text(r.follower);
+    const std::string text = master_text(r.buses.cia402);
     std::printf("SDO abort: %s\n", text.c_str());
     CHECK(r.follower.state() == ControllerState::Fault);
     CHECK(r.follower.fault() == FaultCode::DriveStartup);
-    CHECK(r.follower.master().phase() == canopen::MasterPhase::Failed);
+    CHECK(r.buses.cia402.master().phase() == canopen::MasterPhase::Failed);
     CHECK(text.find("node 3") != std::string::npos);
     CHECK(text.find("0x60C2:1") != std::string::npos);
     CHECK(text.find("0x06090030") != std::string::npos);
@@ -154,10 +154,10 @@ TEST_CASE("cia402: a drive that never boots is a start-up error naming it, after
     FaultWatch w;
     w.attach(r, FaultCode::DriveStartup);
     r.run(700);  // the boot timeout is 2 s
-    const std::string text = master_text(r.follower);
+    const std::string text = master_text(r.buses.cia402);
     std::printf("silent drive: %s (after %.3f s)\n", text.c_str(), static_cast<double>(w.at) * r.T);
     CHECK(r.follower.fault() == FaultCode::DriveStartup);
-    CHECK(r.follower.master().fault().kind == canopen::MasterFault::BootTimeout);
+    CHECK(r.buses.cia402.master().fault().kind == canopen::MasterFault::BootTimeout);
     CHECK(text.find("node 5") != std::string::npos);
     REQUIRE(w.at > 0);
     CHECK(static_cast<double>(w.at) * r.T <= 2.0 + 2 * r.T);
@@ -175,14 +175,14 @@ TEST_CASE("cia402: an SDO request never answered is a start-up error after its r
     FaultWatch w;
     w.attach(r, FaultCode::DriveStartup);
     r.run(250);
-    const std::string text = master_text(r.follower);
+    const std::string text = master_text(r.buses.cia402);
     std::printf("SDO timeout: %s (after %.3f s)\n", text.c_str(), static_cast<double>(w.at) * r.T);
-    CHECK(r.follower.master().fault().kind == canopen::MasterFault::SdoTimeout);
+    CHECK(r.buses.cia402.master().fault().kind == canopen::MasterFault::SdoTimeout);
     CHECK(text.find("node 5") != std::string::npos);
     CHECK(text.find("0x1000:0") != std::string::npos);  // the first object it asks for
     CHECK(text.find("SDO protocol timed out") != std::string::npos);
     CHECK(dropped == 1 + 2 + 1);  // the request, two retries, and the master's abort
-    CHECK(r.follower.master().counters().sdo_retries == 2u);
+    CHECK(r.buses.cia402.master().counters().sdo_retries == 2u);
 }
 
 TEST_CASE("cia402: a drive stuck in switch on disabled is a start-up error that names the state", "[cia402]") {
@@ -192,10 +192,10 @@ TEST_CASE("cia402: a drive stuck in switch on disabled is a start-up error that 
     FaultWatch w;
     w.attach(r, FaultCode::DriveStartup);
     r.run(500);
-    const std::string text = master_text(r.follower);
+    const std::string text = master_text(r.buses.cia402);
     std::printf("stuck drive: %s (after %.3f s)\n", text.c_str(), static_cast<double>(w.at) * r.T);
     CHECK(r.follower.fault() == FaultCode::DriveStartup);
-    CHECK(r.follower.master().fault().kind == canopen::MasterFault::EnableTimeout);
+    CHECK(r.buses.cia402.master().fault().kind == canopen::MasterFault::EnableTimeout);
     CHECK(text.find("node 2") != std::string::npos);
     CHECK(text.find("switch on disabled (remote bit not set)") != std::string::npos);
     // bounded: bring-up plus the enable timeout (0.5 s) plus a cycle
@@ -217,7 +217,7 @@ TEST_CASE("cia402: an EMCY from a drive stops the arm and is latched, only the a
     r.run(1500);  // 6 s
     CHECK(r.follower.state() == ControllerState::Fault);
     CHECK(r.follower.fault() == FaultCode::DriveEmergency);
-    const canopen::FaultInfo& fi = r.follower.master().fault();
+    const canopen::FaultInfo& fi = r.buses.cia402.master().fault();
     CHECK(fi.node == 4);
     CHECK(fi.emcy_code == 0x2310);
     CHECK(fi.emcy_register == 0x03);
@@ -249,8 +249,8 @@ TEST_CASE("cia402: a drive's heartbeat lost is a fault within its bound", "[cia4
     w.attach(r, FaultCode::DriveLost);
     r.run(1500);
     CHECK(r.follower.fault() == FaultCode::DriveLost);
-    CHECK(r.follower.master().fault().kind == canopen::MasterFault::HeartbeatLost);
-    CHECK(r.follower.master().fault().node == 1);
+    CHECK(r.buses.cia402.master().fault().kind == canopen::MasterFault::HeartbeatLost);
+    CHECK(r.buses.cia402.master().fault().node == 1);
     REQUIRE(w.at > 0);
     // the last heartbeat went out at most 20 ms before 4 s; lost after 60 ms without one
     const double t = static_cast<double>(w.at) * r.T;
@@ -273,7 +273,7 @@ TEST_CASE("cia402: the master's heartbeat lost: the drives quick-stop on their o
     for (int i = 0; i < kJoints; ++i) CHECK(d.power(i) != canopen::PowerState::OperationEnabled);
     CHECK(r.follower.state() == ControllerState::Fault);
     CHECK(r.follower.fault() == FaultCode::DriveEmergency);
-    CHECK(r.follower.master().fault().emcy_code == 0x8130);
+    CHECK(r.buses.cia402.master().fault().emcy_code == 0x8130);
     CHECK(r.peers.stats().invariant_violations == 0u);
 }
 
@@ -301,17 +301,17 @@ TEST_CASE("cia402: a drive rebooting mid-run is a fault, the acknowledge brings 
     // the power cycle silences its TPDO at once: the feedback timeout stops the
     // arm within 2 cycles; its boot-up message, 20 ms later, names the reboot
     CHECK(r.follower.fault() == FaultCode::DriveTimeout);
-    CHECK(r.follower.master().fault().kind == canopen::MasterFault::Rebooted);
-    CHECK(r.follower.master().fault().node == 6);
+    CHECK(r.buses.cia402.master().fault().kind == canopen::MasterFault::Rebooted);
+    CHECK(r.buses.cia402.master().fault().node == 6);
     REQUIRE(wt.at > 0);
     CHECK(static_cast<double>(wt.at) * r.T <= 4.0 + 3 * r.T);
     CHECK(r.follower.state() == ControllerState::Fault);
     CHECK(r.peers.stats().invariant_violations == 0u);
     r.send_operator();
     r.run(500);
-    INFO("last fault " << to_string(r.follower.last_fault()) << ", " << master_text(r.follower));
+    INFO("last fault " << to_string(r.follower.last_fault()) << ", " << master_text(r.buses.cia402));
     CHECK(r.follower.state() == ControllerState::Tracking);
-    CHECK(r.follower.master().counters().bringups == 2u);
+    CHECK(r.buses.cia402.master().counters().bringups == 2u);
     CHECK(r.follower.fault_count() == 1u);
     CHECK(r.peers.stats().invariant_violations == 0u);  // the second bring-up enabled without a jump
     CHECK(r.peers.cia402()->stats().refused_targets == 0u);
@@ -321,33 +321,34 @@ TEST_CASE("cia402: configure() refuses camtrack identifiers in a node's predefin
           "[cia402]") {
     RobotModel m;
     REQUIRE(build_model(kr16_spec(), m) == ModelError::Ok);
+    DriveBuses b;
     Follower f;
     FollowerConfig c = cia402_config();
-    REQUIRE(f.configure(m, c) == ConfigError::Ok);
+    REQUIRE(f.configure(m, c, b.cia402) == ConfigError::Ok);
     c.ids.leader_a = 0x203;  // RPDO1 of node 3
-    REQUIRE(f.configure(m, c) == ConfigError::IdCollision);
-    CHECK(std::string(f.collision().frame) == "LEADER_A");
-    CHECK(f.collision().node == 3);
-    CHECK(f.collision().use == canopen::PredefinedUse::Rpdo1);
+    REQUIRE(f.configure(m, c, b.cia402) == ConfigError::IdCollision);
+    CHECK(std::string(b.cia402.collision().frame) == "LEADER_A");
+    CHECK(b.cia402.collision().node == 3);
+    CHECK(b.cia402.collision().use == canopen::PredefinedUse::Rpdo1);
     // protocol v1's defaults cannot share a bus with these drives (docs/protocol.md)
     c.ids = proto::Ids{};
-    REQUIRE(f.configure(m, c) == ConfigError::IdCollision);
-    CHECK(std::string(f.collision().frame) == "LEADER_B");
-    CHECK(f.collision().id == 0x201u);
-    CHECK(f.collision().node == 1);
+    REQUIRE(f.configure(m, c, b.cia402) == ConfigError::IdCollision);
+    CHECK(std::string(b.cia402.collision().frame) == "LEADER_B");
+    CHECK(b.cia402.collision().id == 0x201u);
+    CHECK(b.cia402.collision().node == 1);
     // and the master's own node id counts
     c = cia402_config();
     c.canopen.master_node = 0x63;  // its TPDO1 would be 0x1E3 (CTRL_STATUS)
-    REQUIRE(f.configure(m, c) == ConfigError::IdCollision);
-    CHECK(f.collision().node == 0x63);
+    REQUIRE(f.configure(m, c, b.cia402) == ConfigError::IdCollision);
+    CHECK(b.cia402.collision().node == 0x63);
     // a cycle that is not the one written to the drives
     c = cia402_config();
     c.canopen.cycle_us = 2000;
-    CHECK(f.configure(m, c) == ConfigError::Canopen);
+    CHECK(f.configure(m, c, b.cia402) == ConfigError::Canopen);
     c = cia402_config();
     c.canopen.drives[4].node = 2;  // two drives on one node id
-    CHECK(f.configure(m, c) == ConfigError::Canopen);
-    CHECK(f.canopen_error() == canopen::MasterConfigError::NodeId);
+    CHECK(f.configure(m, c, b.cia402) == ConfigError::Canopen);
+    CHECK(b.cia402.canopen_error() == canopen::MasterConfigError::NodeId);
 }
 
 TEST_CASE("cia402: a stop request ramps to rest and the targets stay continuous (no step back to the lagging actual)",
@@ -510,7 +511,7 @@ TEST_CASE("cia402: bring-up sets quick stop option 2 on every drive (they power 
     Rig r(cia402_peers("tracking"), cia402_config());
     for (int i = 0; i < kJoints; ++i) CHECK(r.peers.cia402()->quick_stop_option(i) == 6);
     r.run(250);
-    REQUIRE(r.follower.master().running());
+    REQUIRE(r.buses.cia402.master().running());
     for (int i = 0; i < kJoints; ++i) CHECK(r.peers.cia402()->quick_stop_option(i) == 2);
 }
 
@@ -527,18 +528,19 @@ TEST_CASE("cia402: a malformed EMCY is latched as an emergency", "[cia402]") {
     };
     r.run(1300);
     CHECK(r.follower.fault() == FaultCode::DriveEmergency);
-    CHECK(r.follower.master().fault().emcy_malformed);
-    CHECK(master_text(r.follower).find("malformed") != std::string::npos);
+    CHECK(r.buses.cia402.master().fault().emcy_malformed);
+    CHECK(master_text(r.buses.cia402).find("malformed") != std::string::npos);
     CHECK(r.follower.state() == ControllerState::Fault);
 }
 
 TEST_CASE("cia402: watchdog.auto_recovery is refused with the cia402 profile", "[cia402]") {
     RobotModel m;
     REQUIRE(build_model(kr16_spec(), m) == ModelError::Ok);
+    DriveBuses b;
     Follower f;
     FollowerConfig c = cia402_config();
     c.watchdog.auto_recovery = true;
-    CHECK(f.configure(m, c) == ConfigError::AutoRecovery);
+    CHECK(f.configure(m, c, b.cia402) == ConfigError::AutoRecovery);
 }
 
 TEST_CASE("cia402: an acknowledge refused while another fault holds keeps the EMCY latched", "[cia402]") {
@@ -550,12 +552,12 @@ TEST_CASE("cia402: an acknowledge refused while another fault holds keeps the EM
     Rig r(cia402_peers("tracking", f), cia402_config());
     r.run(1500);
     REQUIRE(r.follower.state() == ControllerState::Fault);
-    REQUIRE(r.follower.master().fault().kind == canopen::MasterFault::Emcy);
+    REQUIRE(r.buses.cia402.master().fault().kind == canopen::MasterFault::Emcy);
     const auto refused = r.follower.rejects().operator_refused;
     r.send_operator();
     r.run(100);
     CHECK(r.follower.rejects().operator_refused == refused + 1);
-    CHECK(r.follower.master().fault().kind == canopen::MasterFault::Emcy);  // still latched
+    CHECK(r.buses.cia402.master().fault().kind == canopen::MasterFault::Emcy);  // still latched
     CHECK(r.follower.state() == ControllerState::Fault);
     CHECK(r.peers.cia402()->stats().fault_resets == 0u);
 }
@@ -588,7 +590,7 @@ TEST_CASE("cia402: a drive that leaves NMT operational is a fault", "[cia402]") 
     // its TPDO stops at once (feedback timeout, 2 cycles) and its heartbeat says
     // pre-operational (within 20 ms): whichever the follower sees first
     CHECK((r.follower.fault() == FaultCode::DriveTimeout || r.follower.fault() == FaultCode::DriveLost));
-    CHECK(r.follower.master().fault().kind == canopen::MasterFault::NmtState);
-    CHECK(r.follower.master().fault().node == 2);
+    CHECK(r.buses.cia402.master().fault().kind == canopen::MasterFault::NmtState);
+    CHECK(r.buses.cia402.master().fault().node == 2);
     CHECK(r.peers.stats().invariant_violations == 0u);
 }

@@ -320,20 +320,27 @@ TEST_CASE("a stop request ramps to rest and finishes", "[follower]") {
 TEST_CASE("bad follower configuration is refused", "[follower]") {
     RobotModel m;
     build_model(kr16_spec(), m);
+    DriveBuses b;
     Follower f;
     FollowerConfig c = defaults();
     c.ids.cmd_b = c.ids.cmd_a;
-    CHECK(f.configure(m, c) == ConfigError::Ids);
+    CHECK(f.configure(m, c, b.camtrack) == ConfigError::Ids);
     c = defaults();
     c.control.cycle_s = 0.02;  // A6 at 10.7 rad/s moves 0.21 rad per cycle: more than a CMD frame carries
     c.control.kp = 5;
-    CHECK(f.configure(m, c) == ConfigError::IncrementRange);
+    CHECK(f.configure(m, c, b.camtrack) == ConfigError::IncrementRange);
     c = defaults();
     c.watchdog.drive_timeout_cycles = 0;
-    CHECK(f.configure(m, c) == ConfigError::Watchdog);
+    CHECK(f.configure(m, c, b.camtrack) == ConfigError::Watchdog);
     c = defaults();
     c.control.kp = -1;
-    CHECK(f.configure(m, c) == ConfigError::Controller);
+    CHECK(f.configure(m, c, b.camtrack) == ConfigError::Controller);
+    // the profile: one the drive bus given is not, and one that does not exist
+    c = defaults();
+    CHECK(f.configure(m, c, b.cia402) == ConfigError::Profile);
+    c.profile = static_cast<BusProfile>(7);
+    CHECK(f.configure(m, c, b.of(c.profile)) == ConfigError::Profile);
+    CHECK(std::string(to_string(ConfigError::Profile)).find("profile") != std::string::npos);
 }
 
 TEST_CASE("the timing histogram bins durations on a log scale", "[follower]") {

@@ -130,8 +130,9 @@ TEST_CASE(
         hal::ManualClock bus_clock;  // stamps frames at nominal time (the peers run on it)
         hal::LoopbackBus fbus(&bus_clock), pbus(&bus_clock);
         REQUIRE(fbus.connect(pbus));
+        DriveBuses buses;
         Follower f;
-        REQUIRE(f.configure(model, cfg) == ConfigError::Ok);
+        REQUIRE(f.configure(model, cfg, buses.of(cfg.profile)) == ConfigError::Ok);
         const long busoff_at = u(rng) < 0.2 ? static_cast<long>(u(rng) * cycles) : -1;
         const long busoff_len = 1 + static_cast<long>(u(rng) * 100);
         const long overrun_at = u(rng) < 0.2 ? static_cast<long>(u(rng) * cycles) : -1;

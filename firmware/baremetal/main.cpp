@@ -80,6 +80,7 @@ class ImageBus final : public hal::CanBus {
 // Static storage with dynamic initialisation: run from .init_array by Reset_Handler.
 RobotModel g_model;
 Controller g_controller;
+DriveBuses g_buses;
 Follower g_follower;
 
 }  // namespace
@@ -172,7 +173,7 @@ int main() {
     const ControllerParams cp;
     if (g_controller.configure(g_model, cp) != ParamError::Ok) halt(2);
     const FollowerConfig fc;
-    if (g_follower.configure(g_model, fc) != ConfigError::Ok) halt(3);
+    if (g_follower.configure(g_model, fc, g_buses.of(fc.profile)) != ConfigError::Ok) halt(3);
 
     VecJ q0;
     q0 << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;

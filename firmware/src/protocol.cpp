@@ -395,15 +395,16 @@ DecodeResult decode(const Ids& ids, const hal::CanFrame& frame, Message& out) {
 
 std::size_t stream_of(const Message& msg) {
     switch (msg.kind) {
-        case Kind::Sync: return 0;
-        case Kind::CommandA: return 1;
-        case Kind::CommandB: return 2;
-        case Kind::DriveFeedback: return msg.feedback.drive < kDrives ? 3 + std::size_t{msg.feedback.drive} : kStreams;
-        case Kind::LeaderA: return 9;
-        case Kind::LeaderB: return 10;
-        case Kind::CtrlStatus: return 11;
-        case Kind::CtrlDiag: return 12;
-        case Kind::OperatorCmd: return 13;
+        case Kind::Sync: return kStreamSync;
+        case Kind::CommandA: return kStreamCommandA;
+        case Kind::CommandB: return kStreamCommandB;
+        case Kind::DriveFeedback:
+            return msg.feedback.drive < kDrives ? kStreamFeedback1 + std::size_t{msg.feedback.drive} : kStreams;
+        case Kind::LeaderA: return kStreamLeaderA;
+        case Kind::LeaderB: return kStreamLeaderB;
+        case Kind::CtrlStatus: return kStreamCtrlStatus;
+        case Kind::CtrlDiag: return kStreamCtrlDiag;
+        case Kind::OperatorCmd: return kStreamOperatorCmd;
     }
     return kStreams;
 }

@@ -210,8 +210,9 @@ void check_cross_keys(Ctx& c, const AppConfig& cfg, bool accel_given) {
             c.error(key, std::string("refused by Controller::configure: ") + to_string(pe));
         return;
     }
+    DriveBuses buses;
     Follower follower;
-    const ConfigError fe = follower.configure(model, cfg.follower);
+    const ConfigError fe = follower.configure(model, cfg.follower, buses.of(cfg.follower.profile));
     if (fe != ConfigError::Ok) {
         const char* key = "follower";
         switch (fe) {
@@ -222,12 +223,13 @@ void check_cross_keys(Ctx& c, const AppConfig& cfg, bool accel_given) {
             case ConfigError::Canopen: key = "bus.cia402"; break;
             case ConfigError::IdCollision: key = "can.ids"; break;
             case ConfigError::AutoRecovery: key = "watchdog.auto_recovery"; break;
+            case ConfigError::Profile: key = "bus.profile"; break;
             default: break;  // Controller: checked above; Quantum: not configurable
         }
         std::string why = to_string(fe);
-        if (fe == ConfigError::Canopen) why += std::string(": ") + canopen::to_string(follower.canopen_error());
+        if (fe == ConfigError::Canopen) why += std::string(": ") + canopen::to_string(buses.cia402.canopen_error());
         if (fe == ConfigError::IdCollision) {
-            const IdCollision& k = follower.collision();
+            const IdCollision& k = buses.cia402.collision();
             std::string id_key = k.frame;  // LEADER_A -> can.ids.leader_a
             for (char& ch : id_key) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
             why += std::string(": ") + k.frame + " " + hex(k.id) + " is " + canopen::to_string(k.use) + " of node " +

@@ -89,6 +89,7 @@ bool moving(ControllerState s) {
 
 struct Rig {
     FollowerConfig cfg;
+    DriveBuses buses;
     Follower f;
     FuzzClock clock;
     hal::LoopbackBus fbus{&clock}, peer{&clock};
@@ -315,7 +316,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     g.trace = trace;
     g.cfg = config_from(in);
     if (!g.fbus.connect(g.peer)) fail("connect");
-    const ConfigError ce = g.f.configure(model(), g.cfg);
+    const ConfigError ce = g.f.configure(model(), g.cfg, g.buses.of(g.cfg.profile));
     if (ce != ConfigError::Ok) {
         std::fprintf(stderr, "configure: %s\n", to_string(ce));
         fail("the harness's configuration was refused");

@@ -1,23 +1,28 @@
 // The follower's control cycle and its state machine, written once against the
-// HAL (hal/include/camtrack/hal): runs unchanged on SocketCAN (platform_linux)
-// and on the in-memory loopback bus (host tests).
+// HAL (hal/include/camtrack/hal) and the drive bus (drive_bus.hpp): runs
+// unchanged on SocketCAN (platform_linux) and on the in-memory loopback bus
+// (host tests), with either bus profile (CamtrackBus, Cia402Bus).
 //
 // One cycle, at its nominal start time:
-//   1. drain every received frame: decode, check the alive counter, take it
-//      or count why not (nothing is dropped silently);
-//   2. supervise: drive feedback freshness, drive faults, following error,
-//      leader freshness and jumps, bus state, own deadline overruns;
+//   1. drain every received frame: the drive bus's own services first, then
+//      decode, check the alive counter, take it or count why not (nothing is
+//      dropped silently);
+//   2. supervise: drive report freshness, drive and bus faults, following
+//      error, leader freshness and jumps, bus state, own deadline overruns;
 //   3. the state machine picks the increment: the control step (tracking),
 //      prediction or a controlled stop (holding), a ramp to rest (stopping),
 //      zero (startup, fault);
-//   4. send CMD_A, CMD_B, then SYNC (the drives latch the commands on SYNC);
-//      every status_period cycles also CTRL_STATUS and one CTRL_DIAG page.
+//   4. the drive bus sends the commands (camtrack: CMD_A, CMD_B, then SYNC;
+//      cia402: RPDO1 per drive, then SYNC; the drives latch on SYNC); every
+//      status_period cycles also CTRL_STATUS and one CTRL_DIAG page.
 // docs/safety.md has the fault reaction table.
 #pragma once
 
-#include "camtrack/canopen_master.hpp"
 #include "camtrack/controller.hpp"
+#include "camtrack/drive_bus.hpp"
+#include "camtrack/drive_buses.hpp"
 #include "camtrack/estimator.hpp"
+#include "camtrack/follower_config.hpp"
 #include "camtrack/hal/can.hpp"
 #include "camtrack/hal/clock.hpp"
 #include "camtrack/protocol.hpp"
@@ -39,116 +44,17 @@ enum class FaultCode : std::uint8_t {
     StopRequested = 8,       ///< an operator stop (SIGINT/SIGTERM): not a fault, reported as the reason
     DriveDisabled = 9,       ///< a drive reported Disabled (e.g. its safe torque off) while it had to follow
     OperatorStop = 10,       ///< an OPERATOR_CMD stop: controlled stop, latched like a fault
-    // cia402 profile only (Follower::master().fault() has the details)
+    // raised by the drive bus (BusFault; Cia402Bus::master().fault() has the details)
     DriveStartup = 11,    ///< bring-up failed: boot-up, SDO configuration, or operation enabled not reached
     DriveLost = 12,       ///< a drive's heartbeat stopped, or it left NMT operational
     DriveEmergency = 13,  ///< a drive sent an EMCY (error code and register in the log)
     DriveRebooted = 14,   ///< a drive sent a boot-up message while running (its configuration is gone)
 };
 constexpr int kFaultCodes = 15;
+/// A fault: not None, and not StopRequested (a reason, not a fault).
+constexpr bool is_fault(FaultCode f) { return f != FaultCode::None && f != FaultCode::StopRequested; }
 const char* to_string(FaultCode f);
 const char* to_string(ControllerState s);
-
-struct WatchdogParams {
-    int leader_stale_cycles = 3;  ///< no new valid leader sample for more cycles: holding
-    /// The leader's speed bound.  A sample further from the estimator's prediction at
-    /// its measurement time than this speed times the time since the last accepted
-    /// sample (plus leader_jump_margin_m) is a jump; the estimate's speed never exceeds it.
-    double leader_max_speed_mps = 2.0;
-    double leader_jump_margin_m = 0.01;  ///< plus this margin
-    /// A sample whose measurement time is less than this after the last accepted
-    /// one's, or that advanced less than half as much as the receive times did, is
-    /// rejected (RejectCounters::leader_time): a leader clock that stalls or
-    /// jitters would otherwise squeeze the fit's time base.
-    double leader_min_interval_s = 0.001;
-    /// The estimate is extrapolated at most this far beyond the newest sample.
-    double leader_max_extrapolation_s = 0.1;
-    /// An estimate outside this box (base frame, m) is not used: holding.
-    Vec3 leader_workspace_min = Vec3(-4.0, -4.0, -2.0);
-    Vec3 leader_workspace_max = Vec3(4.0, 4.0, 4.0);
-    double hold_predict_s = 0.1;   ///< holding: follow the prediction this long, then stop (0: stop at once)
-    int drive_timeout_cycles = 2;  ///< drive feedback missing this many consecutive cycles: fault
-    /// The drives' own SYNC watchdog, in cycles: a drive that sees no SYNC for
-    /// longer stops.  A gap between two of the follower's cycles longer than this
-    /// is a stall (TimingStats::stalls): the follower takes the drives as at rest.
-    double drive_sync_timeout_cycles = 1.5;
-    /// A drive feedback whose position is further from that drive's last accepted
-    /// one than v_max * (time between the two + one cycle) + this margin is
-    /// rejected (RejectCounters::feedback_implausible): no drive moves that fast.
-    double feedback_jump_margin_rad = 0.002;
-    /// View supervision (a flag, not a fault): while tracking a target slower than
-    /// view_stuck_target_speed_mps, a view error above view_stuck_deg that did not
-    /// decrease by view_stuck_progress_deg over view_stuck_window_s (0.1 .. 6 s)
-    /// raises CTRL_STATUS's ViewErrorStuck (e.g. a joint limit holds the camera).
-    double view_stuck_deg = 10.0;
-    double view_stuck_window_s = 2.0;
-    double view_stuck_progress_deg = 2.0;
-    double view_stuck_target_speed_mps = 0.1;
-    /// Alive counters: a step of 1 .. counter_max_step is accepted (step - 1 frames
-    /// lost); a repeat or any other step is rejected.  1 .. 8.
-    int counter_max_step = 5;
-    double following_error_rad = 0.02;    ///< allowed |reported - commanded| at rest, rad
-    double following_error_lag_s = 0.05;  ///< plus this many seconds of the commanded speed
-    double deadline_budget_s = 0.002;     ///< a cycle whose frames leave later than this after its start overran
-    int overrun_fault_cycles = 3;         ///< this many consecutive overruns: controlled stop, fault
-    /// Fault is left only on an operator's acknowledge (OPERATOR_CMD), unless this
-    /// is set: then healthy for recovery_cycles means start-up again by itself
-    /// (reported at start-up and in CTRL_STATUS).  Off by default.
-    bool auto_recovery = false;
-    int recovery_cycles = 250;  ///< auto_recovery: healthy this many cycles, then start-up again
-    /// After an acknowledge, wait at most this many cycles for the drives to leave
-    /// their fault (the reset is sent on SYNC); then the acknowledge is refused.
-    int ack_timeout_cycles = 50;
-};
-
-/// Which protocol the drive bus speaks (docs/protocol.md, docs/cia402.md).
-enum class BusProfile : std::uint8_t {
-    CamtrackV1 = 0,  ///< camtrack's own protocol (docs/protocol.md, version 2): CMD_A/CMD_B increments, DRIVE_FB, SYNC
-                     ///< with state
-    Cia402 = 1,      ///< CANopen CiA 402 drives in cyclic synchronous position (canopen::Master)
-};
-const char* to_string(BusProfile p);
-
-struct FollowerConfig {
-    BusProfile profile = BusProfile::CamtrackV1;
-    /// cia402: the drives' node ids and scaling, heartbeat and bring-up bounds.
-    /// cycle_us must equal control.cycle_s.
-    canopen::MasterConfig canopen;
-    ControllerParams control;
-    EstimatorParams estimator;
-    WatchdogParams watchdog;
-    proto::Ids ids;
-    int status_period_cycles = 25;  ///< CTRL_STATUS + one CTRL_DIAG page every this many cycles
-};
-
-enum class ConfigError : std::uint8_t {
-    Ok = 0,
-    Controller,      ///< ControllerParams refused (see Follower::controller_error())
-    Ids,             ///< proto::valid(ids) is false
-    Watchdog,        ///< a watchdog value out of range
-    StatusPeriod,    ///< status_period_cycles not in [1, 10000]
-    IncrementRange,  ///< v_max * T exceeds what a CMD frame can carry (0.13 rad)
-    Quantum,         ///< control.increment_quantum differs from the protocol's 2e-6 rad
-    Canopen,         ///< cia402: canopen::check() refused (see Follower::canopen_error()) or cycle_us != cycle
-    IdCollision,     ///< cia402: a camtrack frame's id is in a node's predefined connection set (Follower::collision())
-    AutoRecovery,    ///< cia402 with watchdog.auto_recovery: refused (CANopen faults latch until acknowledged)
-};
-const char* to_string(ConfigError e);
-
-/// cia402: a camtrack frame whose identifier a CANopen node of the bus uses.
-struct IdCollision {
-    const char* frame = nullptr;  ///< "LEADER_A", ...
-    std::uint32_t id = 0;
-    std::uint8_t node = 0;
-    canopen::PredefinedUse use = canopen::PredefinedUse::None;
-};
-/// The first collision of camtrack's own frames (leader, status, diagnostics,
-/// operator command) with the predefined connection set of the master's and
-/// the drives' node ids; false if there is none.
-bool find_collision(const proto::Ids& ids, const canopen::MasterConfig& c, IdCollision& out);
-/// The camtrack frames' default ids with the cia402 profile: outside the
-/// predefined connection set of nodes 1..95 and of the master's 127.
-proto::Ids cia402_default_ids();
 
 /// Why received frames were not used.  Each counter never decreases.
 struct RejectCounters {
@@ -233,15 +139,15 @@ struct CycleRecord {
 
 class Follower {
   public:
-    /// Check and take the configuration; before the real-time loop.
-    ConfigError configure(const RobotModel& model, const FollowerConfig& config);
+    /// Check and take the configuration; before the real-time loop.  `drives`
+    /// is the drive bus of config.profile (the caller owns it and keeps it for
+    /// as long as the follower runs); it checks its own part of the configuration.
+    ConfigError configure(const RobotModel& model, const FollowerConfig& config, DriveBus& drives);
     ParamError controller_error() const { return controller_error_; }
-    canopen::MasterConfigError canopen_error() const { return canopen_error_; }
-    const IdCollision& collision() const { return collision_; }
-    /// cia402: the CANopen master (bring-up phase, faults with their details, counters).
-    const canopen::Master& master() const { return master_; }
-    bool cia402() const { return config_.profile == BusProfile::Cia402; }
     BusProfile config_profile() const { return config_.profile; }
+    /// Every identifier the follower receives (the drive bus's, the leader's and
+    /// the operator's): writes at most max, returns how many there are.
+    int rx_filters(RxFilter* out, int max) const;
 
     /// One control cycle whose nominal start is `t_ns` (Clock time base).
     /// Reads `clock` only to measure its own execution time.  Allocation-free.
@@ -275,16 +181,40 @@ class Follower {
     /// Use a frame that passed decode() and the alive window; false if its content
     /// was refused (then its counter is not stored, so it cannot move the window).
     bool handle(const proto::Message& m, const hal::CanFrame& f);
-    /// A drive's reported position and status; false (not used) if no drive could have moved so far.
-    bool take_feedback(int i, double q, proto::DriveStatus s, std::uint8_t code, std::uint64_t rx);
-    void take_master_feedback();     ///< cia402: the TPDOs the master received
-    FaultCode master_fault() const;  ///< cia402: the master's latched fault as a FaultCode
-    void send_cia402(hal::CanBus& bus);
+    /// A decoded SYNC, CMD or DRIVE_FB: the drive bus says what it is.
+    void take_drive_message(const proto::Message& m, const hal::CanFrame& f);
+    /// A drive's report; false (not used) if no drive could have moved so far.
+    bool take_feedback(const DriveSample& s);
+    FaultCode bus_fault() const;  ///< the drive bus's latched fault as a FaultCode
     void send_status(hal::CanBus& bus);
     /// The leader estimate for the step at t_ns, if there is one inside the workspace.
     bool leader_estimate(std::uint64_t t_ns, Vec3& p, Vec3& v) const;
     bool in_workspace(const Vec3& p) const;
+    /// What supervise() found in this cycle, for the state's handler.
+    struct Conditions {
+        bool drives_expected = true;        ///< the drive bus expects reports (not during cia402's bring-up)
+        bool timeout = false;               ///< a drive's reports missing for drive_timeout_cycles
+        bool drive_fault = false;           ///< a drive reports Fault
+        bool drive_disabled = false;        ///< a drive reports Disabled
+        bool following = false;             ///< following error (the follower's bound or the drive's own flag)
+        bool leader_stale = false;          ///< no fresh leader sample, or its estimate outside the workspace
+        bool outside = false;               ///< the leader's estimate outside the workspace
+        bool overrun = false;               ///< overrun_fault_cycles consecutive deadline overruns
+        bool op_stop = false;               ///< an OPERATOR_CMD stop this cycle
+        bool ack = false;                   ///< an OPERATOR_CMD acknowledge this cycle (not yet used)
+        FaultCode bus = FaultCode::None;    ///< the drive bus's latched fault
+        FaultCode drive = FaultCode::None;  ///< the first condition in the fault priority, None if none holds
+    };
+    /// The drives' reports, freshness, timeouts, faults and following error.
+    void collect_drives(std::uint64_t t_ns, Conditions& c);
+    void collect_leader(std::uint64_t t_ns, Conditions& c);
+    /// The cycle's conditions, the reactions every state shares (bus-off, the
+    /// bus fault's acknowledge), then the current state's handler.
     void supervise(std::uint64_t t_ns, hal::CanBus& bus);
+    void on_startup(const Conditions& c);
+    void on_moving(std::uint64_t t_ns, const Conditions& c);  ///< tracking, holding
+    void on_stopping(const Conditions& c);
+    void on_fault(const Conditions& c);
     void enter(ControllerState s, FaultCode f = FaultCode::None);
     void raise_fault(FaultCode f);  ///< fault_ := f, counted as a new fault if none was active
     void supervise_view();          ///< after the step: the view-error supervision
@@ -296,11 +226,10 @@ class Follower {
     FollowerConfig config_{};
     Controller controller_{};
     ParamError controller_error_ = ParamError::Ok;
-    canopen::MasterConfigError canopen_error_ = canopen::MasterConfigError::Ok;
-    IdCollision collision_{};
-    canopen::Master master_{};
-    bool following_bit_[kJoints] = {};       ///< cia402: statusword bit 13 (following error) in the last TPDO
-    bool enabled_in_startup_[kJoints] = {};  ///< cia402: the drive reached operation enabled in this start-up
+    DriveBus* drives_ = nullptr;
+    DriveBusTraits traits_{};
+    bool following_bit_[kJoints] = {};       ///< the drive's own following-error flag in its last report
+    bool enabled_in_startup_[kJoints] = {};  ///< traits_.enable_once: the drive reached enabled in this start-up
     LeaderEstimator estimator_{};
     proto::AliveCounterCheck alive_{};
     bool configured_ = false;
@@ -326,7 +255,7 @@ class Follower {
 
     // drives
     VecJ q_fb_ = VecJ::Zero();
-    proto::DriveStatus drive_status_[kJoints] = {};
+    DriveState drive_status_[kJoints] = {};
     std::uint8_t drive_fault_code_[kJoints] = {};
     bool fb_fresh_[kJoints] = {};   ///< a feedback arrived since the last cycle
     int fb_missing_[kJoints] = {};  ///< consecutive cycles without feedback

@@ -263,6 +263,15 @@ DecodeResult decode(const Ids& ids, const hal::CanFrame& frame, Message& out);
 
 /// One counter stream per id: 0 SYNC, 1 CMD_A, 2 CMD_B, 3..8 DRIVE_FB_1..6,
 /// 9 LEADER_A, 10 LEADER_B, 11 CTRL_STATUS, 12 CTRL_DIAG, 13 OPERATOR_CMD.
+constexpr std::size_t kStreamSync = 0;
+constexpr std::size_t kStreamCommandA = 1;
+constexpr std::size_t kStreamCommandB = 2;
+constexpr std::size_t kStreamFeedback1 = 3;  ///< DRIVE_FB of drive i: kStreamFeedback1 + i
+constexpr std::size_t kStreamLeaderA = 9;
+constexpr std::size_t kStreamLeaderB = 10;
+constexpr std::size_t kStreamCtrlStatus = 11;
+constexpr std::size_t kStreamCtrlDiag = 12;
+constexpr std::size_t kStreamOperatorCmd = 13;
 constexpr std::size_t kStreams = 14;
 
 /// The stream of a message (its kind, and for feedback its drive).  Returns
