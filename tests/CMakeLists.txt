@@ -65,6 +65,12 @@ target_link_libraries(camtrack_noheap_test PRIVATE camtrack_hal Eigen3::Eigen ca
 target_compile_definitions(camtrack_noheap_test PRIVATE EIGEN_RUNTIME_NO_MALLOC EIGEN_NO_IO)
 camtrack_catch_tests(camtrack_noheap_test "noheap: ")
 
+# The follower's state machine against a scripted drive bus (a FakeDriveBus in
+# the test): every DriveBus answer set by the test, no CAN drive frame at all.
+add_executable(camtrack_fakebus_tests test_follower_fake_bus.cpp)
+target_link_libraries(camtrack_fakebus_tests PRIVATE camtrack_firmware camtrack_catch_main)
+camtrack_catch_tests(camtrack_fakebus_tests "fakebus: ")
+
 if(CAMTRACK_BUILD_PLATFORM)
   add_executable(camtrack_scenario_tests test_scenarios.cpp test_follower.cpp test_invariants.cpp test_plant.cpp
     test_hostile_bus.cpp test_cia402.cpp alloc_counter.cpp)

@@ -92,6 +92,10 @@ void Follower::take_drive_message(const proto::Message& m, const hal::CanFrame& 
 }
 bool Follower::take_feedback(const DriveSample& s) {
     const int i = s.drive;
+    if (i < 0 || i >= kJoints) {  // (not a drive of this follower: a bus's error)
+        ++rejects_.unknown_id;
+        return false;
+    }
     if (fb_seen_[i]) {
         // no drive moves faster than its v_max: a position further from the last
         // accepted one than that allows (one cycle of timing slack) is not its own
@@ -123,9 +127,15 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
             if (traits_.absolute_targets) {
                 // absolute targets: a drive that follows holds the last target it
                 // was sent (its actual lags it by the servo lag after motion);
-                // only a drive that does not follow takes its actual position
-                for (int i = 0; i < kJoints; ++i)
-                    if (drive_status_[i] != DriveState::Enabled || !fb_seen_[i]) q_cmd_[i] = q_fb_[i];
+                // a drive that does not follow, or whose first report already
+                // says it follows (enabled before this bring-up, holding a target
+                // the follower never sent), takes its actual position
+                for (int i = 0; i < kJoints; ++i) {
+                    if (drive_status_[i] != DriveState::Enabled || !fb_seen_[i] || !target_known_[i]) {
+                        q_cmd_[i] = q_fb_[i];
+                        target_known_[i] = fb_seen_[i];
+                    }
+                }
             } else {
                 q_cmd_ = q_fb_;
             }

@@ -92,6 +92,7 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
         if (controller_.max_increment()[i] > qmax) return ConfigError::IncrementRange;
     if (std::abs(c.control.increment_quantum * proto::kIncrementScale.counts_per_unit - 1.0) > 1e-9)
         return ConfigError::Quantum;
+    if (drives.profile() != c.profile) return ConfigError::Profile;
     const ConfigError be = drives.configure(model, c);  // the profile's own checks; starts the bus
     if (be != ConfigError::Ok) return be;
     config_ = c;

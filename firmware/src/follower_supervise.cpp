@@ -120,6 +120,7 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
             estimator_.reset();
             for (int i = 0; i < kJoints; ++i) {
                 fb_seen_[i] = false;  // the bring-up starts afresh: no status or position from before it
+                target_known_[i] = false;
                 drive_status_[i] = DriveState::Disabled;
             }
             enter(ControllerState::Startup);

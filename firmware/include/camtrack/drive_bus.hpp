@@ -126,7 +126,8 @@ class DriveBus {
     virtual void supervise(std::uint64_t t_ns) = 0;
     /// Whether the drives are to report every cycle (cia402: not during bring-up).
     virtual bool drives_expected() const = 0;
-    /// A drive's reports timed out: take its stream up again when it returns.
+    /// A drive's reports are timed out (called in every cycle while they are):
+    /// take its stream up again when it returns.
     virtual void drive_missing(int drive) = 0;
     virtual BusFault fault() const = 0;
     /// Clear the latched fault on an operator's acknowledge.  true: the drives'

@@ -260,6 +260,9 @@ class Follower {
     bool fb_fresh_[kJoints] = {};   ///< a feedback arrived since the last cycle
     int fb_missing_[kJoints] = {};  ///< consecutive cycles without feedback
     bool fb_seen_[kJoints] = {};
+    /// traits_.absolute_targets: q_cmd_[i] is the target drive i was sent since
+    /// its reports began (else a drive already enabled takes its actual)
+    bool target_known_[kJoints] = {};
     std::uint64_t fb_rx_ns_[kJoints] = {};  ///< receive time of the last accepted feedback
 
     // leader
