@@ -9,7 +9,7 @@ set(CAMTRACK_FIRMWARE_SOURCES
   src/estimator.cpp
   src/follower.cpp
   src/follower_setup.cpp
-  src/follower_leader.cpp
+  src/follower_receive.cpp
   src/follower_supervise.cpp
   src/follower_report.cpp
   src/camtrack_bus.cpp

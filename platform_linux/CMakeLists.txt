@@ -39,6 +39,6 @@ add_executable(camtrack-ack tools/ack_main.cpp)
 target_link_libraries(camtrack-ack PRIVATE camtrack_linux camtrack_firmware CLI11::CLI11)
 target_compile_definitions(camtrack-ack PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 
-add_executable(camtrack-bus-sim bus_sim_main.cpp)
+add_executable(camtrack-bus-sim bus_sim_main.cpp sim/fault_plan_cli.cpp)
 target_link_libraries(camtrack-bus-sim PRIVATE camtrack_sim camtrack_linux camtrack_config CLI11::CLI11)
 target_compile_definitions(camtrack-bus-sim PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")

@@ -31,7 +31,8 @@ DriveRx CamtrackBus::on_drive_message(const proto::Message& m, std::uint64_t rx_
     if (!(cycle > 0 && m.counter == (cycle - 1) % proto::kCounterModulo)) return DriveRx::NotCurrent;
     // the alive window first, storing nothing: accept() stores the counter once
     // the follower took the content, so a refused frame cannot move the window
-    const proto::AliveResult a = alive_.classify(proto::stream_of(m), m.counter);
+    if (m.feedback.drive >= kJoints) return DriveRx::UnknownId;  // (decode() gives 0..5)
+    const proto::AliveResult a = alive_.classify(feedback_stream(m.feedback.drive), m.counter);
     if (a.status == proto::AliveStatus::Repeated) return DriveRx::Repeated;
     if (a.status == proto::AliveStatus::OutOfWindow) return DriveRx::OutOfWindow;
     s.drive = m.feedback.drive;
@@ -41,14 +42,14 @@ DriveRx CamtrackBus::on_drive_message(const proto::Message& m, std::uint64_t rx_
     s.fault_code = m.feedback.fault_code;
     s.rx_ns = rx_ns;
     pending_counter_[s.drive] = m.counter;
+    pending_missed_[s.drive] = a.status == proto::AliveStatus::Skipped ? a.missed : 0u;
     return DriveRx::Sample;
 }
 
 std::uint32_t CamtrackBus::accept(const DriveSample& s) {
-    const std::size_t stream = feedback_stream(s.drive);
-    const proto::AliveResult a = alive_.classify(stream, pending_counter_[s.drive]);
-    alive_.accept(stream, pending_counter_[s.drive]);
-    return a.status == proto::AliveStatus::Skipped ? a.missed : 0u;
+    // (nothing reaches the stream between on_drive_message() and this: the classification stands)
+    alive_.accept(feedback_stream(s.drive), pending_counter_[s.drive]);
+    return pending_missed_[s.drive];
 }
 
 void CamtrackBus::drive_missing(int drive) { alive_.resync(feedback_stream(drive)); }

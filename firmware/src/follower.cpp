@@ -1,21 +1,14 @@
-// Follower: the cycle (follower.hpp) - receive, the increment, send.  Its
-// other parts: follower_setup.cpp (configure), follower_leader.cpp (leader and
-// operator frames), follower_supervise.cpp (conditions and state handlers),
-// follower_report.cpp (CTRL_STATUS, CTRL_DIAG, view supervision).
+// Follower: the cycle (follower.hpp) - its timing, the increment, send.  Its
+// other parts: follower_setup.cpp (configure), follower_receive.cpp (every
+// frame received, the cycle's conditions), follower_supervise.cpp (the
+// reactions and one handler per state), follower_report.cpp (CTRL_STATUS,
+// CTRL_DIAG, view supervision).
 #include "camtrack/follower.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 namespace camtrack {
-
-namespace {
-constexpr int kMaxFramesPerCycle = 256;  // bound the receive loop; the rest waits in the queue
-}  // namespace
-
-double Follower::seconds(std::uint64_t t_ns) const {
-    return static_cast<double>(static_cast<std::int64_t>(t_ns - t0_ns_)) * 1e-9;
-}
 
 void Follower::raise_fault(FaultCode f) {
     if (is_fault(f) && !is_fault(fault_)) {
@@ -37,86 +30,6 @@ void Follower::enter(ControllerState s, FaultCode f) {
     ack_wait_ = 0;
 }
 
-void Follower::receive_all(hal::CanBus& bus) {
-    hal::CanFrame f;
-    for (int n = 0; n < kMaxFramesPerCycle; ++n) {
-        const hal::IoResult r = bus.receive(f);
-        if (r != hal::IoResult::Ok) break;
-        if (drives_->on_frame(f)) continue;
-        proto::Message m;
-        switch (proto::decode(config_.ids, f, m)) {
-            case proto::DecodeResult::Ok: break;
-            case proto::DecodeResult::UnknownId: ++rejects_.unknown_id; continue;
-            case proto::DecodeResult::WrongLength: ++rejects_.wrong_length; continue;
-            case proto::DecodeResult::CrcMismatch: ++rejects_.crc_mismatch; continue;
-            case proto::DecodeResult::OutOfRange: ++rejects_.out_of_range; continue;
-        }
-        if (m.kind == proto::Kind::Sync || m.kind == proto::Kind::CommandA || m.kind == proto::Kind::CommandB ||
-            m.kind == proto::Kind::DriveFeedback) {
-            take_drive_message(m, f);
-            continue;
-        }
-        if (m.kind == proto::Kind::CtrlStatus || m.kind == proto::Kind::CtrlDiag) {
-            ++rejects_.not_for_us;
-            continue;
-        }
-        // the alive window first, storing nothing; the counter is stored only once
-        // the content passed too, so a refused frame cannot move the window
-        const std::size_t stream = proto::stream_of(m);
-        const proto::AliveResult a = alive_.classify(stream, m.counter);
-        if (a.status == proto::AliveStatus::Repeated) {
-            ++rejects_.counter_repeated;
-            continue;
-        }
-        if (a.status == proto::AliveStatus::OutOfWindow) {
-            ++rejects_.counter_out_of_window;
-            continue;
-        }
-        if (!handle(m, f)) continue;
-        alive_.accept(stream, m.counter);
-        if (a.status == proto::AliveStatus::Skipped) rejects_.counter_skipped += a.missed;
-    }
-}
-void Follower::take_drive_message(const proto::Message& m, const hal::CanFrame& f) {
-    DriveSample s;
-    switch (drives_->on_drive_message(m, f.timestamp_ns ? f.timestamp_ns : record_.t_ns, cycle_index_, s)) {
-        case DriveRx::Sample:
-            if (take_feedback(s)) rejects_.counter_skipped += drives_->accept(s);
-            return;
-        case DriveRx::NotForUs: ++rejects_.not_for_us; return;
-        case DriveRx::UnknownId: ++rejects_.unknown_id; return;
-        case DriveRx::NotCurrent: ++rejects_.feedback_not_current; return;
-        case DriveRx::Repeated: ++rejects_.counter_repeated; return;
-        case DriveRx::OutOfWindow: ++rejects_.counter_out_of_window; return;
-    }
-}
-bool Follower::take_feedback(const DriveSample& s) {
-    const int i = s.drive;
-    if (i < 0 || i >= kJoints) {  // (not a drive of this follower: a bus's error)
-        ++rejects_.unknown_id;
-        return false;
-    }
-    if (fb_seen_[i]) {
-        // no drive moves faster than its v_max: a position further from the last
-        // accepted one than that allows (one cycle of timing slack) is not its own
-        const double dt = static_cast<double>(static_cast<std::int64_t>(s.rx_ns - fb_rx_ns_[i])) * 1e-9;
-        const double T = config_.control.cycle_s;
-        const double vmax = (controller_.max_increment()[i] + config_.control.increment_quantum) / T;
-        const double allowed = vmax * ((dt > 0.0 ? dt : 0.0) + T) + config_.watchdog.feedback_jump_margin_rad;
-        if (!(std::abs(s.q - q_fb_[i]) <= allowed)) {
-            ++rejects_.feedback_implausible;
-            return false;
-        }
-    }
-    q_fb_[i] = s.q;
-    drive_status_[i] = s.state;
-    drive_fault_code_[i] = s.fault_code;
-    following_bit_[i] = s.following_error;
-    fb_fresh_[i] = true;
-    fb_seen_[i] = true;
-    fb_rx_ns_[i] = s.rx_ns;
-    return true;
-}
 void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
     VecJ dq = VecJ::Zero();
     std::uint16_t flags = 0;

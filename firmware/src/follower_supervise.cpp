@@ -1,6 +1,7 @@
-// Follower::supervise: the cycle's conditions (drive reports, the drive bus's
-// fault, following error, leader, bus state, overruns, the operator's
-// commands), then the handler of the current state (docs/safety.md's table).
+// Follower::supervise: the cycle's conditions (follower_receive.cpp collects
+// the drives' and the leader's), the bus state, overruns and the operator's
+// commands; the reactions every state shares, then the handler of the current
+// state (docs/safety.md's table).
 #include <algorithm>
 #include <cmath>
 
@@ -17,61 +18,6 @@ FaultCode Follower::bus_fault() const {
         case BusFault::Rebooted: return FaultCode::DriveRebooted;
     }
     return FaultCode::DriveStartup;
-}
-
-void Follower::collect_drives(std::uint64_t t_ns, Conditions& c) {
-    const WatchdogParams& w = config_.watchdog;
-    for (int i = 0; i < kJoints; ++i) {
-        DriveSample s;
-        if (drives_->take_sample(i, s)) take_feedback(s);  // (cia402: the TPDOs the master received)
-    }
-    drives_->supervise(t_ns);  // the bus's bounds due now (heartbeats): raised in this cycle
-    // before the drives run (cia402: bring-up), no report is expected
-    c.drives_expected = drives_->drives_expected();
-    bool any_missing = false;
-    for (int i = 0; i < kJoints; ++i) {
-        if (!c.drives_expected) fb_fresh_[i] = true;  // (not counted as missing; fb_seen_ stays false)
-        if (fb_fresh_[i])
-            fb_missing_[i] = 0;
-        else if (fb_missing_[i] < 1000000)
-            ++fb_missing_[i];
-        fb_fresh_[i] = false;
-        if (fb_missing_[i] > 0) any_missing = true;
-        if (fb_missing_[i] >= w.drive_timeout_cycles) {
-            c.timeout = true;
-            drives_->drive_missing(i);  // take the drive up again when it returns
-        }
-        if (drive_status_[i] == DriveState::Fault) c.drive_fault = true;
-        if (drive_status_[i] == DriveState::Disabled) c.drive_disabled = true;
-    }
-    if (any_missing && cycle_index_ > 0) ++rejects_.drive_timeouts;
-    if (state_ == ControllerState::Tracking || state_ == ControllerState::Holding ||
-        state_ == ControllerState::Stopping) {
-        for (int i = 0; i < kJoints; ++i) {
-            // after a stall the first feedback still lags the motion before it
-            const double dq_lag = std::max(std::abs(dq_prev_[i]), std::abs(dq_before_stall_[i]));
-            const double bound = w.following_error_rad + dq_lag / config_.control.cycle_s * w.following_error_lag_s;
-            if (std::abs(q_fb_[i] - q_cmd_[i]) > bound) c.following = true;
-            if (following_bit_[i]) c.following = true;  // the drive's own following error window
-        }
-    }
-}
-
-void Follower::collect_leader(std::uint64_t t_ns, Conditions& c) {
-    const WatchdogParams& w = config_.watchdog;
-    if (leader_fresh_)
-        leader_missing_ = 0;
-    else if (leader_missing_ < 1000000)
-        ++leader_missing_;
-    leader_fresh_ = false;
-    if (leader_missing_ > w.leader_stale_cycles) {
-        // take LEADER_A and LEADER_B up again when the leader returns
-        alive_.resync(proto::kStreamLeaderA);
-        alive_.resync(proto::kStreamLeaderB);
-    }
-    Vec3 lp, lv;
-    c.outside = estimator_.count() > 0 && !leader_estimate(t_ns, lp, lv);
-    c.leader_stale = leader_missing_ > w.leader_stale_cycles || c.outside;
 }
 
 void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {

@@ -379,142 +379,145 @@ std::string read_first_line(const char* cmd) {
     return out;
 }
 
-}  // namespace
+/// The KDL peer and its outputs (nothing in a build without Orocos KDL).
+struct Peer {
+#ifdef CAMTRACK_BENCH_HAVE_KDL
+    Peer(const RobotSpec& spec, const Controller& ctl) : kdl(spec, ctl), q(kJoints), dq(kJoints) {}
+    PeerKdl kdl;
+    Eigen::VectorXd q, dq;
+#else
+    Peer(const RobotSpec&, const Controller&) {}
+#endif
+};
 
-int main(int argc, char** argv) {
-    Options o;
-    int rc = 0;
-    if (!parse(argc, argv, o, rc)) return rc;
-    if (o.cpu >= 0) {
-        cpu_set_t set;
-        CPU_ZERO(&set);
-        CPU_SET(static_cast<std::size_t>(o.cpu), &set);
-        if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("camtrack-bench: sched_setaffinity");
-    }
-    RobotSpec spec;
+void pin_to_cpu(int cpu) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(static_cast<std::size_t>(cpu), &set);
+    if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("camtrack-bench: sched_setaffinity");
+}
+
+/// The controller on --model with the default parameters (--distance-min);
+/// false after printing why, with the exit status in `rc`.
+bool make_controller(const Options& o, RobotSpec& spec, Controller& ctl, int& rc) {
     if (!model_spec(o.model, spec)) {
         std::fprintf(stderr, "camtrack-bench: unknown model '%s'\n", o.model.c_str());
-        return 2;
+        rc = 2;
+        return false;
     }
     RobotModel model;
     if (build_model(spec, model) != ModelError::Ok) {
         std::fprintf(stderr, "camtrack-bench: KR16 model refused\n");
-        return 3;
+        rc = 3;
+        return false;
     }
-    Controller ctl;
     ControllerParams params{};
     params.distance_min = o.distance_min;
     if (ctl.configure(model, params) != ParamError::Ok) {
         std::fprintf(stderr, "camtrack-bench: default parameters refused\n");
-        return 3;
+        rc = 3;
+        return false;
+    }
+    return true;
+}
+
+/// --count-only: exactly N calls of one class in one mode, nothing else
+/// instrumented (callgrind.sh); the exit status.
+int count_only(const Options& o, const Controller& ctl, Peer& peer) {
+    if (o.classes.size() != 1) {
+        std::fprintf(stderr, "camtrack-bench: --count-only needs exactly one --class\n");
+        return 2;
     }
     const proto::Ids ids{};
+    const std::vector<StepInput> in = make_inputs(ctl, o.classes[0], o.inputs, o.seed);
+    const std::vector<CycleInput> cin = make_cycle_inputs(in, ids);
+    const int n = static_cast<int>(in.size());
+    StepOutput out;
+    CycleOutput co;
+    double sink = 0.0;
+    // callgrind.sh: --instr-atstart=no; instrumentation starts here, and
+    // --toggle-collect counts only inside the mode's function.
+#ifdef CAMTRACK_BENCH_HAVE_CALLGRIND
+    CALLGRIND_START_INSTRUMENTATION;
+#endif
+    if (o.mode == "step") {
+        for (long s = 0; s < o.count_only; ++s) {
+            ctl.step(in[static_cast<std::size_t>(s % n)], out);
+            sink += out.dq[0];
+        }
+    } else if (o.mode == "cycle") {
+        for (long s = 0; s < o.count_only; ++s) {
+            control_cycle(ctl, ids, cin[static_cast<std::size_t>(s % n)], static_cast<std::uint8_t>(s & 15), co);
+            sink += co.step.dq[0];
+        }
+    } else {
 #ifdef CAMTRACK_BENCH_HAVE_KDL
-    PeerKdl peer(spec, ctl);
-    Eigen::VectorXd pq(kJoints), pdq(kJoints);
+        for (long s = 0; s < o.count_only; ++s) {
+            peer_step(peer.kdl, in[static_cast<std::size_t>(s % n)], peer.q, peer.dq);
+            sink += peer.dq[0];
+        }
 #else
+        (void)peer;
+        std::fprintf(stderr, "camtrack-bench: no peer in this build\n");
+        return 3;
+#endif
+    }
+#ifdef CAMTRACK_BENCH_HAVE_CALLGRIND
+    CALLGRIND_STOP_INSTRUMENTATION;
+#endif
+    std::printf("%s %s %ld calls (checksum %.9g)\n", to_string(o.classes[0]), o.mode.c_str(), o.count_only, sink);
+    return 0;
+}
+
+/// One input class timed: the step, the whole cycle and (--no-peer not given)
+/// the peer, with its flags and the instruction counts of --ir; false after
+/// printing why if the cycle rejected a frame.
+bool time_class(const Options& o, const Controller& ctl, Peer& peer, InputClass cls, double overhead,
+                const std::map<std::string, double>& ir, ClassResult& r) {
+    const proto::Ids ids{};
+    r.cls = cls;
+    const std::vector<StepInput> in = make_inputs(ctl, cls, o.inputs, o.seed);
+    const std::vector<CycleInput> cin = make_cycle_inputs(in, ids);
+    const int n = static_cast<int>(in.size());
+    StepOutput out;
+    CycleOutput co;
+    // flags of the class (what makes it hard)
+    long fc[7] = {};
+    for (const StepInput& s : in) {
+        ctl.step(s, out);
+        for (int b = 0; b < 7; ++b)
+            if (out.flags & (1u << b)) ++fc[b];
+    }
+    for (int b = 0; b < 7; ++b) r.flag_frac[b] = static_cast<double>(fc[b]) / n;
+    r.step = time_calls(o.steps, o.reps, n, overhead, [&](int i) { ctl.step(in[static_cast<std::size_t>(i)], out); });
+    std::uint8_t counter = 0;
+    r.cycle = time_calls(o.steps, o.reps, n, overhead, [&](int i) {
+        control_cycle(ctl, ids, cin[static_cast<std::size_t>(i)], counter, co);
+        counter = static_cast<std::uint8_t>((counter + 1) & 15);
+    });
+    if (co.rejected != 0) {
+        std::fprintf(stderr, "camtrack-bench: FAIL: the cycle rejected %d frames\n", co.rejected);
+        return false;
+    }
+#ifdef CAMTRACK_BENCH_HAVE_KDL
     if (o.peer) {
-        std::fprintf(stderr, "camtrack-bench: built without Orocos KDL: no peer (install liborocos-kdl-dev)\n");
-        o.peer = false;
+        r.peer = time_calls(o.steps, std::max(1, o.reps / 4), n, overhead,
+                            [&](int i) { peer_step(peer.kdl, in[static_cast<std::size_t>(i)], peer.q, peer.dq); });
+        r.ratio = r.peer.batch_median / r.step.batch_median;
     }
-#endif
-
-    // ------------------------------------------------------------ count-only
-    if (o.count_only > 0) {
-        if (o.classes.size() != 1) {
-            std::fprintf(stderr, "camtrack-bench: --count-only needs exactly one --class\n");
-            return 2;
-        }
-        const std::vector<StepInput> in = make_inputs(ctl, o.classes[0], o.inputs, o.seed);
-        const std::vector<CycleInput> cin = make_cycle_inputs(in, ids);
-        const int n = static_cast<int>(in.size());
-        StepOutput out;
-        CycleOutput co;
-        double sink = 0.0;
-        // callgrind.sh: --instr-atstart=no; instrumentation starts here, and
-        // --toggle-collect counts only inside the mode's function.
-#ifdef CAMTRACK_BENCH_HAVE_CALLGRIND
-        CALLGRIND_START_INSTRUMENTATION;
-#endif
-        if (o.mode == "step") {
-            for (long s = 0; s < o.count_only; ++s) {
-                ctl.step(in[static_cast<std::size_t>(s % n)], out);
-                sink += out.dq[0];
-            }
-        } else if (o.mode == "cycle") {
-            for (long s = 0; s < o.count_only; ++s) {
-                control_cycle(ctl, ids, cin[static_cast<std::size_t>(s % n)], static_cast<std::uint8_t>(s & 15), co);
-                sink += co.step.dq[0];
-            }
-        } else {
-#ifdef CAMTRACK_BENCH_HAVE_KDL
-            for (long s = 0; s < o.count_only; ++s) {
-                peer_step(peer, in[static_cast<std::size_t>(s % n)], pq, pdq);
-                sink += pdq[0];
-            }
 #else
-            std::fprintf(stderr, "camtrack-bench: no peer in this build\n");
-            return 3;
+    (void)peer;
 #endif
-        }
-#ifdef CAMTRACK_BENCH_HAVE_CALLGRIND
-        CALLGRIND_STOP_INSTRUMENTATION;
-#endif
-        std::printf("%s %s %ld calls (checksum %.9g)\n", to_string(o.classes[0]), o.mode.c_str(), o.count_only, sink);
-        return 0;
-    }
+    const std::string cn = to_string(cls);
+    if (ir.count(cn + "/step")) r.ir_step = ir.at(cn + "/step");
+    if (ir.count(cn + "/cycle")) r.ir_cycle = ir.at(cn + "/cycle");
+    if (ir.count(cn + "/peer")) r.ir_peer = ir.at(cn + "/peer");
+    return true;
+}
 
-    // ------------------------------------------------------------ timing run
-    const double overhead = timer_overhead();
-    const std::map<std::string, double> ir = read_ir(o.ir_file);
-    std::printf(
-        "camtrack-bench: %s, default ControllerParams (distance_min %g m); %ld timed calls per class and mode, %d "
-        "inputs per class, min of %d repetitions per input; mean clock_gettime bracket %.1f ns subtracted\n",
-        o.model == "kr16" ? "KR16" : "KR16 tilted (general-model code)", o.distance_min, o.steps, o.inputs, o.reps,
-        overhead);
-    std::vector<ClassResult> results;
-    for (InputClass cls : o.classes) {
-        ClassResult r;
-        r.cls = cls;
-        const std::vector<StepInput> in = make_inputs(ctl, cls, o.inputs, o.seed);
-        const std::vector<CycleInput> cin = make_cycle_inputs(in, ids);
-        const int n = static_cast<int>(in.size());
-        StepOutput out;
-        CycleOutput co;
-        // flags of the class (what makes it hard)
-        long fc[7] = {};
-        for (const StepInput& s : in) {
-            ctl.step(s, out);
-            for (int b = 0; b < 7; ++b)
-                if (out.flags & (1u << b)) ++fc[b];
-        }
-        for (int b = 0; b < 7; ++b) r.flag_frac[b] = static_cast<double>(fc[b]) / n;
-        r.step =
-            time_calls(o.steps, o.reps, n, overhead, [&](int i) { ctl.step(in[static_cast<std::size_t>(i)], out); });
-        std::uint8_t counter = 0;
-        r.cycle = time_calls(o.steps, o.reps, n, overhead, [&](int i) {
-            control_cycle(ctl, ids, cin[static_cast<std::size_t>(i)], counter, co);
-            counter = static_cast<std::uint8_t>((counter + 1) & 15);
-        });
-        if (co.rejected != 0) {
-            std::fprintf(stderr, "camtrack-bench: FAIL: the cycle rejected %d frames\n", co.rejected);
-            return 1;
-        }
-#ifdef CAMTRACK_BENCH_HAVE_KDL
-        if (o.peer) {
-            r.peer = time_calls(o.steps, std::max(1, o.reps / 4), n, overhead,
-                                [&](int i) { peer_step(peer, in[static_cast<std::size_t>(i)], pq, pdq); });
-            r.ratio = r.peer.batch_median / r.step.batch_median;
-        }
-#endif
-        const std::string cn = to_string(cls);
-        if (ir.count(cn + "/step")) r.ir_step = ir.at(cn + "/step");
-        if (ir.count(cn + "/cycle")) r.ir_cycle = ir.at(cn + "/cycle");
-        if (ir.count(cn + "/peer")) r.ir_peer = ir.at(cn + "/peer");
-        results.push_back(r);
-    }
-
-    // ------------------------------------------------------------ table
+/// The two tables on stdout: the times per class and mode, the instruction
+/// counts and flags per class.
+void print_tables(const Options& o, const std::vector<ClassResult>& results) {
     auto ir_str = [](double v) {
         static char b[8][32];
         static int k = 0;
@@ -557,49 +560,87 @@ int main(int argc, char** argv) {
         std::printf("%-11s | %10s %10s %10s | %s\n", to_string(r.cls), ir_str(r.ir_step), ir_str(r.ir_cycle),
                     ir_str(r.ir_peer), fl.c_str());
     }
+}
 
-    // ------------------------------------------------------------ JSON
-    if (!o.json.empty()) {
-        // after the timing; the machine's strings (lscpu's model name, uname -r)
-        // are escaped by nlohmann-json whatever they contain
-        const std::string cpu =
-            read_first_line("{ lscpu 2>/dev/null | sed -n 's/^Model name: *//p'; uname -m; } | head -n 1");
-        const std::string kernel = read_first_line("uname -r");
-        nlohmann::ordered_json j;
-        j["benchmark"] = "camtrack-bench";
-        j["machine"] = {{"cpu", cpu}, {"kernel", kernel}, {"online_cpus", sysconf(_SC_NPROCESSORS_ONLN)}};
-        j["config"] = {{"steps", o.steps},
-                       {"reps", o.reps},
-                       {"inputs", o.inputs},
-                       {"seed", o.seed},
-                       {"timer_overhead_ns", rounded(overhead, 1)},
-                       {"model", o.model},
-                       {"params", "default"}};
-        nlohmann::ordered_json classes = nlohmann::ordered_json::object();
-        for (const ClassResult& r : results) {
-            nlohmann::ordered_json c;
-            c["step"] = json_stats(r.step);
-            c["cycle"] = json_stats(r.cycle);
-            c["peer"] = json_stats(r.peer);
-            c["peer_ratio"] = rounded(r.ratio, 2);
-            c["peer_ratio_single_call_medians"] = rounded(r.step.median > 0 ? r.peer.median / r.step.median : 0.0, 2);
-            // -1: no count given (--ir)
-            c["ir_per_call"] = {
-                {"step", rounded(r.ir_step, 1)}, {"cycle", rounded(r.ir_cycle, 1)}, {"peer", rounded(r.ir_peer, 1)}};
-            nlohmann::ordered_json fl;
-            for (int b = 0; b < 7; ++b) fl[kFlagNames[b]] = rounded(r.flag_frac[b], 4);
-            c["flags"] = std::move(fl);
-            classes[to_string(r.cls)] = std::move(c);
-        }
-        j["classes"] = std::move(classes);
-        const std::string text = j.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
-        FILE* f = std::fopen(o.json.c_str(), "w");
-        const bool written = f && std::fwrite(text.data(), 1, text.size(), f) == text.size();
-        if (!f || std::fclose(f) != 0 || !written) {
-            std::fprintf(stderr, "camtrack-bench: cannot write %s\n", o.json.c_str());
-            return 1;
-        }
-        std::printf("\nwrote %s\n", o.json.c_str());
+/// --json: the machine, the run's settings and every class's figures; false
+/// after printing why.
+bool write_json(const Options& o, double overhead, const std::vector<ClassResult>& results) {
+    // after the timing; the machine's strings (lscpu's model name, uname -r)
+    // are escaped by nlohmann-json whatever they contain
+    const std::string cpu =
+        read_first_line("{ lscpu 2>/dev/null | sed -n 's/^Model name: *//p'; uname -m; } | head -n 1");
+    const std::string kernel = read_first_line("uname -r");
+    nlohmann::ordered_json j;
+    j["benchmark"] = "camtrack-bench";
+    j["machine"] = {{"cpu", cpu}, {"kernel", kernel}, {"online_cpus", sysconf(_SC_NPROCESSORS_ONLN)}};
+    j["config"] = {{"steps", o.steps},
+                   {"reps", o.reps},
+                   {"inputs", o.inputs},
+                   {"seed", o.seed},
+                   {"timer_overhead_ns", rounded(overhead, 1)},
+                   {"model", o.model},
+                   {"params", "default"}};
+    nlohmann::ordered_json classes = nlohmann::ordered_json::object();
+    for (const ClassResult& r : results) {
+        nlohmann::ordered_json c;
+        c["step"] = json_stats(r.step);
+        c["cycle"] = json_stats(r.cycle);
+        c["peer"] = json_stats(r.peer);
+        c["peer_ratio"] = rounded(r.ratio, 2);
+        c["peer_ratio_single_call_medians"] = rounded(r.step.median > 0 ? r.peer.median / r.step.median : 0.0, 2);
+        // -1: no count given (--ir)
+        c["ir_per_call"] = {
+            {"step", rounded(r.ir_step, 1)}, {"cycle", rounded(r.ir_cycle, 1)}, {"peer", rounded(r.ir_peer, 1)}};
+        nlohmann::ordered_json fl;
+        for (int b = 0; b < 7; ++b) fl[kFlagNames[b]] = rounded(r.flag_frac[b], 4);
+        c["flags"] = std::move(fl);
+        classes[to_string(r.cls)] = std::move(c);
     }
+    j["classes"] = std::move(classes);
+    const std::string text = j.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
+    FILE* f = std::fopen(o.json.c_str(), "w");
+    const bool written = f && std::fwrite(text.data(), 1, text.size(), f) == text.size();
+    if (!f || std::fclose(f) != 0 || !written) {
+        std::fprintf(stderr, "camtrack-bench: cannot write %s\n", o.json.c_str());
+        return false;
+    }
+    std::printf("\nwrote %s\n", o.json.c_str());
+    return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    Options o;
+    int rc = 0;
+    if (!parse(argc, argv, o, rc)) return rc;
+    if (o.cpu >= 0) pin_to_cpu(o.cpu);
+    RobotSpec spec;
+    Controller ctl;
+    if (!make_controller(o, spec, ctl, rc)) return rc;
+    Peer peer(spec, ctl);
+#ifndef CAMTRACK_BENCH_HAVE_KDL
+    if (o.peer) {
+        std::fprintf(stderr, "camtrack-bench: built without Orocos KDL: no peer (install liborocos-kdl-dev)\n");
+        o.peer = false;
+    }
+#endif
+    if (o.count_only > 0) return count_only(o, ctl, peer);
+
+    const double overhead = timer_overhead();
+    const std::map<std::string, double> ir = read_ir(o.ir_file);
+    std::printf(
+        "camtrack-bench: %s, default ControllerParams (distance_min %g m); %ld timed calls per class and mode, %d "
+        "inputs per class, min of %d repetitions per input; mean clock_gettime bracket %.1f ns subtracted\n",
+        o.model == "kr16" ? "KR16" : "KR16 tilted (general-model code)", o.distance_min, o.steps, o.inputs, o.reps,
+        overhead);
+    std::vector<ClassResult> results;
+    for (InputClass cls : o.classes) {
+        ClassResult r;
+        if (!time_class(o, ctl, peer, cls, overhead, ir, r)) return 1;
+        results.push_back(r);
+    }
+    print_tables(o, results);
+    if (!o.json.empty() && !write_json(o, overhead, results)) return 1;
     return 0;
 }

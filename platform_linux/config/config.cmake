@@ -106,6 +106,7 @@ add_library(camtrack_config STATIC
   ${CMAKE_CURRENT_LIST_DIR}/section_readers.cpp
   ${CMAKE_CURRENT_LIST_DIR}/cross_checks.cpp
   ${CMAKE_CURRENT_LIST_DIR}/urdf_loader.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/program.cpp
 )
 add_library(camtrack::config ALIAS camtrack_config)
 target_include_directories(camtrack_config PUBLIC ${_camtrack_cfg_root}/platform_linux)
@@ -126,9 +127,11 @@ if(_camtrack_yaml_inc)
 endif()
 target_link_libraries(camtrack_config PUBLIC camtrack_firmware)
 
-set(CAMTRACK_CONFIG_TESTS ${_camtrack_cfg_root}/tests/test_config.cpp)
+# (test_config_urdf.cpp also without URDF support: it checks the refusal then)
+set(CAMTRACK_CONFIG_TESTS ${_camtrack_cfg_root}/tests/test_config.cpp ${_camtrack_cfg_root}/tests/test_config_urdf.cpp)
 if(CAMTRACK_CONFIG_URDF)
-  list(APPEND CAMTRACK_CONFIG_TESTS ${_camtrack_cfg_root}/tests/test_urdf.cpp)
+  list(APPEND CAMTRACK_CONFIG_TESTS ${_camtrack_cfg_root}/tests/test_urdf.cpp
+    ${_camtrack_cfg_root}/tests/test_urdf_kinova.cpp)
 endif()
 set(CAMTRACK_TEST_DATA_DIR ${_camtrack_cfg_root}/tests/data)
 # also as (internal) cache entries: tests/CMakeLists.txt is a sibling directory

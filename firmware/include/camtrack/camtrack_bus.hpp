@@ -36,6 +36,7 @@ class CamtrackBus final : public DriveBus {  // NOLINT(cppcoreguidelines-virtual
     /// the drives' DRIVE_FB streams (the leader's and the operator's are the follower's)
     proto::AliveCounterCheck alive_{};
     std::uint8_t pending_counter_[kJoints] = {};  ///< counter of the sample on_drive_message() returned
+    std::uint32_t pending_missed_[kJoints] = {};  ///< the frames its counter says were lost
 };
 
 }  // namespace camtrack

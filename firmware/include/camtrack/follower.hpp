@@ -188,8 +188,14 @@ class Follower {
     FaultCode bus_fault() const;  ///< the drive bus's latched fault as a FaultCode
     void send_status(hal::CanBus& bus);
     /// The leader estimate for the step at t_ns, if there is one inside the workspace.
-    bool leader_estimate(std::uint64_t t_ns, Vec3& p, Vec3& v) const;
-    bool in_workspace(const Vec3& p) const;
+    bool leader_estimate(std::uint64_t t_ns, Vec3& p, Vec3& v) const {
+        return estimator_.estimate(seconds(t_ns), p, v) && in_workspace(p);
+    }
+    bool in_workspace(const Vec3& p) const {
+        const WatchdogParams& w = config_.watchdog;
+        return (p.array() >= w.leader_workspace_min.array()).all() &&
+               (p.array() <= w.leader_workspace_max.array()).all();
+    }
     /// What supervise() found in this cycle, for the state's handler.
     struct Conditions {
         bool drives_expected = true;        ///< the drive bus expects reports (not during cia402's bring-up)
@@ -221,7 +227,9 @@ class Follower {
     void choose_increment(std::uint64_t t_ns, hal::Clock& clock);
     void send_all(hal::CanBus& bus);
     void send(hal::CanBus& bus, const hal::CanFrame& f);
-    double seconds(std::uint64_t t_ns) const;
+    double seconds(std::uint64_t t_ns) const {
+        return static_cast<double>(static_cast<std::int64_t>(t_ns - t0_ns_)) * 1e-9;
+    }
 
     FollowerConfig config_{};
     Controller controller_{};
