@@ -1,18 +1,25 @@
 #!/usr/bin/python3
-"""Every figure of README.md's results tables against the JSON it comes from
-(docs/results/), so that a number in the README cannot go stale.
+"""Every figure of the results tables against the JSON it comes from
+(docs/results/), so that a number in the README or in docs/results.md cannot go stale.
 
   readme_figures.py SOURCE_DIR
 
-Checked: the simulation table (docs/results/{ff,paper,compared,stereographic}),
-the board fault table and its number of checks (docs/results/board/faults.json),
-the endurance row (docs/results/board/endurance.json), the URDF arm's row
-(docs/results/board/urdf.json) and the two CiA 402 rows (docs/results/board/cia402.json).  Each figure is
-formatted from the JSON as the README prints it and must appear in its row.
+The detailed tables are in docs/results.md: checked there are the simulation
+table (docs/results/{ff,paper,compared,stereographic}), the board fault table
+and its number of checks (docs/results/board/faults.json), the endurance row
+(docs/results/board/endurance.json), the URDF arm's row
+(docs/results/board/urdf.json) and the two CiA 402 rows
+(docs/results/board/cia402.json).  Each figure is formatted from the JSON as
+the document prints it and must appear in its row.
+
+README.md's results table summarises them (at most eight rows): its figures
+that have a JSON file are checked against it the same way, and every number in
+its rows must also appear in docs/results.md.
 Prints 'N passed, M failed'.
 """
 import json
 import os
+import re
 import sys
 
 results = []
@@ -27,19 +34,21 @@ def main():
     root = sys.argv[1] if len(sys.argv) > 1 else "."
     res = os.path.join(root, "docs", "results")
     readme = open(os.path.join(root, "README.md")).read().splitlines()
+    details = open(os.path.join(root, "docs", "results.md")).read().splitlines()
 
     def load(rel):
         with open(os.path.join(res, rel)) as f:
             return json.load(f)
 
-    def row(start):
-        """The README table row whose first cell starts with `start`."""
-        hits = [line for line in readme if line.startswith("| " + start)]
+    def row(start, doc=None):
+        """The table row of `doc` (docs/results.md by default) whose first cell starts with `start`."""
+        hits = [line for line in (details if doc is None else doc) if line.startswith("| " + start)]
         return hits[0] if len(hits) == 1 else None
 
-    def figure(label, row_start, text):
-        r = row(row_start)
-        check("README '%s': %s" % (row_start, label), r is not None and text in r,
+    def figure(label, row_start, text, doc=None):
+        r = row(row_start, doc)
+        name = "docs/results.md" if doc is None else "README"
+        check("%s '%s': %s" % (name, row_start, label), r is not None and text in r,
               "expected %r in %r" % (text, r))
 
     ff_a, ff_t, pa_t = load("ff/approach.json"), load("ff/tracking.json"), load("paper/tracking.json")
@@ -68,16 +77,16 @@ def main():
     figure("number of checks", "fault injection (`faults`)", "%s checks" % passed)
     check("docs/results/board/faults.json: every check passed", faults["checks"].endswith(", 0 failed"),
           faults["checks"])
-    table = [line for line in readme if line.startswith("| ")]
+    table = [line for line in details if line.startswith("| ")]
     start = next((i for i, line in enumerate(table) if line.startswith("| fault injected |")), None)
     # (the separator row |---| is not in `table`)
     rows = table[start + 1:start + 1 + len(faults["rows"])] if start is not None else []
     for r, j in zip(rows, faults["rows"]):
         cells = [c.strip() for c in r.strip("|").split("|")]
-        check("README fault table '%s': injected and counted" % j["fault"],
+        check("docs/results.md fault table '%s': injected and counted" % j["fault"],
               cells[1:3] == ["{:,}".format(j["injected"]), "{:,}".format(j["detected"])],
-              "README %s, JSON %d / %d" % (cells[1:3], j["injected"], j["detected"]))
-    check("README fault table has a row for every JSON row", len(rows) == len(faults["rows"]))
+              "docs/results.md %s, JSON %d / %d" % (cells[1:3], j["injected"], j["detected"]))
+    check("docs/results.md fault table has a row for every JSON row", len(rows) == len(faults["rows"]))
 
     end = load("board/endurance.json")
     e = end["summary"]
@@ -85,7 +94,7 @@ def main():
     for text in ("%d s" % e["seconds"], "{:,} cycles".format(e["cycles"]),
                  "%d drive-timeout cycles" % e["drive_timeout_cycles"],
                  "median %.0f us" % e["sync_to_feedback_us"]["median"], "max %.0f us" % e["sync_to_feedback_us"]["max"]):
-        check("README 'endurance': %s" % text, r is not None and text in r, "row %r" % r)
+        check("docs/results.md 'endurance': %s" % text, r is not None and text in r, "row %r" % r)
     co = load("board/cia402.json")
     tf, ff = co["tracking"]["figures"], co["faults"]["figures"]
     for what, text in (("bring-up", "bring-up %.3f s" % tf["bringup_s"]),
@@ -118,6 +127,45 @@ def main():
                        ("joint 2", "joint 2 in [%.3f, %.3f] rad" % (uf["joint2_min_rad"], uf["joint2_max_rad"])),
                        ("overruns", "%d deadline overruns" % uf["deadline_overruns"])):
         figure(what, "an arm from a URDF", text)
+
+    # README.md's summary table: its figures against the JSON, and every number in it
+    # also in docs/results.md (where the figures without a JSON file are).
+    def rd(label, row_start, text):
+        figure(label, row_start, text, readme)
+
+    rd("max error with feedforward", "tracking a moving leader", "%.3f deg with feedforward" % ff_t["max_error_deg"])
+    rd("max error, paper's law", "tracking a moving leader", "%.3f deg with the paper's law" % pa_t["max_error_deg"])
+    rd("ratio", "tracking a moving leader", "%.1f times smaller" % (pa_t["max_error_deg"] / ff_t["max_error_deg"]))
+    rd("settle time", "approach from 175 deg off", "after %.2f s" % ff_a["settle_time_s"])
+    rd("number of checks", "fault injection on the board", "%s checks" % passed)
+    for what, text in (("seconds", "%d s" % e["seconds"]), ("cycles", "{:,} cycles".format(e["cycles"])),
+                       ("median", "median %.0f us" % e["sync_to_feedback_us"]["median"]),
+                       ("max", "max %.0f us" % e["sync_to_feedback_us"]["max"])):
+        rd(what, "endurance on the board", text)
+    for what, text in (("bring-up", "bring-up %.3f s" % tf["bringup_s"]),
+                       ("max error", "max view error %.4f deg" % tf["max_error_deg_cia402"]),
+                       ("v1 max error", "same build: %.4f deg" % tf["max_error_deg_v1"]),
+                       ("fault checks", "%s fault checks" % co["faults"]["checks"].split()[0])):
+        rd(what, "CiA 402 profile", text)
+
+    number = re.compile(r"\d+(?:,\d{3})*(?:\.\d+)?")
+
+    def numbers(line):
+        return number.findall(re.sub(r"\]\([^)]*\)", "]", line))
+
+    known = set(n for line in details for n in numbers(line))
+    top = next((i for i, line in enumerate(readme) if line.startswith("| what | result |")), None)
+    summary = []
+    if top is not None:
+        for line in readme[top + 2:]:
+            if not line.startswith("| "):
+                break
+            summary.append(line)
+    check("README results table found, 1 to 8 rows", 1 <= len(summary) <= 8, "%d rows" % len(summary))
+    for r in summary:
+        missing = [n for n in numbers(r) if n not in known]
+        check("README results row '%s': every number also in docs/results.md" % r[2:40], not missing,
+              ("not in docs/results.md: %s" % missing) if missing else "")
     failed = results.count(False)
     print("%d passed, %d failed" % (len(results) - failed, failed))
     return 1 if failed else 0
