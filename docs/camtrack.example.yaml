@@ -65,7 +65,7 @@ watchdog:
   counter_max_step: 5           # alive-counter window: steps 2 .. N are gaps, others are rejected, [1, 8]
 
 bus:
-  profile: camtrack-v1          # the drive bus protocol: camtrack-v1 (docs/protocol.md) or cia402 (docs/cia402.md)
+  profile: camtrack          # the drive bus protocol: camtrack (docs/protocol.md) or cia402 (docs/cia402.md)
   cia402:                       # CANopen CiA 402 drives in cyclic synchronous position (profile cia402 only)
     master_node: 127            # camtrack's own node id (its heartbeat 0x77F), [1, 127]
     drive_heartbeat_s: 0.02     # s, written to each drive's 0x1017, whole ms in [0.001, 65.535]
@@ -89,7 +89,7 @@ bus:
 can:
   interface: vcan0              # SocketCAN interface name (at most 15 characters)
   status_period_cycles: 25      # CTRL_STATUS + one CTRL_DIAG page every this many cycles, [1, 10000]
-  ids:                          # 11-bit identifiers, [0, 0x7FF], all distinct (docs/protocol.md); camtrack-v1's
+  ids:                          # 11-bit identifiers, [0, 0x7FF], all distinct (docs/protocol.md); camtrack's
                                 # defaults. Without this block, cia402 uses its own (0x1E0..0x1E4, docs/cia402.md)
     sync: 0x080
     cmd_a: 0x100                # joints 1-3

@@ -121,7 +121,7 @@ bool peer_options(const Options& o, const sim::Scenario& sc, const config::AppCo
     return true;
 }
 
-/// camtrack-v1's drives: the kernel filters of the frames they take (the
+/// camtrack's drives: the kernel filters of the frames they take (the
 /// follower's SYNC and commands; the state comes with the SYNC).
 bool v1_setup(const sim::PeerOptions& po, std::vector<platform::CanFilter>& filters) {
     filters = {{po.ids.sync, 0x7FF}, {po.ids.cmd_a, 0x7FF}, {po.ids.cmd_b, 0x7FF}};

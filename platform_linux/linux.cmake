@@ -35,13 +35,15 @@ target_link_libraries(camtrack-can-inject PRIVATE CLI11::CLI11)
 target_compile_features(camtrack-can-inject PRIVATE cxx_std_17)
 target_compile_definitions(camtrack-can-inject PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")
 
-# The selftest's checks are Catch2 test cases with its own main(): Catch2 2.13
+# The selftest's checks are Catch2 test cases (tools/socketcan_selftest_checks.cpp,
+# their helpers in socketcan_selftest_support.cpp) with its own main(): Catch2 2.13
 # (Debian's catch2) is header-only, so the aarch64 cross build uses the host's
 # header as it does CLI11's, and socketcan_selftest.cpp compiles Catch2's
 # implementation for the target (CATCH_CONFIG_RUNNER).
 find_package(Catch2 2.13)
 if(Catch2_FOUND)
   add_executable(camtrack-socketcan-selftest ${_camtrack_linux_dir}/tools/socketcan_selftest.cpp
+    ${_camtrack_linux_dir}/tools/socketcan_selftest_checks.cpp ${_camtrack_linux_dir}/tools/socketcan_selftest_support.cpp
     ${_camtrack_linux_dir}/tools/socketcan_selftest_alloc.cpp)
   target_link_libraries(camtrack-socketcan-selftest PRIVATE camtrack_linux Catch2::Catch2)
   target_compile_definitions(camtrack-socketcan-selftest PRIVATE CAMTRACK_VERSION="${PROJECT_VERSION}")

@@ -42,9 +42,11 @@ set(CAMTRACK_UNIT_TESTS
   test_task.cpp
   test_controller.cpp
   test_limiter.cpp
+  test_residue.cpp
   test_saturation.cpp
   test_estimator.cpp
   test_protocol.cpp
+  test_alive_counter.cpp
   test_canopen.cpp
 )
 add_executable(camtrack_unit_tests ${CAMTRACK_UNIT_TESTS})
@@ -137,12 +139,12 @@ endif()
 # YAML configuration and URDF loader (platform_linux/config/config.cmake)
 if(CAMTRACK_BUILD_PLATFORM AND CAMTRACK_CONFIG_TESTS)
   add_executable(camtrack_config_tests ${CAMTRACK_CONFIG_TESTS})
-  # camtrack_sim: the closed loop on URDF robots (tests/test_urdf.cpp)
+  # camtrack_sim: the closed loop on URDF robots (tests/test_urdf_kinova.cpp)
   target_link_libraries(camtrack_config_tests PRIVATE camtrack_sim camtrack_catch_main)
   camtrack_config_tests(camtrack_config_tests)
   camtrack_catch_tests(camtrack_config_tests "config: ")
   if(NOT CAMTRACK_CONFIG_URDF)
-    camtrack_unavailable_test("config: URDF robots (tests/test_urdf.cpp and the URDF cases of test_config.cpp)"
+    camtrack_unavailable_test("config: URDF robots (tests/test_urdf.cpp, test_urdf_kinova.cpp and test_config_urdf.cpp)"
       "built without URDF support (CAMTRACK_CONFIG_URDF=OFF; Debian liburdfdom-dev)")
   endif()
 endif()

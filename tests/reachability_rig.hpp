@@ -115,7 +115,7 @@ Arm abb_arm() {
 /// Kinova j2s6s200: root -> j2s6s200_end_effector with the loader's default
 /// camera mount (0.10 m along the tip's z).  Joints 1, 4, 5 and 6 are continuous:
 /// the loader gives them the drive protocol's position range [-7, 7] rad (as
-/// tests/test_urdf.cpp's Kinova cases use them).
+/// tests/test_urdf_kinova.cpp's Kinova cases use them).
 ///
 /// Its runs are 10 s, not 5: its joints are 4.3 (joints 1 to 3: 36 deg/s against
 /// the KR16's 156) to 6.9 (wrist: 48 against 330 deg/s) times slower than the

@@ -283,7 +283,7 @@ TEST_CASE("the predefined connection set: what an identifier is for a node", "[c
     CHECK(predefined_use(0x082, 2) == PredefinedUse::Emcy);
     CHECK(predefined_use(0x181, 1) == PredefinedUse::Tpdo1);
     CHECK(predefined_use(0x181, 2) == PredefinedUse::None);
-    CHECK(predefined_use(0x201, 1) == PredefinedUse::Rpdo1);  // protocol v1's LEADER_B
+    CHECK(predefined_use(0x201, 1) == PredefinedUse::Rpdo1);  // the camtrack protocol's LEADER_B
     CHECK(predefined_use(0x302, 2) == PredefinedUse::Rpdo2);  // protocol v2's OPERATOR_CMD
     CHECK(predefined_use(0x300, 2) == PredefinedUse::None);
     CHECK(predefined_use(0x485, 5) == PredefinedUse::Tpdo4);

@@ -77,7 +77,8 @@ TEST_CASE("cia402: bring-up from power-on to operation enabled on all six in und
 }
 
 TEST_CASE(
-    "cia402: closed-loop tracking with feedforward within 10 % of protocol v1's, invariants on the targets, no heap",
+    "cia402: closed-loop tracking with feedforward within 10 % of the camtrack protocol's, invariants on the targets, "
+    "no heap",
     "[cia402]") {
     Rig v1("tracking", FollowerConfig{});
     v1.run(7500);
@@ -330,7 +331,7 @@ TEST_CASE("cia402: configure() refuses camtrack identifiers in a node's predefin
     CHECK(std::string(b.cia402.collision().frame) == "LEADER_A");
     CHECK(b.cia402.collision().node == 3);
     CHECK(b.cia402.collision().use == canopen::PredefinedUse::Rpdo1);
-    // protocol v1's defaults cannot share a bus with these drives (docs/protocol.md)
+    // the camtrack protocol's defaults cannot share a bus with these drives (docs/protocol.md)
     c.ids = proto::Ids{};
     REQUIRE(f.configure(m, c, b.cia402) == ConfigError::IdCollision);
     CHECK(std::string(b.cia402.collision().frame) == "LEADER_B");

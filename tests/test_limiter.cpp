@@ -3,8 +3,14 @@
 // the model itself (true bounds v_max T, a_max T^2, the soft limits, the
 // braking bound max(sqrt(2 ddq D) - ddq, 0) of limiter.hpp), not against the
 // limiter's own box.
+// At the end, the limits as the Controller applies them (Controller::limit()
+// and step(), from test_controller.cpp): speed scaling, braking at the soft
+// limits, whole quanta, and invalid dq_prev or desired increments; those check
+// against the Controller's own max_increment(), max_increment_change() and
+// soft limits.  (The quantiser's residue: test_residue.cpp.)
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -12,8 +18,10 @@
 
 #include "camtrack/controller.hpp"
 #include "camtrack/limiter.hpp"
+#include "controller_helpers.hpp"
 
 using namespace camtrack;
+using namespace camtrack::test;
 
 namespace {
 
@@ -23,12 +31,6 @@ constexpr double kMargin = 0.02;
 constexpr double kQuantum = 2e-6;
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 const double kInf = std::numeric_limits<double>::infinity();
-
-RobotModel kr16() {
-    RobotModel m;
-    REQUIRE(build_model(kr16_spec(), m) == ModelError::Ok);
-    return m;
-}
 
 std::mt19937_64 seeded(const char* what) {
     std::printf("test_limiter: %s: seed 0x%llx\n", what, static_cast<unsigned long long>(kSeed));
@@ -373,4 +375,236 @@ TEST_CASE("limiter: an invalid state is made valid, the stop from it keeps the b
             REQUIRE(qs[i0] == 0.5 * (b.lo[i0] + b.hi[i0]));
         }
     }
+}
+
+// ------------------------------------------- through the Controller: limit()
+TEST_CASE("speed scaling keeps the direction of the joint velocity", "[controller][limits]") {
+    const RobotModel m = kr16();
+    ControllerParams p;
+    p.increment_quantum = 0.0;
+    Controller c;
+    REQUIRE(c.configure(m, p) == ParamError::Ok);
+    VecJ dq_des;
+    dq_des << 0.1, -0.05, 0.02, 0.0, 0.03, 0.0;  // far beyond v_max T on A1
+    std::uint16_t flags = 0;
+    double s = 0;
+    // from a previous increment already equal to the scaled target, no accel limit applies
+    const VecJ scaled = dq_des * (c.max_increment()[0] * 0.999 / 0.1);
+    VecJ dq = c.limit(VecJ::Zero(), scaled, dq_des, flags, &s);
+    CHECK((flags & kFlagSpeedScaled) != 0);
+    CHECK(s < 1.0);
+    CHECK(std::abs(dq.normalized().dot(dq_des.normalized()) - 1.0) < 1e-12);
+    CHECK(std::abs(dq[0]) <= c.max_increment()[0]);
+}
+
+TEST_CASE("a joint driven at its limit stops inside it, within the acceleration bound", "[controller][limits]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    VecJ q = VecJ::Zero();
+    q[1] = c.soft_min()[1] + 0.1;  // 3.2 rad of run: room to reach full speed (braking takes 0.68 rad)
+    VecJ dq_prev = VecJ::Zero();
+    VecJ des = VecJ::Zero();
+    des[1] = c.max_increment()[1];  // full speed toward the A2 upper limit
+    double peak = 0;
+    for (int n = 0; n < 5000; ++n) {
+        std::uint16_t f = 0;
+        const VecJ dq = c.limit(q, dq_prev, des, f);
+        REQUIRE(std::abs(dq[1] - dq_prev[1]) <= c.max_increment_change()[1]);
+        q += dq;
+        dq_prev = dq;
+        peak = std::max(peak, dq[1]);
+        REQUIRE(q[1] <= c.soft_max()[1]);
+    }
+    CHECK(peak > 0.9 * c.max_increment()[1]);  // it did reach speed
+    CHECK(q[1] > c.soft_max()[1] - 1e-3);      // and came to rest at the soft limit
+    CHECK(std::abs(dq_prev[1]) < 1e-9);
+}
+
+TEST_CASE("a joint whose range is shorter than two braking distances stops inside both limits",
+          "[controller][limits]") {
+    // A5 with a 0.9 rad range and its full KR16 speed: braking from full speed
+    // takes more than half the range, so both soft limits can bind at once and
+    // the limiter must bound the joint toward the farther one too (its
+    // one-limit shortcut is only taken when every range allows it)
+    RobotSpec spec = kr16_spec();
+    spec.joints[4].lower = -0.45;
+    spec.joints[4].upper = 0.45;
+    RobotModel m;
+    REQUIRE(build_model(spec, m) == ModelError::Ok);
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const double v = m.limits.v_max[4], a = m.limits.a_max[4];
+    const double range = c.soft_max()[4] - c.soft_min()[4];
+    REQUIRE(range < 2.0 * v * v / (2.0 * a));  // the premise: shorter than two braking distances
+    for (int dir = -1; dir <= 1; dir += 2) {
+        VecJ q = VecJ::Zero();
+        q[4] = dir > 0 ? c.soft_min()[4] : c.soft_max()[4];  // from one limit at rest, toward the other
+        VecJ dq_prev = VecJ::Zero();
+        VecJ des = VecJ::Zero();
+        des[4] = dir * c.max_increment()[4];
+        double peak = 0.0;
+        for (int n = 0; n < 2000; ++n) {
+            std::uint16_t f = 0;
+            const VecJ dq = c.limit(q, dq_prev, des, f);
+            REQUIRE(std::abs(dq[4]) <= c.max_increment()[4]);
+            REQUIRE(std::abs(dq[4] - dq_prev[4]) <= c.max_increment_change()[4]);
+            q += dq;
+            dq_prev = dq;
+            peak = std::max(peak, std::abs(dq[4]));
+            REQUIRE(q[4] <= c.soft_max()[4]);
+            REQUIRE(q[4] >= c.soft_min()[4]);
+        }
+        CHECK(peak < 0.9 * c.max_increment()[4]);  // it could not reach full speed in this range
+        CHECK(std::abs(q[4] - (dir > 0 ? c.soft_max()[4] : c.soft_min()[4])) < 1e-3);  // and rests at the far limit
+        CHECK(std::abs(dq_prev[4]) < 1e-9);
+    }
+}
+
+TEST_CASE("increments are whole multiples of the quantum and inside every bound", "[controller][limits]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const double qu = c.params().increment_quantum;
+    const unsigned seed = 777u;
+    std::printf("quantum seed %u\n", seed);
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    // from rest anywhere inside the soft limits, random desired increments up to
+    // 3x the speed limit: states the limiter's own earlier steps reach
+    for (int episode = 0; episode < 400; ++episode) {
+        VecJ q = random_q_soft(c, rng);
+        VecJ dq_prev = VecJ::Zero();
+        for (int n = 0; n < 50; ++n) {
+            VecJ des;
+            for (int i = 0; i < kJoints; ++i) des[i] = 3.0 * u(rng) * c.max_increment()[i];
+            std::uint16_t f = 0;
+            const VecJ dq = c.limit(q, dq_prev, des, f);
+            for (int i = 0; i < kJoints; ++i) {
+                const double k = dq[i] / qu;
+                REQUIRE(std::abs(k - std::round(k)) < 1e-6);
+                REQUIRE(std::abs(dq[i]) <= c.max_increment()[i]);
+                REQUIRE(std::abs(dq[i] - dq_prev[i]) <= c.max_increment_change()[i]);
+                REQUIRE(q[i] + dq[i] <= c.soft_max()[i]);
+                REQUIRE(q[i] + dq[i] >= c.soft_min()[i]);
+            }
+            q += dq;
+            dq_prev = dq;
+        }
+    }
+}
+
+TEST_CASE(
+    "step and limit validate dq_prev: outside the speed box, huge or non-finite is flagged and stays in the bounds",
+    "[controller][limits][input]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    VecJ q;
+    q << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    Kinematics k;
+    forward_kinematics(m, q, k);
+    const double inf = std::numeric_limits<double>::infinity();
+    // each value in joint 2 (the others at rest), as step()'s and limit()'s dq_prev
+    const double bad[] = {1e20, -1e20, 1.5 * dqm[2], -1.01 * dqm[2], std::nan(""), inf, -inf, 1e308};
+    for (const double b : bad) {
+        CAPTURE(b);
+        VecJ dp = VecJ::Zero();
+        dp[2] = b;
+        // the value a drive can have had: clamped into the box, NaN as 0
+        const double clamped = std::isnan(b) ? 0.0 : std::max(-dqm[2], std::min(dqm[2], b));
+        StepInput in;
+        in.q = q;
+        in.dq_prev = dp;
+        in.target.p = k.x + 2.0 * k.R.col(0);  // 90 deg off: the law asks for full speed
+        StepOutput out;
+        c.step(in, out);
+        CHECK((out.flags & kFlagInputInvalid) != 0);
+        REQUIRE(out.dq.allFinite());
+        CHECK(out.residue == VecJ::Zero());
+        for (int i = 0; i < kJoints; ++i) CHECK(std::abs(out.dq[i]) <= dqm[i]);
+        CHECK(std::abs(out.dq[2] - clamped) <= ddqm[2]);
+        // it decelerates: joint 2 no faster than it was, the others stay at rest
+        CHECK(std::abs(out.dq[2]) <= std::abs(clamped));
+        for (int i = 0; i < kJoints; ++i)
+            if (i != 2) CHECK(out.dq[i] == 0.0);
+        // limit() alone, with a desired increment at full speed
+        std::uint16_t flags = 0;
+        VecJ res = VecJ::Constant(1e-7), lim;
+        const VecJ dq = c.limit(q, dp, dqm, flags, nullptr, &res, &lim);
+        CHECK((flags & kFlagInputInvalid) != 0);
+        REQUIRE(dq.allFinite());
+        CHECK(res == VecJ::Zero());
+        for (int i = 0; i < kJoints; ++i) CHECK(std::abs(dq[i]) <= dqm[i]);
+        CHECK(std::abs(dq[2]) <= std::abs(clamped));
+    }
+    // at the edge of the box (what a step at full speed sends): valid
+    VecJ dp = VecJ::Zero();
+    dp[2] = dqm[2];
+    std::uint16_t flags = 0;
+    c.limit(q, dp, dp, flags);
+    CHECK((flags & kFlagInputInvalid) == 0);
+}
+
+TEST_CASE("limit: a non-finite desired increment decelerates, it does not accelerate", "[controller][limits][input]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const VecJ ddqm = c.max_increment_change();
+    VecJ q;
+    q << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    const VecJ dp = 2.0 * ddqm;  // moving, slowly, in +
+    const double inf = std::numeric_limits<double>::infinity();
+    for (const double bad : {std::nan(""), inf, -inf}) {
+        for (int j = 0; j < kJoints; ++j) {
+            CAPTURE(bad, j);
+            VecJ des = dp;
+            des[j] = bad;
+            std::uint16_t flags = 0;
+            VecJ res = VecJ::Zero();
+            const VecJ dq = c.limit(q, dp, des, flags, nullptr, &res);
+            CHECK((flags & kFlagInputInvalid) != 0);
+            REQUIRE(dq.allFinite());
+            // every joint slows down (by at most a_max T^2), none speeds up
+            for (int i = 0; i < kJoints; ++i) {
+                CHECK(dq[i] < dp[i]);
+                CHECK(dq[i] >= 0.0);
+                CHECK(dp[i] - dq[i] <= ddqm[i]);
+            }
+        }
+    }
+    // a finite desired increment is not flagged
+    std::uint16_t flags = 0;
+    c.limit(q, dp, dp, flags);
+    CHECK((flags & kFlagInputInvalid) == 0);
+}
+
+TEST_CASE("limit and step: a desired increment so large that its speed ratio overflows decelerates",
+          "[controller][limits][input]") {
+    const RobotModel m = kr16();
+    Controller c;
+    REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    const VecJ ddqm = c.max_increment_change();
+    VecJ q;
+    q << 0.2, -1.3, 1.1, 0.5, 0.9, 0.4;
+    const VecJ dp = 2.0 * ddqm;
+    for (const double huge : {1e307, -1e307, 1.7e308}) {
+        CAPTURE(huge);
+        std::uint16_t flags = 0;
+        const VecJ dq = c.limit(q, dp, VecJ::Constant(huge), flags);
+        CHECK((flags & kFlagInputInvalid) != 0);
+        REQUIRE(dq.allFinite());
+        for (int i = 0; i < kJoints; ++i) {
+            CHECK(dq[i] < dp[i]);  // slower, never faster
+            CHECK(dq[i] >= 0.0);
+        }
+    }
+    // a non-finite residue given to limit(): invalid, decelerates, residue out 0
+    std::uint16_t flags = 0;
+    VecJ res = VecJ::Constant(std::nan(""));
+    const VecJ dq = c.limit(q, dp, dp, flags, nullptr, &res);
+    CHECK((flags & kFlagInputInvalid) != 0);
+    CHECK(res == VecJ::Zero());
+    for (int i = 0; i < kJoints; ++i) CHECK(dq[i] < dp[i]);
 }

@@ -6,7 +6,7 @@
 # JSON summary, follower summary, candump log, PNG plots) land in a folder.
 #   bash toolchain/run-main.sh [--scenario NAME] [--out DIR] [--no-feedforward] [--config FILE] [--profile P]
 # The built-in defaults (4 ms cycle) apply unless --config FILE is given. The
-# drive bus speaks --profile camtrack-v1 (default) or cia402 (CANopen CiA 402
+# drive bus speaks --profile camtrack (default; camtrack-v1, its old name, is taken too) or cia402 (CANopen CiA 402
 # drives, docs/cia402.md). The emulated board runs on its instruction clock.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,8 +19,8 @@ while (($#)); do
     --out) (($# >= 2)) || { echo "run-main: --out needs a directory" >&2; exit 2; }
       case $2 in /*) OUT=$2 ;; *) OUT=$OLDPWD/$2 ;; esac; shift 2 ;;
     --no-feedforward) FOL_ARGS+=(--no-feedforward); shift ;;
-    --profile) (($# >= 2)) || { echo "run-main: --profile needs camtrack-v1 or cia402" >&2; exit 2; }
-      case $2 in camtrack-v1|cia402) ;; *) echo "run-main: --profile must be camtrack-v1 or cia402, got '$2'" >&2; exit 2 ;; esac
+    --profile) (($# >= 2)) || { echo "run-main: --profile needs camtrack or cia402" >&2; exit 2; }
+      case $2 in camtrack|camtrack-v1|cia402) ;; *) echo "run-main: --profile must be camtrack or cia402, got '$2'" >&2; exit 2 ;; esac
       FOL_ARGS+=(--profile "$2"); BUS_ARGS+=(--profile "$2"); shift 2 ;;
     --config) (($# >= 2)) || { echo "run-main: --config needs a file" >&2; exit 2; }
       case $2 in /*) CONFIG=$2 ;; *) CONFIG=$OLDPWD/$2 ;; esac; shift 2 ;;

@@ -16,7 +16,7 @@ std::size_t feedback_stream(int drive) { return proto::kStreamFeedback1 + static
 }  // namespace
 
 ConfigError CamtrackBus::configure(const RobotModel&, const FollowerConfig& c) {
-    if (c.profile != BusProfile::CamtrackV1) return ConfigError::Profile;
+    if (c.profile != BusProfile::Camtrack) return ConfigError::Profile;
     ids_ = c.ids;
     alive_.reset();
     alive_.set_max_step(static_cast<std::uint8_t>(c.watchdog.counter_max_step));

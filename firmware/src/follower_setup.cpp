@@ -62,7 +62,7 @@ const char* to_string(ConfigError e) {
 
 const char* to_string(BusProfile p) {
     switch (p) {
-        case BusProfile::CamtrackV1: return "camtrack-v1";
+        case BusProfile::Camtrack: return "camtrack";
         case BusProfile::Cia402: return "cia402";
     }
     return "unknown";

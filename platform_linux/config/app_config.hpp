@@ -37,7 +37,7 @@ struct AppConfig {
     FollowerConfig follower;
     std::string can_interface = "vcan0";
     /// can.ids was given in the file (else the profile's defaults: proto::Ids{} for
-    /// camtrack-v1, cia402_default_ids() for cia402).
+    /// camtrack, cia402_default_ids() for cia402).
     bool ids_given = false;
     int rt_priority = 80;     ///< SCHED_FIFO priority 1..99
     int cpu = -1;             ///< CPU to pin the control thread to, -1 = none

@@ -21,7 +21,7 @@ using namespace schema;
 
 namespace {
 
-// The limits of camtrack's own drive protocol (docs/protocol.md, profile camtrack-v1), from its header:
+// The limits of camtrack's own drive protocol (docs/protocol.md, profile camtrack), from its header:
 // rad: what one CMD frame can carry
 constexpr double kMaxIncrement =
     static_cast<double>(proto::kIncrementScale.raw_max) / proto::kIncrementScale.counts_per_unit;

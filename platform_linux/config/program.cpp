@@ -13,8 +13,9 @@ bool load_config(const char* program, const std::string& path, const std::string
         }
         for (const std::string& n : cfg.notes) std::fprintf(stderr, "%s: note: %s\n", program, n.c_str());
     }
-    if (!profile.empty())
-        config::select_profile(cfg, profile == "cia402" ? BusProfile::Cia402 : BusProfile::CamtrackV1);
+    if (profile == "camtrack-v1")
+        std::fprintf(stderr, "%s: note: --profile camtrack-v1 is the old name of camtrack: say camtrack\n", program);
+    if (!profile.empty()) config::select_profile(cfg, profile == "cia402" ? BusProfile::Cia402 : BusProfile::Camtrack);
     return true;
 }
 

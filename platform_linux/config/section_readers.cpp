@@ -279,12 +279,17 @@ void read_bus(const Section& top, AppConfig& cfg) {
     const Section s(top.ctx(), top.get("bus"), top.key("bus"), {"profile", "cia402"});
     std::string profile;
     if (string(s, "profile", profile, false)) {
-        if (profile == "camtrack-v1")
-            cfg.follower.profile = BusProfile::CamtrackV1;
-        else if (profile == "cia402")
+        if (profile == "camtrack" || profile == "camtrack-v1") {
+            cfg.follower.profile = BusProfile::Camtrack;
+            if (profile == "camtrack-v1")
+                cfg.notes.push_back(s.key("profile") +
+                                    ": 'camtrack-v1' is the old name of 'camtrack' (camtrack's own protocol, "
+                                    "version 2): accepted, but say 'camtrack'");
+        } else if (profile == "cia402") {
             cfg.follower.profile = BusProfile::Cia402;
-        else
-            s.ctx().error(s.key("profile"), "must be camtrack-v1 or cia402, got '" + profile + "'");
+        } else {
+            s.ctx().error(s.key("profile"), "must be camtrack or cia402, got '" + profile + "'");
+        }
     }
     const Section co(
         s.ctx(), s.get("cia402"), s.key("cia402"),

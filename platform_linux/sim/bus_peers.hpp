@@ -1,5 +1,5 @@
 // The far side of the drive bus, simulated: the six drives and the leader's
-// controller, speaking protocol v1 on any hal::CanBus (the in-memory loopback
+// controller, speaking the camtrack protocol on any hal::CanBus (the in-memory loopback
 // in host tests, SocketCAN/vcan in camtrack-bus-sim).
 //
 // Drives: on SYNC(k) each drive applies the latched command whose counter is
@@ -79,9 +79,9 @@ struct PeerOptions {
     proto::Ids ids;
     FaultPlan faults;
     bool publish_leader = true;  ///< false: drives only (the leader's frames come from elsewhere)
-    /// cia402: six emulated CiA 402 drives (Cia402Drives) instead of protocol v1's;
+    /// cia402: six emulated CiA 402 drives (Cia402Drives) instead of the camtrack protocol's;
     /// their nodes, scaling and faults from here (model, q0 and servo lag from above).
-    BusProfile profile = BusProfile::CamtrackV1;
+    BusProfile profile = BusProfile::Camtrack;
     std::uint8_t node[kJoints] = {1, 2, 3, 4, 5, 6};
     canopen::DriveScaling scaling[kJoints];
     Cia402Faults cia402;
@@ -99,7 +99,7 @@ class BusPeers {
     double next_due() const;
 
     const Recorder& recorder() const { return rec_; }
-    /// cia402: the emulated drives (nullptr with protocol v1).
+    /// cia402: the emulated drives (nullptr with the camtrack protocol).
     const Cia402Drives* cia402() const { return cia_.get(); }
     /// Reserve (and touch) the recorder's storage for n SYNCs before the run, so
     /// that recording allocates nothing while the drives answer.

@@ -95,7 +95,7 @@ case "$TEST" in
     ;;
   cia402)
     # the CiA 402 profile: bring-up, then tracking with feedforward, against
-    # protocol v1 from the same build over the same leader path
+    # the camtrack protocol from the same build over the same leader path
     run "$D/v1" tracking 20
     run "$D/cia402" tracking 20 --profile cia402 -- --profile cia402
     "$PY" "$HERE/check_cia402.py" tracking --v1 "$D/v1" --cia402 "$D/cia402"

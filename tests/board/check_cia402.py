@@ -3,7 +3,7 @@
 as CANopen master against camtrack-bus-sim's emulated CiA 402 drives.
 
   check_cia402.py tracking --v1 DIR --cia402 DIR
-      bring-up time, tracking against protocol v1 from the same build, deadline
+      bring-up time, tracking against the camtrack protocol from the same build, deadline
       overruns, the motion invariants on the target positions decoded from the
       bus (here, independently of the firmware), Wireshark's dissection.
   check_cia402.py faults --run run_closed_loop.sh --board-bin DIR --host-bin DIR --work DIR
@@ -236,7 +236,7 @@ def tracking(a):
     check("bring-up: every object written and read back, no retry",
           f["cia402_sdo_transfers"] == 6 * 40 and f["cia402_sdo_retries"] == 0,
           "%d transfers, %d retries" % (f["cia402_sdo_transfers"], f["cia402_sdo_retries"]))
-    check("tracking: max view error within 10 % of protocol v1's from the same build",
+    check("tracking: max view error within 10 % of the camtrack protocol's from the same build",
           r["max_error_deg"] <= 1.10 * v1["max_error_deg"],
           "cia402 %.4f deg, v1 %.4f deg (rms %.4f and %.4f)" % (r["max_error_deg"], v1["max_error_deg"],
                                                                 r["rms_error_deg"], v1["rms_error_deg"]))

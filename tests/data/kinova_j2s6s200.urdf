@@ -18,8 +18,8 @@
   theta_5 = q5, theta_6 = q6 + pi/2 (our offsets: every joint at pi is the upright
   "candle" pose, the middle of joint 2's and joint 3's ranges); the end effector is
   DH frame 6 (z out of the hand).  The continuous joints carry no lower/upper:
-  camtrack gives them the drive protocol's position range.  tests/test_urdf.cpp
-  checks the FK against the DH product computed by hand.
+  camtrack gives them the drive protocol's position range.
+  tests/test_urdf_kinova.cpp checks the FK against the DH product computed by hand.
 -->
 <robot name="j2s6s200">
   <link name="root"/>

@@ -1,7 +1,7 @@
 // libFuzzer harness: proto::decode on arbitrary CAN frames.
 //
 // Input: byte 0 = mode, then frames of 11 bytes (id u16 LE, len u8, data[8]).
-//   mode bits 0-1: identifier set: 0/3 protocol v1 defaults, 1 alternate_ids(),
+//   mode bits 0-1: identifier set: 0/3 the camtrack protocol defaults, 1 alternate_ids(),
 //                  2 a set read from the input (13 x u16 & 0x7FF; skipped
 //                  unless proto::valid())
 //   mode bit 2:    write the correct CRC into data[0] (reach the payload checks)

@@ -12,7 +12,7 @@ namespace camtrack {
 // non-virtual, so that no deleting destructor reaches for operator delete)
 class CamtrackBus final : public DriveBus {  // NOLINT(cppcoreguidelines-virtual-class-destructor)
   public:
-    BusProfile profile() const override { return BusProfile::CamtrackV1; }
+    BusProfile profile() const override { return BusProfile::Camtrack; }
     DriveBusTraits traits() const override { return {}; }
     ConfigError configure(const RobotModel& model, const FollowerConfig& c) override;
 

@@ -64,14 +64,14 @@ struct WatchdogParams {
 
 /// Which protocol the drive bus speaks (docs/protocol.md, docs/cia402.md).
 enum class BusProfile : std::uint8_t {
-    CamtrackV1 = 0,  ///< camtrack's own protocol (docs/protocol.md, version 2): CMD_A/CMD_B increments, DRIVE_FB, SYNC
-                     ///< with state
-    Cia402 = 1,      ///< CANopen CiA 402 drives in cyclic synchronous position (canopen::Master)
+    Camtrack = 0,  ///< camtrack's own protocol (docs/protocol.md, version 2): CMD_A/CMD_B increments, DRIVE_FB, SYNC
+                   ///< with state
+    Cia402 = 1,    ///< CANopen CiA 402 drives in cyclic synchronous position (canopen::Master)
 };
 const char* to_string(BusProfile p);
 
 struct FollowerConfig {
-    BusProfile profile = BusProfile::CamtrackV1;
+    BusProfile profile = BusProfile::Camtrack;
     /// cia402: the drives' node ids and scaling, heartbeat and bring-up bounds.
     /// cycle_us must equal control.cycle_s.
     canopen::MasterConfig canopen;
