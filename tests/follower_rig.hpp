@@ -6,10 +6,12 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <functional>
 #include <string>
 #include <vector>
 
+#include "camtrack/cia402_bus.hpp"
 #include "camtrack/follower.hpp"
 #include "alloc_counter.hpp"
 #include "camtrack/hal/loopback.hpp"
@@ -134,5 +136,77 @@ struct Rig {
         return -1;
     }
 };
+
+// ---------------------------------------------------------------- both bus profiles
+// Issue #22: the follower's state machine is the same on both drive buses, so
+// its suites run on both (a GENERATE over the profile, tag [both]).  A test
+// writes its drive faults as camtrack's FaultPlan; profile_peers() gives the
+// emulated CiA 402 drives the equivalent one.
+
+inline bool is_cia402(BusProfile p) { return p == BusProfile::Cia402; }
+
+/// The follower's configuration `c` on profile p (cia402: its default
+/// identifiers, outside the drives' predefined connection set, and the cycle
+/// written to the drives).
+inline FollowerConfig profile_config(BusProfile p, FollowerConfig c = FollowerConfig{}) {
+    c.profile = p;
+    if (is_cia402(p)) {
+        c.ids = cia402_default_ids();
+        c.canopen.cycle_us = static_cast<std::uint32_t>(std::lround(c.control.cycle_s * 1e6));
+    }
+    return c;
+}
+
+/// The peers `o` on profile p.  cia402: the emulated CiA 402 drives, and the
+/// fault plan's drive faults as theirs:
+///   silent_drive in [from, to)  -> its TPDO1 answers to the window's SYNCs lost
+///                                  (tpdo_lose_*; to >= 1e9: tpdo_stop_*); its heartbeat goes on
+///   fault_drive at t            -> an EMCY and the power state fault at t (emcy_*)
+///   sto_drive at t              -> quick stop active by itself at t, held (self_stop_*)
+/// The leader's faults (silence, jump, its frames' loss, corruption, duplicates)
+/// are the same frames on both and stay in the plan.  A drive fault the
+/// emulator has no equivalent for fails the test (stuck_drive; the feedback's
+/// drop, corrupt, duplicate and replay shares).
+inline sim::PeerOptions profile_peers(BusProfile p, sim::PeerOptions o) {
+    if (!is_cia402(p)) return o;
+    o.profile = p;
+    o.ids = cia402_default_ids();
+    sim::FaultPlan& fp = o.faults;
+    sim::Cia402Faults& cf = o.cia402;
+    if (fp.stuck_drive >= 0 || fp.drop_feedback > 0 || fp.corrupt_feedback > 0 || fp.duplicate_feedback > 0 ||
+        fp.replay_feedback > 0)
+        FAIL("profile_peers: the emulated CiA 402 drives have no equivalent of this drive fault");
+    if (fp.silent_drive >= 0) {
+        if (fp.silent_to_s >= 1e9) {
+            cf.tpdo_stop_drive = fp.silent_drive;
+            cf.tpdo_stop_at_s = fp.silent_from_s;
+        } else {
+            cf.tpdo_lose_drive = fp.silent_drive;
+            cf.tpdo_lose_at_s = fp.silent_from_s;  // the SYNCs at k T in [from, to)
+            cf.tpdo_lose_count = static_cast<int>(std::ceil((fp.silent_to_s - fp.silent_from_s) / o.cycle_s - 1e-9));
+        }
+        fp.silent_drive = -1;
+    }
+    if (fp.fault_drive >= 0) {
+        cf.emcy_drive = fp.fault_drive;
+        cf.emcy_at_s = fp.fault_at_s;
+        fp.fault_drive = -1;
+    }
+    if (fp.sto_drive >= 0) {
+        cf.self_stop_drive = fp.sto_drive;
+        cf.self_stop_at_s = fp.sto_at_s;
+        fp.sto_drive = -1;
+    }
+    return o;
+}
+inline sim::PeerOptions profile_peers(BusProfile p, const std::string& scenario, const sim::FaultPlan& fp = {}) {
+    return profile_peers(p, Rig::peer_options(scenario, fp));
+}
+
+/// Drive faults the peers injected so far (camtrack: STO, stuck; cia402: every kind).
+inline std::uint64_t injected_drive_faults(const Rig& r) {
+    if (r.peers.cia402()) return r.peers.cia402()->stats().injected;
+    return r.peers.stats().injected_sto + r.peers.stats().injected_stuck;
+}
 
 }  // namespace camtrack::test

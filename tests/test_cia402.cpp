@@ -595,3 +595,41 @@ TEST_CASE("cia402: a drive that leaves NMT operational is a fault", "[cia402]") 
     CHECK(r.buses.cia402.master().fault().node == 2);
     CHECK(r.peers.stats().invariant_violations == 0u);
 }
+
+TEST_CASE("cia402: the master's heartbeat never shares a cycle with CTRL_STATUS or CTRL_DIAG, and stays periodic",
+          "[cia402][schedule]") {
+    // (issue #21: the three could fall into one cycle, the bus's worst)
+    Rig co(cia402_peers("tracking"), cia402_config());
+    const FollowerConfig& c = co.cfg;
+    const std::uint32_t hb_id = canopen::kIdHeartbeat + c.canopen.master_node;
+    std::vector<long> hb, status;
+    long shared = 0, last = -1;
+    bool hb_now = false, status_now = false;
+    co.on_sent = [&](const hal::CanFrame& f, long k) {
+        if (k != last) {
+            hb_now = status_now = false;
+            last = k;
+        }
+        if (f.id == hb_id) {
+            hb.push_back(k);
+            hb_now = true;
+        }
+        if (f.id == c.ids.ctrl_status || f.id == c.ids.ctrl_diag) {
+            status.push_back(k);
+            status_now = true;
+        }
+        if (hb_now && status_now && (f.id == hb_id || f.id == c.ids.ctrl_status || f.id == c.ids.ctrl_diag)) ++shared;
+    };
+    co.run(2500);  // 10 s
+    long max_gap = 0;
+    for (std::size_t j = 1; j < hb.size(); ++j) max_gap = std::max(max_gap, hb[j] - hb[j - 1]);
+    const long period = static_cast<long>(c.canopen.master_heartbeat_ms * 1000 / c.canopen.cycle_us);
+    std::printf(
+        "schedule: %zu heartbeats, %zu status frames in 2,500 cycles, %ld shared cycles, largest gap %ld cycles\n",
+        hb.size(), status.size(), shared, max_gap);
+    CHECK(co.follower.state() == ControllerState::Tracking);
+    CHECK(shared == 0);
+    CHECK(status.size() >= 190u);  // CTRL_STATUS and CTRL_DIAG every 25 cycles each
+    CHECK(max_gap <= period + 1);  // at most one cycle late
+    CHECK(hb.size() >= static_cast<std::size_t>(2500 / (period + 1)));
+}

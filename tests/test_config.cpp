@@ -482,6 +482,24 @@ extra: true
     CHECK_THAT(e[9], Contains("extra: unknown key") && Contains("test.yaml:19"));
 }
 
+TEST_CASE("bus.profile camtrack, and camtrack-v1 as its old name with a note", "[config]") {
+    for (const char* name : {"camtrack", "camtrack-v1"}) {
+        INFO(name);
+        AppConfig c;
+        c.follower.profile = BusProfile::Cia402;  // (so that the value read is seen)
+        std::vector<std::string> errors;
+        REQUIRE(load_config_string(std::string("bus:\n  profile: ") + name + "\n", "t.yaml", "", c, errors));
+        CHECK(c.follower.profile == BusProfile::Camtrack);
+        std::string notes;
+        for (const std::string& n : c.notes) notes += n + "\n";
+        if (std::string(name) == "camtrack")
+            CHECK(notes.find("camtrack-v1") == std::string::npos);
+        else
+            CHECK_THAT(notes, Contains("bus.profile: 'camtrack-v1' is the old name of 'camtrack'"));
+    }
+    CHECK(std::string(to_string(BusProfile::Camtrack)) == "camtrack");
+}
+
 TEST_CASE("bus.profile cia402: the CANopen keys, its own default ids, and every refusal named", "[config]") {
     AppConfig c;
     std::vector<std::string> errors;

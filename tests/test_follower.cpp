@@ -12,43 +12,67 @@
 
 using namespace camtrack;
 using camtrack::test::CreepingClock;
+using camtrack::test::is_cia402;
+using camtrack::test::profile_config;
+using camtrack::test::profile_peers;
 using camtrack::test::Rig;
+
+// The tests tagged [both] run on both bus profiles (issue #22): camtrack's own
+// protocol with its simulated drives, and CiA 402 with the emulated drives
+// (tests/follower_rig.hpp: profile_config, profile_peers).  Where the profiles
+// legitimately differ the expected value is branched on the profile, with why.
 
 namespace {
 
 FollowerConfig defaults() { return FollowerConfig{}; }
 
+/// cia402: the first cycle in tracking comes after the drives' bring-up (boot-up,
+/// SDO configuration, NMT start, the power state machine walked up): 0.3 s at
+/// most on the loopback bus (cycle 49 today; test_cia402's bring-up test: under 1 s).
+constexpr long kCia402BringupCycles = 75;
+
 }  // namespace
 
-TEST_CASE("closed loop over the loopback bus: start-up, then tracking within the paper's bounds", "[follower]") {
+TEST_CASE("closed loop over the loopback bus: start-up, then tracking within the paper's bounds", "[follower][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
     FollowerConfig c = defaults();
     c.estimator.feedforward = false;
-    Rig paper("tracking", c);
+    Rig paper(profile_peers(profile, "tracking"), profile_config(profile, c));
     paper.run(7500);  // 30 s
     const long start = paper.first(ControllerState::Tracking);
     REQUIRE(start >= 0);
-    CHECK(start <= 5);  // drives answer the first SYNC, leader sample arrives 8 ms in
+    // camtrack: drives answer the first SYNC, leader sample arrives 8 ms in;
+    // cia402: after the drives' bring-up
+    CHECK(start <= (is_cia402(profile) ? kCia402BringupCycles : 5));
     CHECK(paper.follower.state() == ControllerState::Tracking);
     CHECK(paper.follower.state_changes() == 1);
-    const sim::Summary s_paper = paper.peers.recorder().summarize(0.1);
-    Rig ff("tracking", defaults());
+    // the error from 0.1 s after tracking began (camtrack: from 0.1 s, as before;
+    // cia402: the arm stood still during the bring-up while the leader moved)
+    const double from_s = is_cia402(profile) ? static_cast<double>(start) * paper.T + 0.1 : 0.1;
+    const sim::Summary s_paper = paper.peers.recorder().summarize(from_s);
+    Rig ff(profile_peers(profile, "tracking"), profile_config(profile, defaults()));
     ff.run(7500);
-    const sim::Summary s_ff = ff.peers.recorder().summarize(0.1);
-    std::printf("loopback tracking: max error %.4f deg without feedforward, %.4f deg with\n", s_paper.max_error_deg,
-                s_ff.max_error_deg);
+    const sim::Summary s_ff = ff.peers.recorder().summarize(from_s);
+    std::printf("loopback tracking (%s): max error %.4f deg without feedforward, %.4f deg with\n", to_string(profile),
+                s_paper.max_error_deg, s_ff.max_error_deg);
     CHECK(s_paper.max_error_deg < 1.0);
     CHECK(s_ff.max_error_deg * 5.0 <= s_paper.max_error_deg);
     for (Rig* r : {&paper, &ff}) {
         CHECK(r->peers.stats().invariant_violations == 0);
-        CHECK(r->peers.stats().commands_refused == 0);
+        // the drives refused no command (cia402: no target refused, no EMCY 0x8611)
+        CHECK((is_cia402(profile) ? r->peers.cia402()->stats().refused_targets : r->peers.stats().commands_refused) ==
+              0);
         const RejectCounters& rj = r->follower.rejects();
         CHECK(rj.crc_mismatch + rj.unknown_id + rj.wrong_length + rj.out_of_range + rj.counter_repeated == 0);
         CHECK(rj.leader_jump == 0);
     }
 }
 
-TEST_CASE("approach over the loopback bus", "[follower]") {
-    Rig r("approach", defaults());
+TEST_CASE("approach over the loopback bus", "[follower][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    Rig r(profile_peers(profile, "approach"), profile_config(profile));
     r.run(1500);
     const sim::Summary s = r.peers.recorder().summarize();
     CHECK(s.max_error_deg >= 170.0);
@@ -56,11 +80,13 @@ TEST_CASE("approach over the loopback bus", "[follower]") {
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
-TEST_CASE("leader silent: holding within the stale bound, tracking again when it returns", "[follower][faults]") {
+TEST_CASE("leader silent: holding within the stale bound, tracking again when it returns", "[follower][faults][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
     sim::FaultPlan fp;
     fp.leader_stop_from_s = 2.0;
     fp.leader_stop_to_s = 3.0;
-    Rig r("tracking", defaults(), fp);
+    Rig r(profile_peers(profile, "tracking", fp), profile_config(profile));
     r.run(1250);
     // last sample measured just before 2.0 s arrives 8 ms later
     const long last_arrival = static_cast<long>((2.0 + 0.008) / r.T);
@@ -76,13 +102,15 @@ TEST_CASE("leader silent: holding within the stale bound, tracking again when it
 }
 
 TEST_CASE("a silent drive: controlled stop within 2 cycles, fault latched until the acknowledge, then start-up",
-          "[follower][faults][ack]") {
-    sim::FaultPlan fp;
+          "[follower][faults][ack][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    sim::FaultPlan fp;  // cia402: its TPDO1 answers to the SYNCs in [1.0, 1.5) s lost, its heartbeat goes on
     fp.silent_drive = 2;
     fp.silent_from_s = 1.0;
     fp.silent_to_s = 1.5;
-    FollowerConfig c = defaults();
-    Rig r("tracking", c, fp);
+    FollowerConfig c = profile_config(profile, defaults());
+    Rig r(profile_peers(profile, "tracking", fp), c);
     r.run(375);         // 1.5 s: the drive is silent until now
     r.send_operator();  // an acknowledge while the drive is still silent is refused
     r.run(1000);        // 4 s more: nothing restarts by itself
@@ -111,6 +139,8 @@ TEST_CASE("a silent drive: controlled stop within 2 cycles, fault latched until 
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
+// camtrack profile only: the cia402 profile refuses watchdog.auto_recovery
+// (ConfigError::AutoRecovery, test_cia402: CANopen faults latch until acknowledged).
 TEST_CASE("automatic recovery (configured, off by default) counts cycles without a fault condition",
           "[follower][faults]") {
     // with watchdog.auto_recovery on: after a silent drive, 2 % of the feedback
@@ -149,12 +179,22 @@ TEST_CASE("automatic recovery (configured, off by default) counts cycles without
 }
 
 TEST_CASE("a drive fault: controlled stop, fault, and the drive is reset only on the acknowledge",
-          "[follower][faults][ack]") {
-    sim::FaultPlan fp;
+          "[follower][faults][ack][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    sim::FaultPlan fp;  // cia402: the drive's EMCY (0x2310) and its power state fault at 1.0 s
     fp.fault_drive = 4;
     fp.fault_at_s = 1.0;
-    FollowerConfig c = defaults();
-    Rig r("tracking", c, fp);
+    FollowerConfig c = profile_config(profile, defaults());
+    Rig r(profile_peers(profile, "tracking", fp), c);
+    // the drives' fault resets: camtrack, rising edges of the SYNC's fault-reset
+    // bit; cia402, drives that left their fault on the controlword's bit 7
+    auto resets = [&r] {
+        return r.peers.cia402() ? r.peers.cia402()->stats().fault_resets : r.peers.stats().fault_reset_edges;
+    };
+    // the reaction's name: the cia402 drive's fault arrives as its EMCY, which the
+    // bus latches (DriveEmergency) and which comes first in the fault priority
+    const FaultCode expected = is_cia402(profile) ? FaultCode::DriveEmergency : FaultCode::DriveFault;
     r.run(1000);
     const long stop = r.first(ControllerState::Stopping);
     REQUIRE(stop > 0);
@@ -162,23 +202,25 @@ TEST_CASE("a drive fault: controlled stop, fault, and the drive is reset only on
     const long fault = r.first(ControllerState::Fault, stop);
     REQUIRE(fault > stop);
     CHECK(r.count(ControllerState::Fault, fault, r.k) == r.k - fault);  // disabling the drives reset nothing
-    CHECK(r.peers.stats().fault_reset_edges == 0);
-    CHECK(r.follower.fault() == FaultCode::DriveFault);
+    CHECK(resets() == 0);
+    CHECK(r.follower.fault() == expected);
     const long ack_at = r.k;
     r.send_operator();
     r.run(100);
-    CHECK(r.peers.stats().fault_reset_edges == 1);  // one rising edge of the SYNC's fault-reset bit
+    CHECK(resets() == 1);  // one rising edge of the SYNC's fault-reset bit (cia402: the one drive reset)
     const long again = r.first(ControllerState::Tracking, ack_at);
     REQUIRE(again > 0);
     CHECK(again - ack_at <= 6);
     CHECK(r.follower.state() == ControllerState::Tracking);
-    CHECK(r.follower.last_fault() == FaultCode::DriveFault);
+    CHECK(r.follower.last_fault() == expected);
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
 TEST_CASE("an operator stop (OPERATOR_CMD) ramps to rest and stays a stop until acknowledged",
-          "[follower][faults][ack]") {
-    Rig r("tracking", defaults());
+          "[follower][faults][ack][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    Rig r(profile_peers(profile, "tracking"), profile_config(profile));
     r.run(500);
     REQUIRE(r.follower.state() == ControllerState::Tracking);
     r.send_operator();  // an acknowledge outside fault: nothing to acknowledge
@@ -221,6 +263,9 @@ TEST_CASE("an operator stop (OPERATOR_CMD) ramps to rest and stays a stop until 
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
+// camtrack profile only: the feedback's corruption, duplicates and alive-counter
+// gaps are DRIVE_FB's (CRC, counter), and the drive timeouts recover by
+// watchdog.auto_recovery, which the cia402 profile refuses.
 TEST_CASE("corrupted, duplicated and dropped frames are counted exactly", "[follower][faults]") {
     sim::FaultPlan fp;
     fp.seed = 77;
@@ -257,10 +302,12 @@ TEST_CASE("corrupted, duplicated and dropped frames are counted exactly", "[foll
     CHECK(rj.drive_timeouts > 0);
 }
 
-TEST_CASE("a leader jump is rejected and counted", "[follower][faults]") {
+TEST_CASE("a leader jump is rejected and counted", "[follower][faults][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
     sim::FaultPlan fp;
     fp.jump_at_s = 1.0;
-    Rig r("tracking", defaults(), fp);
+    Rig r(profile_peers(profile, "tracking", fp), profile_config(profile));
     r.run(500);
     CHECK(r.peers.stats().injected_jump == 1);
     CHECK(r.follower.rejects().leader_jump == 1);
@@ -269,9 +316,11 @@ TEST_CASE("a leader jump is rejected and counted", "[follower][faults]") {
 }
 
 TEST_CASE("bus-off: fault at once, latched when the bus is back, tracking after the acknowledge",
-          "[follower][faults][ack]") {
-    FollowerConfig c = defaults();
-    Rig r("tracking", c);
+          "[follower][faults][ack][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    FollowerConfig c = profile_config(profile, defaults());
+    Rig r(profile_peers(profile, "tracking"), c);
     r.run(250);
     REQUIRE(r.follower.state() == ControllerState::Tracking);
     r.fbus.set_state(hal::BusState::BusOff);
@@ -291,8 +340,10 @@ TEST_CASE("bus-off: fault at once, latched when the bus is back, tracking after 
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
-TEST_CASE("deadline overruns are counted and three in a row stop the follower", "[follower][faults]") {
-    Rig r("tracking", defaults());
+TEST_CASE("deadline overruns are counted and three in a row stop the follower", "[follower][faults][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    Rig r(profile_peers(profile, "tracking"), profile_config(profile));
     r.run(250);
     REQUIRE(r.follower.state() == ControllerState::Tracking);
     r.clock.step_ = 1000000;  // every clock read takes 1 ms: each cycle ends past its 2 ms budget
@@ -305,8 +356,10 @@ TEST_CASE("deadline overruns are counted and three in a row stop the follower", 
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
-TEST_CASE("a stop request ramps to rest and finishes", "[follower]") {
-    Rig r("tracking", defaults());
+TEST_CASE("a stop request ramps to rest and finishes", "[follower][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    Rig r(profile_peers(profile, "tracking"), profile_config(profile));
     r.run(300);
     r.follower.request_stop();
     r.run(1);
@@ -317,6 +370,7 @@ TEST_CASE("a stop request ramps to rest and finishes", "[follower]") {
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
+// camtrack profile's configuration checks (the cia402 profile's own: test_cia402's configure() tests).
 TEST_CASE("bad follower configuration is refused", "[follower]") {
     RobotModel m;
     build_model(kr16_spec(), m);

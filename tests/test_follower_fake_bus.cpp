@@ -37,7 +37,7 @@ namespace {
 class FakeDriveBus final : public DriveBus {  // NOLINT(cppcoreguidelines-virtual-class-destructor)
   public:
     // ---- the script
-    BusProfile bus_profile = BusProfile::CamtrackV1;
+    BusProfile bus_profile = BusProfile::Camtrack;
     DriveBusTraits bus_traits{};
     BusFault latched = BusFault::None;    ///< what fault() returns
     bool ack_returns = false;             ///< what acknowledge() returns
@@ -64,7 +64,8 @@ class FakeDriveBus final : public DriveBus {  // NOLINT(cppcoreguidelines-virtua
     };
     std::vector<Order> orders;
     std::vector<Rx> messages;
-    std::vector<DriveSample> accepted;
+    std::vector<DriveSample> accepted;          ///< accept()ed samples of on_drive_message()
+    std::vector<DriveSample> accepted_reports;  ///< accept()ed samples of take_sample()
     int missing_calls[kJoints] = {};
     int ack_calls = 0, supervise_calls = 0;
     mutable int filters_max = -1;  ///< the max rx_filters() was given
@@ -80,13 +81,15 @@ class FakeDriveBus final : public DriveBus {  // NOLINT(cppcoreguidelines-virtua
                              DriveSample& s) override {
         messages.push_back({m, rx_ns, cycle});
         if (verdict == DriveRx::Sample) s = message_sample;
+        from_message_ = verdict == DriveRx::Sample;
         return verdict;
     }
     std::uint32_t accept(const DriveSample& s) override {
-        accepted.push_back(s);
+        (from_message_ ? accepted : accepted_reports).push_back(s);
         return accept_returns;
     }
     bool take_sample(int drive, DriveSample& s) override {
+        from_message_ = false;
         if (!has_[drive]) return false;
         has_[drive] = false;
         s = next_[drive];
@@ -113,6 +116,7 @@ class FakeDriveBus final : public DriveBus {  // NOLINT(cppcoreguidelines-virtua
     }
 
   private:
+    bool from_message_ = false;
     DriveSample next_[kJoints] = {};
     bool has_[kJoints] = {};
 };
@@ -486,7 +490,7 @@ TEST_CASE("configure() refuses a drive bus of another profile than the configura
     Follower f;
     b.configure_checks_profile = false;  // even when that bus's own configure() would take it
     CHECK(f.configure(m, c, b) == ConfigError::Profile);
-    b.bus_profile = BusProfile::CamtrackV1;
+    b.bus_profile = BusProfile::Camtrack;
     CHECK(f.configure(m, c, b) == ConfigError::Ok);
 }
 
@@ -536,6 +540,8 @@ TEST_CASE("on_drive_message's verdicts are counted, and a Sample is checked befo
         }
     }
     CHECK(r.drives.accepted.empty());
+    // the reports of take_sample() (perfect drives) were accepted, one per drive and cycle
+    CHECK(r.drives.accepted_reports.size() == static_cast<std::size_t>(6 * r.k));
     r.drives.verdict = DriveRx::Sample;
     r.drives.accept_returns = 3;
     DriveSample s;
@@ -601,6 +607,26 @@ TEST_CASE("send(): tx_failed, the order's cycle, and fault_reset only on an acce
     }
     CHECK(r.drives.orders[ack].o.state == ControllerState::Fault);
     CHECK(r.drives.supervise_calls == static_cast<int>(r.drives.orders.size()));
+}
+
+TEST_CASE("every refused acknowledge is counted, also one superseded by the next while the drive's fault holds",
+          "[follower][fakebus][ack]") {
+    FakeRig r;
+    r.track();
+    r.state[5] = DriveState::Fault;  // the drive's own fault, which no reset clears
+    REQUIRE(r.run_until(ControllerState::Fault) > 0);
+    r.run(5);
+    const std::uint32_t before = r.follower.rejects().operator_refused;
+    // an acknowledge every 10 cycles, faster than ack_timeout_cycles (50): each
+    // one waits for the drive, the next one supersedes it
+    for (int n = 0; n < 5; ++n) {
+        r.send_operator();
+        r.run(10);
+    }
+    r.run(r.cfg.watchdog.ack_timeout_cycles + 5);  // the last one's wait runs out
+    CHECK(r.follower.state() == ControllerState::Fault);
+    CHECK(r.follower.acknowledges() == 0);
+    CHECK(r.follower.rejects().operator_refused - before == 5u);
 }
 
 TEST_CASE("rx_filters: the bus's filters, then the leader's and the operator's ids", "[follower][fakebus]") {

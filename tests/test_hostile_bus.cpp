@@ -3,30 +3,42 @@
 // that disables itself, a babbling node.  Each test is the attack that the
 // review ran; each fails on the code before the fix (the note of issue 11
 // says how each failed).
+//
+// The tests tagged [both] run on both bus profiles (issue #22): camtrack's own
+// protocol and CiA 402 (tests/follower_rig.hpp: profile_config, profile_peers);
+// the leader's frames are the same on both.  Where the profiles legitimately
+// differ the expected value is branched on the profile, with why.  The tests
+// that forge camtrack's drive frames by hand (DRIVE_FB replays, a babbler on
+// DRIVE_FB's id) are the camtrack profile's own.
 #include <catch2/catch.hpp>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <random>
 #include <vector>
 
+#include "camtrack/canopen.hpp"
 #include "camtrack/follower.hpp"
 #include "follower_rig.hpp"
 #include "sim/bus_peers.hpp"
 
 using namespace camtrack;
+using camtrack::test::is_cia402;
+using camtrack::test::profile_config;
+using camtrack::test::profile_peers;
 using camtrack::test::Rig;
 
 namespace {
 
-sim::PeerOptions tracking_peers(bool publish_leader, const sim::FaultPlan& fp = {}) {
+sim::PeerOptions tracking_peers(BusProfile profile, bool publish_leader, const sim::FaultPlan& fp = {}) {
     sim::PeerOptions o;
     o.scenario = *sim::find_scenario("tracking");
     build_model(kr16_spec(), o.model);
     o.faults = fp;
     o.publish_leader = publish_leader;
-    return o;
+    return profile_peers(profile, o);
 }
 
 /// One leader sample as LEADER_A + LEADER_B, sent into `bus`.
@@ -47,30 +59,60 @@ void send_leader(hal::CanBus& bus, const proto::Ids& ids, const Vec3& p, double 
 }
 
 /// Decoded CMD increments of one cycle (both groups), from the frames the follower sent.
+/// cia402: the step of each drive's RPDO1 target from the last one it was sent
+/// (whole counts: within one count of the follower's increment, `quantum_rad`).
 struct CommandTap {
     std::vector<VecJ> dq;  ///< per cycle
     std::vector<bool> enabled;
+    double quantum_rad = 0.0;  ///< the resolution of what crossed the bus beyond the increments' own quantum
     void attach(Rig& r) {
+        if (is_cia402(r.cfg.profile)) return attach_cia402(r);
         r.on_sent = [this, &r](const hal::CanFrame& f, long k) {
             proto::Message m;
             if (proto::decode(r.cfg.ids, f, m) != proto::DecodeResult::Ok) return;
             if (m.kind != proto::Kind::CommandA && m.kind != proto::Kind::CommandB) return;
             const auto idx = static_cast<std::size_t>(k);
-            if (dq.size() <= idx) {
-                dq.resize(idx + 1, VecJ::Zero());
-                enabled.resize(idx + 1, false);
-            }
+            grow(idx);
             const int off = m.kind == proto::Kind::CommandA ? 0 : 3;
             for (int j = 0; j < 3; ++j) dq[idx][off + j] = m.command.dq[j];
             enabled[idx] = m.command.enable;
+        };
+    }
+
+  private:
+    void grow(std::size_t idx) {
+        if (dq.size() <= idx) {
+            dq.resize(idx + 1, VecJ::Zero());
+            enabled.resize(idx + 1, false);
+        }
+    }
+    void attach_cia402(Rig& r) {
+        for (int i = 0; i < kJoints; ++i)
+            quantum_rad = std::max(quantum_rad, 1.0 / canopen::counts_per_rad(r.cfg.canopen.drives[i].scaling));
+        r.on_sent = [this, &r, have = std::array<bool, kJoints>{}, last = VecJ(VecJ::Zero())](const hal::CanFrame& f,
+                                                                                              long k) mutable {
+            std::uint8_t node = 0;
+            std::uint16_t cw = 0;
+            std::int32_t target = 0;
+            if (!canopen::decode_rpdo_csp(f, node, cw, target)) return;
+            int i = 0;
+            while (i < kJoints && r.cfg.canopen.drives[i].node != node) ++i;
+            if (i == kJoints) return;
+            const double t = canopen::to_rad(r.cfg.canopen.drives[i].scaling, target);
+            const auto idx = static_cast<std::size_t>(k);
+            grow(idx);
+            dq[idx][i] = have[static_cast<std::size_t>(i)] ? t - last[i] : 0.0;
+            have[static_cast<std::size_t>(i)] = true;
+            last[i] = t;
+            enabled[idx] = (cw & 0x0Fu) == 0x0Fu;  // enable operation
         };
     }
 };
 
 /// The cycle of the first 10 s of tracking in which the arm moves fastest
 /// relative to a_max T^2 (where a stall hurts most).
-long fastest_cycle(const FollowerConfig& c, const VecJ& amax_t2) {
-    Rig probe("tracking", c);
+long fastest_cycle(BusProfile profile, const FollowerConfig& c, const VecJ& amax_t2) {
+    Rig probe(profile_peers(profile, "tracking"), profile_config(profile, c));
     CommandTap tap;
     tap.attach(probe);
     probe.run(2500);
@@ -87,18 +129,24 @@ long fastest_cycle(const FollowerConfig& c, const VecJ& amax_t2) {
 // ---------------------------------------------------------------- 1. the leader
 
 TEST_CASE("a leader whose clock stalls (age growing by almost one period per sample) cannot drive the estimate",
-          "[hostile][leader]") {
+          "[hostile][leader][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
     // The review's attack: CRC-valid, in-range LEADER frames every 4 ms whose age
     // grows by 3.9 ms per sample, so the measurement times advance by 0.1 ms while
     // the positions move at the true leader's speed.  Before the fix the line fit
     // reported ~990 m/s and the step chased a target tens of metres away.
-    FollowerConfig c;
-    Rig r(tracking_peers(false), c);
+    const FollowerConfig c = profile_config(profile);
+    Rig r(tracking_peers(profile, false), c);
     const sim::Scenario& sc = *sim::find_scenario("tracking");
     std::uint8_t ctr = 0;
     double age = 0.008;
     bool broken = false;
     double max_speed = 0.0, max_dist = 0.0;
+    // the estimate is checked from 10 cycles after the start-up's (camtrack: from
+    // cycle 10; cia402: from 10 cycles after the drives' bring-up, as the
+    // follower uses no estimate before it tracks)
+    long tracking_from = is_cia402(profile) ? -1 : 0;
     r.before_cycle = [&](long k, std::uint64_t) {
         const double t = static_cast<double>(k) * r.T;
         if (t >= 1.0 && !broken) broken = true;
@@ -109,7 +157,8 @@ TEST_CASE("a leader whose clock stalls (age growing by almost one period per sam
     };
     r.after_cycle = [&](long k) {
         const CycleRecord& rec = r.follower.last_record();
-        if (k < 10) return;
+        if (tracking_from < 0 && r.follower.state() == ControllerState::Tracking) tracking_from = k;
+        if (tracking_from < 0 || k < tracking_from + 10) return;
         max_speed = std::max(max_speed, rec.v_est.norm());
         const double t = static_cast<double>(k) * r.T;
         max_dist = std::max(max_dist, (rec.p_est - sc.leader(t)).norm());
@@ -120,9 +169,9 @@ TEST_CASE("a leader whose clock stalls (age growing by almost one period per sam
     for (long k = static_cast<long>(1.1 / r.T); k < static_cast<long>(1.45 / r.T); ++k)
         CHECK(r.states[static_cast<std::size_t>(k)] == ControllerState::Holding);
     std::printf(
-        "broken leader clock: max estimate speed %.3f m/s, max distance from the true leader %.3f m, "
+        "broken leader clock (%s): max estimate speed %.3f m/s, max distance from the true leader %.3f m, "
         "%u samples rejected for their time, %u as jumps\n",
-        max_speed, max_dist, rj.leader_time, rj.leader_jump);
+        to_string(profile), max_speed, max_dist, rj.leader_time, rj.leader_jump);
     CHECK(max_speed <= c.watchdog.leader_max_speed_mps * (1 + 1e-12));
     CHECK(max_dist < 0.5);        // was tens of metres
     CHECK(rj.leader_time > 100);  // counted under its own reason ...
@@ -133,17 +182,19 @@ TEST_CASE("a leader whose clock stalls (age growing by almost one period per sam
 TEST_CASE(
     "property: over random well-formed leader streams the estimate stays near a received sample and "
     "within the speed bound",
-    "[hostile][leader][random]") {
+    "[hostile][leader][random][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
     const unsigned seed = 20261216u;
     std::printf("leader stream property: seed %u\n", seed);
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     long checked = 0, accepted_total = 0;
     for (int episode = 0; episode < 60; ++episode) {
-        FollowerConfig c;
+        FollowerConfig c = profile_config(profile);
         c.estimator.feedforward = u(rng) < 0.8;
         c.watchdog.leader_max_speed_mps = 0.5 + 3.0 * u(rng);
-        Rig r(tracking_peers(false), c);
+        Rig r(tracking_peers(profile, false), c);
         struct Rx {
             double t_meas;
             Vec3 p;
@@ -191,14 +242,17 @@ TEST_CASE(
         r.run(500);
         accepted_total += static_cast<long>(received.size());
     }
-    std::printf("leader stream property: %ld tracking cycles checked over %ld samples sent\n", checked, accepted_total);
+    std::printf("leader stream property (%s): %ld tracking cycles checked over %ld samples sent\n", to_string(profile),
+                checked, accepted_total);
     CHECK(checked > 5000);
 }
 
-TEST_CASE("an estimate outside the configured workspace is not used", "[hostile][leader]") {
-    FollowerConfig c;
+TEST_CASE("an estimate outside the configured workspace is not used", "[hostile][leader][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    FollowerConfig c = profile_config(profile);
     c.watchdog.leader_workspace_max = Vec3(4.0, 4.0, 1.2);  // the tracking leader moves around z = 1
-    Rig r(tracking_peers(false), c);
+    Rig r(tracking_peers(profile, false), c);
     std::uint8_t ctr = 0;
     r.before_cycle = [&](long k, std::uint64_t) {
         const double t = static_cast<double>(k) * r.T;
@@ -219,13 +273,15 @@ TEST_CASE("an estimate outside the configured workspace is not used", "[hostile]
 // ---------------------------------------------------------------- 2. a stall
 
 TEST_CASE("a stalled loop resumes from rest: the first increment after 25 skipped periods is within a_max T^2",
-          "[hostile][stall]") {
-    FollowerConfig c;
+          "[hostile][stall][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    const FollowerConfig c = profile_config(profile);
     RobotModel m;
     build_model(kr16_spec(), m);
     const VecJ amax_t2 = m.limits.a_max * c.control.cycle_s * c.control.cycle_s;
-    const long fastest = fastest_cycle(c, amax_t2);
-    Rig r("tracking", c);
+    const long fastest = fastest_cycle(profile, c, amax_t2);
+    Rig r(profile_peers(profile, "tracking"), c);
     CommandTap tap;
     tap.attach(r);
     r.run(fastest + 1);
@@ -235,19 +291,38 @@ TEST_CASE("a stalled loop resumes from rest: the first increment after 25 skippe
     const long resume = r.k;
     r.run(250);
     const VecJ dq_after = tap.dq[static_cast<std::size_t>(resume)];
-    const double ratio = dq_after.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff();
-    std::printf("stall at %.3f s: last increment before %.2f x a_max T^2, first after %.2f x (at most 1)\n",
-                static_cast<double>(fastest) * r.T, dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff(), ratio);
+    // (cia402: less the targets' rounding to whole counts)
+    const double ratio =
+        (dq_after.cwiseAbs().array() - tap.quantum_rad).max(0.0).matrix().cwiseQuotient(amax_t2).maxCoeff();
+    std::printf("stall at %.3f s (%s): last increment before %.2f x a_max T^2, first after %.2f x (at most 1)\n",
+                static_cast<double>(fastest) * r.T, to_string(profile),
+                dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff(), ratio);
     CHECK(ratio <= 1.0 + 1e-9);  // from rest: what the drives really did was 0
     CHECK(r.follower.timing().stalls == 1);
-    CHECK(r.peers.stats().drive_watchdog_stops == 1);
+    // camtrack's simulated drives count the SYNC gap once; each emulated CiA 402 drive its own quick stop
+    if (is_cia402(profile))
+        CHECK(r.peers.cia402()->stats().sync_watchdog_stops == 6u);
+    else
+        CHECK(r.peers.stats().drive_watchdog_stops == 1);
     CHECK(r.peers.stats().invariant_violations == 0);  // checked against rest after the watchdog stop
-    CHECK(r.follower.state() == ControllerState::Tracking);
+    // camtrack's drives follow again at the next SYNC.  The CiA 402 drives do not:
+    // 100 ms is beyond their consumer time of the master's heartbeat (60 ms), so
+    // each also sent EMCY 0x8130, which the bus latches: a fault until the
+    // operator's acknowledge (test_cia402: the controller dies; after a stall the
+    // drives stay stopped)
+    if (is_cia402(profile)) {
+        CHECK(r.follower.state() == ControllerState::Fault);
+        CHECK(r.follower.fault() == FaultCode::DriveEmergency);
+        CHECK(r.buses.cia402.master().fault().emcy_code == 0x8130);
+    } else {
+        CHECK(r.follower.state() == ControllerState::Tracking);
+    }
 }
 
-TEST_CASE("a late wake-up longer than the drives' SYNC watchdog is a stall too", "[hostile][stall]") {
-    FollowerConfig c;
-    Rig r("tracking", c);
+TEST_CASE("a late wake-up longer than the drives' SYNC watchdog is a stall too", "[hostile][stall][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    Rig r(profile_peers(profile, "tracking"), profile_config(profile));
     r.run(500);
     // the cycle at k starts 5 ms late (nominal time on schedule, actual start late)
     r.clock.step_ = 0;
@@ -264,18 +339,20 @@ TEST_CASE("a late wake-up longer than the drives' SYNC watchdog is a stall too",
 TEST_CASE(
     "a wake-up just inside the SYNC watchdog whose receiving and supervising carry the SYNC past it is a "
     "stall",
-    "[hostile][stall]") {
+    "[hostile][stall][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
     // the cycle at k starts 5.9 ms after the last SYNC left (below 1.5 T = 6 ms),
     // and each clock read advances 0.2 ms (receiving and supervising take time):
     // by the time the step runs, and the SYNC leaves, more than 6 ms have passed,
     // so the drives have stopped on their watchdog.  (The rig's simulated drives
     // run on nominal time and do not see this gap; the follower's side is checked.)
-    FollowerConfig c;
+    const FollowerConfig c = profile_config(profile);
     RobotModel m;
     build_model(kr16_spec(), m);
     const VecJ amax_t2 = m.limits.a_max * c.control.cycle_s * c.control.cycle_s;
-    const long fastest = fastest_cycle(c, amax_t2);
-    Rig r("tracking", c);
+    const long fastest = fastest_cycle(profile, c, amax_t2);
+    Rig r(profile_peers(profile, "tracking"), c);
     CommandTap tap;
     tap.attach(r);
     r.run(fastest + 1);
@@ -292,16 +369,19 @@ TEST_CASE(
     r.before_cycle = nullptr;
     const VecJ dq_before = tap.dq[static_cast<std::size_t>(fastest)];
     const VecJ dq_after = tap.dq[static_cast<std::size_t>(k)];
-    std::printf("late wake-up: increment before %.2f x a_max T^2, after %.2f x\n",
-                dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff(),
-                dq_after.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff());
+    // (cia402: less the targets' rounding to whole counts)
+    const double after =
+        (dq_after.cwiseAbs().array() - tap.quantum_rad).max(0.0).matrix().cwiseQuotient(amax_t2).maxCoeff();
+    std::printf("late wake-up (%s): increment before %.2f x a_max T^2, after %.2f x\n", to_string(profile),
+                dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff(), after);
     CHECK(r.follower.timing().stalls == 1);
-    CHECK(dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff() > 2.0);         // it was moving
-    CHECK(dq_after.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff() <= 1.0 + 1e-9);  // and resumes from rest
+    CHECK(dq_before.cwiseQuotient(amax_t2).cwiseAbs().maxCoeff() > 2.0);  // it was moving
+    CHECK(after <= 1.0 + 1e-9);                                           // and resumes from rest
 }
 
 // ---------------------------------------------------------------- 5. replays
 
+// camtrack profile only: a DRIVE_FB forged by hand (its alive counter, the SYNC it answers).
 TEST_CASE("a DRIVE_FB replayed two cycles late is never used", "[hostile][replay]") {
     FollowerConfig c;
     Rig r("tracking", c);
@@ -342,6 +422,9 @@ TEST_CASE("a DRIVE_FB replayed two cycles late is never used", "[hostile][replay
     CHECK(r.follower.state() == ControllerState::Tracking);
 }
 
+// camtrack profile only: DRIVE_FB's replays and duplicates, refused by its alive
+// counter and the SYNC it answers (a TPDO1 carries neither; the emulated CiA 402
+// drives inject no replay share).
 TEST_CASE("replayed and duplicated feedback from the simulated drives: every replay refused and counted",
           "[hostile][replay]") {
     sim::FaultPlan fp;
@@ -365,15 +448,17 @@ TEST_CASE("replayed and duplicated feedback from the simulated drives: every rep
 // ---------------------------------------------------------------- 6. drive status
 
 TEST_CASE("a drive that reports Disabled (safe torque off) while tracking: fault reaction in the cycle it arrives",
-          "[hostile][drive]") {
-    sim::FaultPlan fp;
+          "[hostile][drive][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    sim::FaultPlan fp;  // cia402: the drive enters quick stop active by itself at the SYNC at 1.0 s, and holds
     fp.sto_drive = 2;
     fp.sto_at_s = 1.0;
-    Rig r("tracking", FollowerConfig{}, fp);
+    Rig r(profile_peers(profile, "tracking", fp), profile_config(profile));
     long arrived = -1;
     FaultCode at_stop = FaultCode::None;
     r.after_cycle = [&](long k) {
-        if (arrived < 0 && r.peers.stats().injected_sto) arrived = k + 1;  // its feedback is read next cycle
+        if (arrived < 0 && test::injected_drive_faults(r)) arrived = k + 1;  // its feedback is read next cycle
         if (at_stop == FaultCode::None && r.follower.state() == ControllerState::Stopping) at_stop = r.follower.fault();
     };
     r.run(500);
@@ -387,6 +472,7 @@ TEST_CASE("a drive that reports Disabled (safe torque off) while tracking: fault
 
 // ---------------------------------------------------------------- 8. a babbler
 
+// camtrack profile only: random payloads on DRIVE_FB's id, refused by its CRC and alive counter.
 TEST_CASE("a babbling node on drive 1's feedback id: tracking holds, every bad frame counted", "[hostile][babbler]") {
     // 40,000 random 5-byte payloads on 0x181 (about 16 per cycle, more than a
     // 1 Mbit/s bus carries beside the real traffic), half before and half after
@@ -436,8 +522,10 @@ TEST_CASE("a babbling node on drive 1's feedback id: tracking holds, every bad f
 
 // ---------------------------------------------------------------- 6. status counters
 
-TEST_CASE("CTRL_STATUS and CTRL_DIAG alive counters advance by 1 per frame of their id", "[hostile][protocol]") {
-    Rig r("tracking", FollowerConfig{});
+TEST_CASE("CTRL_STATUS and CTRL_DIAG alive counters advance by 1 per frame of their id", "[hostile][protocol][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
+    Rig r(profile_peers(profile, "tracking"), profile_config(profile));
     std::vector<int> st, dg;
     r.on_sent = [&](const hal::CanFrame& f, long) {
         proto::Message m;
@@ -470,9 +558,11 @@ void static_leader(Rig& r, const Vec3& p) {
 TEST_CASE(
     "through the follower: a static target exactly opposite the view, and 1 deg short, ends below 0.5 deg "
     "within 5 s, the stuck flag never raised",
-    "[hostile][escape]") {
+    "[hostile][escape][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
     for (double short_deg : {0.0, 1.0}) {
-        sim::PeerOptions po = tracking_peers(false);
+        sim::PeerOptions po = tracking_peers(profile, false);
         po.scenario.q0 << 0.0, -1.0, 0.3, 0.0, -0.8, 0.0;  // the camera can turn freely here
         Kinematics k;
         forward_kinematics(po.model, po.scenario.q0, k);
@@ -480,7 +570,7 @@ TEST_CASE(
         const double a = (180.0 - short_deg) * kPi / 180.0;
         const Vec3 dir = k.R * Vec3(0.0, std::sin(a), std::cos(a));
         const Vec3 target = k.x + 1.5 * dir;
-        Rig r(po, FollowerConfig{});
+        Rig r(po, profile_config(profile));
         static_leader(r, target);
         double first_below = -1.0;
         bool stuck = false;
@@ -495,8 +585,8 @@ TEST_CASE(
             }
         };
         r.run(1500);  // 6 s
-        std::printf("escape through the follower, %.0f deg short of opposite: below 0.5 deg after %.2f s\n", short_deg,
-                    first_below);
+        std::printf("escape through the follower (%s), %.0f deg short of opposite: below 0.5 deg after %.2f s\n",
+                    to_string(profile), short_deg, first_below);
         CHECK(first_below > 0.0);
         CHECK(first_below <= 5.0);
         CHECK_FALSE(stuck);
@@ -505,9 +595,11 @@ TEST_CASE(
     }
 }
 
-TEST_CASE("a camera held by its joint limits: ViewErrorStuck in CTRL_STATUS, not a fault", "[hostile][escape]") {
+TEST_CASE("a camera held by its joint limits: ViewErrorStuck in CTRL_STATUS, not a fault", "[hostile][escape][both]") {
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    INFO("profile " << to_string(profile));
     RobotSpec spec = kr16_spec();
-    sim::PeerOptions po0 = tracking_peers(false);
+    sim::PeerOptions po0 = tracking_peers(profile, false);
     const VecJ q0 = po0.scenario.q0;
     for (int i = 0; i < kJoints; ++i) {  // every joint may move 0.01 rad inside its soft limits
         spec.joints[static_cast<std::size_t>(i)].lower = q0[i] - 0.03;
@@ -518,7 +610,7 @@ TEST_CASE("a camera held by its joint limits: ViewErrorStuck in CTRL_STATUS, not
     Kinematics k;
     forward_kinematics(po.model, q0, k);
     const Vec3 target = k.x + 1.5 * (k.R * Vec3(1.0, 0.0, 0.0));  // 90 deg off the view
-    Rig r(po, FollowerConfig{}, spec);
+    Rig r(po, profile_config(profile), spec);
     static_leader(r, target);
     bool flag = false;
     r.on_sent = [&](const hal::CanFrame& f, long) {
@@ -527,8 +619,8 @@ TEST_CASE("a camera held by its joint limits: ViewErrorStuck in CTRL_STATUS, not
             flag = flag || (m.status.flags & proto::kStatusViewErrorStuck) != 0;
     };
     r.run(750);  // 3 s
-    std::printf("held camera: view error %.1f deg, stuck flag %d, %u samples\n", r.follower.view_error_deg(),
-                r.follower.view_stuck(), r.follower.timing().view_stuck_samples);
+    std::printf("held camera (%s): view error %.1f deg, stuck flag %d, %u samples\n", to_string(profile),
+                r.follower.view_error_deg(), r.follower.view_stuck(), r.follower.timing().view_stuck_samples);
     CHECK(r.follower.view_error_deg() > 80.0);
     CHECK(r.follower.view_stuck());
     CHECK(flag);
@@ -541,6 +633,7 @@ TEST_CASE(
     "the simulated drives answer without allocating once the recorder is reserved (no latency step at "
     "512, 1024, 2048, 4096 cycles)",
     "[sim][noheap]") {
+    // camtrack's simulated drives (the emulated CiA 402 drives' allocations: test_cia402's tracking test)
     // 6000 cycles: past the vector's doublings at 4096 that made the reply
     // latency jump on the board (0.34 ms at 512 ... 1.4 ms at 4096)
     const long n = 6000;

@@ -118,7 +118,8 @@ MasterConfigError check(const MasterConfig& c, double max_rad) {
     if (c.drive_heartbeat_ms < 1 || c.master_heartbeat_ms < 1 || c.drive_lost_ms <= c.drive_heartbeat_ms ||
         c.master_lost_ms <= c.master_heartbeat_ms)
         return MasterConfigError::Heartbeat;
-    if (c.sdo_timeout_ms < 1 || c.boot_timeout_ms < 1 || c.enable_timeout_ms < 1) return MasterConfigError::Timeouts;
+    if (c.sdo_timeout_ms < 1 || c.boot_timeout_ms < 1 || c.enable_timeout_ms < 1 || c.tpdo_hold_cycles > 100)
+        return MasterConfigError::Timeouts;
     if (!(c.following_error_window_rad > 0.0 && c.following_error_window_rad <= 6.2831853071795865))
         return MasterConfigError::FollowingWindow;
     for (int i = 0; i < kJoints; ++i)
@@ -273,6 +274,8 @@ void Master::start() {
     for (int i = 0; i < kJoints; ++i) {
         booted_[i] = false;
         answered_[i] = false;
+        ncand_[i] = taken_[i] = missed_[i] = boot_restarts_[i] = 0;
+        unconfigured_[i] = stopped_[i] = false;
         reset_on_ack_[i] = false;
         client_[i] = Client{};
         view_[i] = DriveView{};
@@ -357,17 +360,23 @@ bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
             std::uint16_t w = 0;
             std::int32_t a = 0;
             if (!decode_tpdo_csp(f, n, w, a)) return true;
-            DriveView& v = view_[i];
-            if (v.fresh) {
-                ++v.duplicates;  // only the first answer to a SYNC is used
+            if (unconfigured_[i]) return true;  // (rebooted: nothing it says counts until bring-up restarts)
+            // candidates until the follower accepts one (take_report), in the
+            // order received, except that one not saying operation enabled goes
+            // ahead of those that do (a late older frame must not mask a newer
+            // stop); a frame the follower refuses (a babbler's) is passed over
+            if (ncand_[i] >= kMaxReports) {
+                ++view_[i].duplicates;  // beyond kMaxReports since the SYNC: not used
                 return true;
             }
-            v.seen = true;
-            v.fresh = true;
-            answered_[i] = true;
-            v.statusword = w;
-            v.actual = a;
-            v.rx_ns = rx;
+            int k = ncand_[i];
+            if (power_state(w) != PowerState::OperationEnabled)
+                while (k > 0 && power_state(cand_[i][k - 1].statusword) == PowerState::OperationEnabled) {
+                    cand_[i][k] = cand_[i][k - 1];
+                    --k;
+                }
+            cand_[i][k] = TpdoReport{w, a, rx};
+            ++ncand_[i];
             return true;
         }
         case kIdSdoTx: {
@@ -380,11 +389,29 @@ bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
             NmtState s = NmtState::BootUp;
             if (!decode_heartbeat(f, n, s)) return true;
             if (s == NmtState::BootUp) {
-                if (phase_ == MasterPhase::WaitBoot) {
+                if (phase_ == MasterPhase::WaitBoot && reset_pending_) {
+                    // received before this bring-up's reset went out (queued since
+                    // power-on, or from before a restart): it answers nothing
+                    ++counters_.stale_boot_ups;
+                } else if (phase_ == MasterPhase::WaitBoot) {
                     booted_[i] = true;
-                } else if (phase_ == MasterPhase::Running || phase_ == MasterPhase::Configure) {
-                    fail(MasterFault::Rebooted, i);  // its configuration is gone
-                    if (phase_ == MasterPhase::Configure) phase_ = MasterPhase::Failed;
+                } else if (phase_ == MasterPhase::Configure) {
+                    // the drive came up (again) while being configured, e.g. the
+                    // answer to the reset after a power-on boot-up: what it was
+                    // written is gone, so its configuration starts over (bounded)
+                    ++counters_.boot_restarts;
+                    if (++boot_restarts_[i] > 2) {
+                        fail(MasterFault::Rebooted, i);
+                    } else {
+                        client_[i] = Client{};
+                    }
+                } else if (phase_ == MasterPhase::Running) {
+                    // its configuration is gone: never enabled again before bring-up
+                    // restarts (an operator's acknowledge), not even in this cycle
+                    unconfigured_[i] = true;
+                    answered_[i] = false;
+                    ncand_[i] = 0;
+                    fail(MasterFault::Rebooted, i);
                 }
                 return true;
             }
@@ -537,10 +564,24 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
     hal::CanFrame f;
     for (int i = 0; i < kJoints; ++i) {
         const DriveView& v = view_[i];
-        // the statusword counts only if it answers the last SYNC: after a stall
-        // (or a lost TPDO) the drive may have stopped on its own meanwhile
-        const PowerState ps = v.seen && answered_[i] ? power_state(v.statusword) : PowerState::Unknown;
-        const bool enabled = ps == PowerState::OperationEnabled;
+        // the statusword counts if the follower accepted it since the last SYNC;
+        // a drive without one (a lost or late TPDO, or one the follower refused)
+        // keeps its last accepted state for tpdo_hold_cycles SYNCs, then its
+        // state is unknown (the follower's drive timeout comes at the same count)
+        if (answered_[i])
+            missed_[i] = 0;
+        else if (missed_[i] < 1000) {
+            ++missed_[i];
+            if (v.seen && missed_[i] <= c_.tpdo_hold_cycles) ++counters_.tpdo_held;
+        }
+        const bool current = v.seen && !unconfigured_[i] && missed_[i] <= c_.tpdo_hold_cycles;
+        const PowerState ps = current ? power_state(v.statusword) : PowerState::Unknown;
+        // a drive that said anything but operation enabled while it had to run
+        // is not enabled again before the next start-up (an acknowledge), even
+        // if a later (or late) frame says it is
+        if (demand == Demand::Run && answered_[i] && ps != PowerState::OperationEnabled) stopped_[i] = true;
+        if (demand == Demand::Enable) stopped_[i] = false;
+        const bool enabled = ps == PowerState::OperationEnabled && !stopped_[i];
         all_enabled = all_enabled && enabled;
         std::uint16_t cw = cw::kDisableVoltage;
         switch (demand) {
@@ -557,6 +598,7 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
             case Demand::QuickStop: cw = cw::kQuickStop; break;
             case Demand::FaultReset: cw = cw::kFaultReset; break;
         }
+        if (unconfigured_[i]) cw = cw::kDisableVoltage;  // rebooted: nothing that walks it up
         if (reset_on_ack_[i] && demand == Demand::Enable) {
             // after an acknowledged restart: a drive still in fault gets its one reset
             if (!v.seen || !answered_[i])
@@ -570,13 +612,32 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
         // last position the follower accepted from it), never a TPDO it refused
         if (encode_rpdo_csp(c_.drives[i].node, cw, targets[i], f)) send(bus, f);
         answered_[i] = false;  // this cycle's SYNC is next: it needs its own answer
+        ncand_[i] = taken_[i] = 0;
     }
     if (all_enabled && enabled_ns_ == 0) enabled_ns_ = t_ns;  // (the first time in this bring-up)
     encode_sync(f);
     send(bus, f);
 }
 
-void Master::cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus) {
+bool Master::take_report(int i, TpdoReport& out) {
+    if (i < 0 || i >= kJoints || taken_[i] >= ncand_[i] || answered_[i]) return false;
+    out = cand_[i][taken_[i]++];
+    return true;
+}
+
+void Master::accept_report(int i) {
+    if (i < 0 || i >= kJoints || taken_[i] == 0 || answered_[i]) return;
+    const TpdoReport& r = cand_[i][taken_[i] - 1];
+    DriveView& v = view_[i];
+    v.seen = true;
+    v.statusword = r.statusword;
+    v.actual = r.actual;
+    v.rx_ns = r.rx_ns;
+    answered_[i] = true;
+}
+
+void Master::cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus,
+                   bool defer_heartbeat) {
     now_ns_ = t_ns;
     if (phase_ == MasterPhase::Idle) return;
     hal::CanFrame f;
@@ -584,7 +645,7 @@ void Master::cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targe
     if (phase_ == MasterPhase::Running) run_pdos(t_ns, demand, targets, bus);
     // the master's heartbeat: from the first bring-up on, so that a drive whose
     // consumer is armed sees it at once
-    if (!heartbeat_started_ || t_ns >= next_heartbeat_ns_) {
+    if ((!heartbeat_started_ || t_ns >= next_heartbeat_ns_) && !defer_heartbeat) {
         heartbeat_started_ = true;
         next_heartbeat_ns_ = t_ns + ms(c_.master_heartbeat_ms);
         if (encode_heartbeat(c_.master_node, NmtState::Operational, f)) send(bus, f);

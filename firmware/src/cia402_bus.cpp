@@ -56,14 +56,17 @@ ConfigError Cia402Bus::configure(const RobotModel& model, const FollowerConfig& 
     if (find_collision(c.ids, c.canopen, collision_)) return ConfigError::IdCollision;
     if (c.watchdog.auto_recovery) return ConfigError::AutoRecovery;  // CANopen faults need the operator
     c_ = c.canopen;
-    master_.configure(c.canopen);
+    // a missing TPDO is held as long as the follower tolerates a missing report
+    c_.tpdo_hold_cycles = static_cast<std::uint8_t>(
+        c.watchdog.drive_timeout_cycles - 1 < 100 ? c.watchdog.drive_timeout_cycles - 1 : 100);
+    master_.configure(c_);
     master_.start();
     return ConfigError::Ok;
 }
 
 bool Cia402Bus::take_sample(int drive, DriveSample& s) {
-    if (!master_.take_fresh(drive)) return false;
-    const canopen::DriveView& v = master_.drive(drive);
+    canopen::TpdoReport v;
+    if (!master_.take_report(drive, v)) return false;
     const canopen::PowerState ps = canopen::power_state(v.statusword);
     s.drive = drive;
     s.q = canopen::to_rad(c_.drives[drive].scaling, v.actual);
@@ -104,7 +107,7 @@ std::uint32_t Cia402Bus::send(const DriveOrder& o, hal::CanBus& bus) {
             d = canopen::Demand::QuickStop;
         }
     }
-    master_.cycle(o.t_ns, d, targets, bus);
+    master_.cycle(o.t_ns, d, targets, bus, o.status_frames);
     return 0;  // the master counts its own (MasterCounters::tx_failed)
 }
 

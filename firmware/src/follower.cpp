@@ -116,6 +116,9 @@ void Follower::send_all(hal::CanBus& bus) {
     o.stop_requested = stop_requested_;
     o.q_cmd = &q_cmd_;
     o.dq = &dq_;
+    const std::uint64_t n = static_cast<std::uint64_t>(config_.status_period_cycles);
+    const std::uint64_t phase = cycle_index_ % n;
+    o.status_frames = phase == 0 || phase == n / 2;  // (send_status: CTRL_STATUS, CTRL_DIAG)
     rejects_.tx_failed += drives_->send(o, bus);
     send_status(bus);
 }

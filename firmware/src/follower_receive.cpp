@@ -156,9 +156,17 @@ bool Follower::take_feedback(const DriveSample& s) {
 
 void Follower::collect_drives(std::uint64_t t_ns, Conditions& c) {
     const WatchdogParams& w = config_.watchdog;
+    // the reports the bus received by itself (cia402: the TPDOs): the first one
+    // that passes the follower's checks is accepted, and only then counts for
+    // the bus too (a bus offers at most a few per drive and cycle)
     for (int i = 0; i < kJoints; ++i) {
         DriveSample s;
-        if (drives_->take_sample(i, s)) take_feedback(s);  // (cia402: the TPDOs the master received)
+        for (int k = 0; k < 8 && drives_->take_sample(i, s); ++k) {
+            if (take_feedback(s)) {
+                drives_->accept(s);
+                break;
+            }
+        }
     }
     drives_->supervise(t_ns);  // the bus's bounds due now (heartbeats): raised in this cycle
     // before the drives run (cia402: bring-up), no report is expected

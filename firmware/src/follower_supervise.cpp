@@ -198,6 +198,8 @@ void Follower::on_fault(const Conditions& c) {
     // reset on that acknowledge by the SYNC's fault-reset bit (one rising edge).
     if (c.ack) {
         if (healthy || drive_only) {
+            // one still waiting for the drive did not restart: refused, and counted
+            if (ack_wait_ > 0) ++rejects_.operator_refused;
             ack_wait_ = w.ack_timeout_cycles;
             fault_reset_ = drive_faulted;
         } else {

@@ -54,12 +54,13 @@ bool mappable(std::uint32_t entry, bool receive) {
 
 bool Cia402Faults::any() const {
     return emcy_drive >= 0 || heartbeat_stop_drive >= 0 || sdo_abort_drive >= 0 || stuck_drive >= 0 ||
-           reboot_drive >= 0 || silent_drive >= 0 || tpdo_stop_drive >= 0;
+           reboot_drive >= 0 || silent_drive >= 0 || tpdo_stop_drive >= 0 || power_on_s != 0 || reset_boot_s > 0 ||
+           tpdo_lose_drive >= 0 || tpdo_late_drive >= 0 || self_stop_drive >= 0 || babble_drive >= 0;
 }
 
 Cia402Drives::Cia402Drives(const Cia402Options& o) : o_(o), plant_(o.servo) {
     plant_.reset(o.q0);
-    for (int i = 0; i < kJoints; ++i) power_on(i, 0.0);
+    for (int i = 0; i < kJoints; ++i) power_on(i, o.faults.power_on_s);
 }
 
 int Cia402Drives::drive_of(std::uint8_t node) const {
@@ -470,6 +471,13 @@ void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
             apply_controlword(i, cw_rx_[i]);
             target_latched_[i] = target_rx_[i];
         }
+        if (i == o_.faults.self_stop_drive && !self_stop_done_ && o_.faults.self_stop_at_s >= 0 &&
+            now_s >= o_.faults.self_stop_at_s && power_[i] == PowerState::OperationEnabled) {
+            self_stop_done_ = true;
+            power_[i] = PowerState::QuickStopActive;  // held there (its input stays active) until disable voltage
+            ++stats_.injected;
+            note("injected: quick stop by itself (quick stop active)", i, now_s);
+        }
         if (power_[i] != PowerState::OperationEnabled) {
             have_target_[i] = false;  // not following: the position holds (brake / standstill)
             continue;
@@ -501,7 +509,14 @@ void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
     cycle_s_ = T0;
     plant_.command(dq, T0);
     // TPDO1 of every operational drive with a synchronous TPDO, per its mapping
+    const Cia402Faults& fp = o_.faults;
     for (int i = 0; i < kJoints; ++i) {
+        if (i == fp.babble_drive && !fp.babble_after) babble(now_s, bus);
+        if (late_held_ && i == fp.tpdo_late_drive) {
+            late_held_ = false;  // the older answer first, then this SYNC's
+            bus.send(late_frame_);
+            ++stats_.tpdos;
+        }
         if (!powered_[i] || nmt_[i] != NmtState::Operational || i == o_.faults.silent_drive) continue;
         if (i == o_.faults.tpdo_stop_drive && o_.faults.tpdo_stop_at_s >= 0 && now_s >= o_.faults.tpdo_stop_at_s)
             continue;
@@ -520,12 +535,58 @@ void Cia402Drives::on_sync(double now_s, hal::CanBus& bus) {
             at += static_cast<unsigned>(bytes);
         }
         f.len = static_cast<std::uint8_t>(at);
+        if (i == fp.tpdo_lose_drive && fp.tpdo_lose_at_s >= 0 && now_s >= fp.tpdo_lose_at_s &&
+            tpdo_lost_ < std::max(1, fp.tpdo_lose_count)) {
+            if (tpdo_lost_++ == 0) {
+                ++stats_.injected;
+                note("injected: TPDO1 answer lost", i, now_s);
+            }
+            ++stats_.tpdos_lost;
+            continue;
+        }
+        if (i == fp.tpdo_late_drive && !late_done_ && fp.tpdo_late_at_s >= 0 && now_s >= fp.tpdo_late_at_s) {
+            late_done_ = late_held_ = true;  // sent at the next SYNC
+            late_frame_ = f;
+            ++stats_.tpdos_late;
+            ++stats_.injected;
+            note("injected: TPDO1 answer held back to the next SYNC", i, now_s);
+            continue;
+        }
         bus.send(f);
         ++stats_.tpdos;
+        if (fp.reboot_after_tpdo && i == fp.reboot_drive && !reboot_done_ && fp.reboot_at_s >= 0 &&
+            now_s >= fp.reboot_at_s) {
+            // its last TPDO is out: it power-cycles and its boot-up follows in the same cycle
+            reboot_done_ = true;
+            ++stats_.injected;
+            note("injected reboot right after its TPDO (boot-up at once)", i, now_s);
+            power_on(i, now_s);
+            boot_up(i, bus);
+        }
     }
+    if (fp.babble_after) babble(now_s, bus);
     bool all = true;
     for (int i = 0; i < kJoints; ++i) all = all && power_[i] == PowerState::OperationEnabled;
     if (all && all_enabled_s_ < 0) all_enabled_s_ = now_s;
+}
+
+void Cia402Drives::babble(double now_s, hal::CanBus& bus) {
+    const Cia402Faults& fp = o_.faults;
+    const int i = fp.babble_drive;
+    if (i < 0 || i >= kJoints || fp.babble_from_s < 0 || now_s < fp.babble_from_s || now_s >= fp.babble_to_s) return;
+    // a foreign node on drive i's TPDO1 id: the layout the master maps
+    // (statusword, position actual), a position the drive cannot have reached
+    std::int32_t counts = 0;
+    canopen::to_counts(o_.scaling[i], plant_.actual()[i] + fp.babble_offset_rad, counts);
+    hal::CanFrame b;
+    canopen::encode_tpdo_csp(o_.node[i], fp.babble_statusword, counts, b);
+    bus.send(b);
+    ++stats_.babbled;
+    if (!babble_noted_) {
+        babble_noted_ = true;
+        ++stats_.injected;
+        note("injected: a babbler on this node's TPDO1 id", i, now_s);
+    }
 }
 
 bool Cia402Drives::on_frame(const hal::CanFrame& f, double now_s, hal::CanBus& bus) {
@@ -545,11 +606,19 @@ bool Cia402Drives::on_frame(const hal::CanFrame& f, double now_s, hal::CanBus& b
                 case 0x80: nmt_[i] = NmtState::PreOperational; break;
                 case 0x81:  // reset node: the application too
                     power_on(i, now_s);
-                    boot_up(i, bus);
+                    if (o_.faults.reset_boot_s > 0)
+                        boot_at_s_[i] = now_s + o_.faults.reset_boot_s;  // initialising: poll() sends the boot-up
+                    else
+                        boot_up(i, bus);
                     break;
                 case 0x82:
                     reset_comm(i);
-                    boot_up(i, bus);
+                    if (o_.faults.reset_boot_s > 0) {
+                        powered_[i] = false;  // initialising (deaf) until its boot-up, reset_boot_s later
+                        boot_at_s_[i] = now_s + o_.faults.reset_boot_s;
+                    } else {
+                        boot_up(i, bus);
+                    }
                     break;
                 default: break;
             }
@@ -648,7 +717,7 @@ void Cia402Drives::poll(double now_s, hal::CanBus& bus) {
         note("injected EMCY: fault", i, now_s);
     }
     if (fp.reboot_drive >= 0 && fp.reboot_drive < kJoints && !reboot_done_ && fp.reboot_at_s >= 0 &&
-        now_s >= fp.reboot_at_s) {
+        !fp.reboot_after_tpdo && now_s >= fp.reboot_at_s) {
         reboot_done_ = true;
         ++stats_.injected;
         note("injected reboot (power cycle)", fp.reboot_drive, now_s);
@@ -671,7 +740,8 @@ double Cia402Drives::next_due() const {
     }
     const Cia402Faults& fp = o_.faults;
     if (fp.emcy_drive >= 0 && !emcy_done_ && fp.emcy_at_s >= 0) t = std::min(t, fp.emcy_at_s);
-    if (fp.reboot_drive >= 0 && !reboot_done_ && fp.reboot_at_s >= 0) t = std::min(t, fp.reboot_at_s);
+    if (fp.reboot_drive >= 0 && !reboot_done_ && fp.reboot_at_s >= 0 && !fp.reboot_after_tpdo)
+        t = std::min(t, fp.reboot_at_s);  // (reboot_after_tpdo: on a SYNC)
     return t;
 }
 

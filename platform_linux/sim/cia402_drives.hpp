@@ -12,12 +12,16 @@
 //   - the power state machine, commanded by the controlword of RPDO1 and
 //     latched on SYNC (transmission type 1), answered by TPDO1 after SYNC;
 //   - cyclic synchronous position: the latched target is followed with the
-//     same first-order servo lag as protocol v1's simulated drives; a target
+//     same first-order servo lag as the camtrack protocol's simulated drives; a target
 //     step beyond the joint's speed or outside its hard limits is a fault (EMCY
 //     0x8611); |actual - target| above 0x6065 raises statusword bit 13;
 //   - its own watchdogs: no SYNC for 1.5 cycles while enabled, or the master's
 //     heartbeat missing for its 0x1016 time: quick stop by itself (EMCY 0x8130
-//     for the heartbeat), so the arm stops when the controller dies.
+//     for the heartbeat), so the arm stops when the controller dies;
+//   - on request (Cia402Faults), what real drives legally do (issue #21): boot-ups
+//     queued before the master's reset and a slow answer to it, a lost or a late
+//     TPDO, a quick stop by itself, a reboot right after a TPDO, and a foreign
+//     node babbling on a TPDO id.
 #pragma once
 
 #include <cstdint>
@@ -45,6 +49,22 @@ struct Cia402Faults {
     int silent_drive = -1;       ///< this drive says nothing at all (no boot-up, no answers)
     int tpdo_stop_drive = -1;    ///< this drive's TPDO stops (its heartbeat goes on) ...
     double tpdo_stop_at_s = -1;  ///< ... from this time on
+    // Legal behaviours of real drives (issue #21), off by default.
+    double power_on_s = 0;           ///< power-on time; <= -boot_s: the boot-ups wait for the follower's first cycle
+    double reset_boot_s = 0;         ///< an NMT reset is answered by the boot-up this much later (0: at once)
+    int tpdo_lose_drive = -1;        ///< this drive does not answer the first SYNC at or after ...
+    double tpdo_lose_at_s = -1;      ///< ... this time ...
+    int tpdo_lose_count = 1;         ///< ... nor the next tpdo_lose_count - 1 SYNCs
+    int tpdo_late_drive = -1;        ///< this drive's answer to the first SYNC at or after ...
+    double tpdo_late_at_s = -1;      ///< ... this time goes out at the next SYNC, just before that SYNC's answer
+    int self_stop_drive = -1;        ///< this drive enters quick stop active by itself (its input held) ...
+    double self_stop_at_s = -1;      ///< ... at the first SYNC at or after this time, before answering it
+    bool reboot_after_tpdo = false;  ///< reboot_drive reboots on a SYNC, right after its answer, boot-up at once
+    int babble_drive = -1;           ///< a foreign node sends a TPDO1 on this drive's id at each SYNC ...
+    double babble_from_s = -1, babble_to_s = -1;  ///< ... in [from, to) ...
+    bool babble_after = false;                    ///< ... before the drives' answers (true: after them) ...
+    std::uint16_t babble_statusword = 0x0008;     ///< ... with this statusword (0x0008: fault) ...
+    double babble_offset_rad = 1.0;               ///< ... and the drive's position actual plus this
     bool any() const;
 };
 
@@ -71,6 +91,9 @@ struct Cia402Stats {
     std::uint64_t quick_stop_resumed = 0;   ///< quick stop active -> operation enabled (transition 16)
     std::uint64_t rejected_frames = 0;      ///< frames for a drive it could not use (length, command)
     std::uint64_t injected = 0;             ///< injected faults that happened
+    std::uint64_t tpdos_lost = 0;           ///< TPDO1 answers not sent (tpdo_lose_*)
+    std::uint64_t tpdos_late = 0;           ///< TPDO1 answers sent one SYNC late (tpdo_late_*)
+    std::uint64_t babbled = 0;              ///< foreign frames sent on a drive's TPDO1 id (babble_*)
 };
 
 class Cia402Drives {
@@ -106,6 +129,7 @@ class Cia402Drives {
     void boot_up(int i, hal::CanBus& bus);
     void on_sdo(int i, const hal::CanFrame& f, hal::CanBus& bus);
     void on_sync(double now_s, hal::CanBus& bus);
+    void babble(double now_s, hal::CanBus& bus);  ///< Cia402Faults::babble_*
     void apply_controlword(int i, std::uint16_t cw);
     void emcy(int i, std::uint16_t code, std::uint8_t reg, hal::CanBus& bus);
     void quick_stop(int i);
@@ -150,6 +174,9 @@ class Cia402Drives {
     bool sync_stopped_ = false;
     double all_enabled_s_ = -1;
     bool emcy_done_ = false, reboot_done_ = false;
+    int tpdo_lost_ = 0;  ///< answers tpdo_lose_* withheld so far
+    bool late_done_ = false, late_held_ = false, self_stop_done_ = false, babble_noted_ = false;
+    hal::CanFrame late_frame_{};  ///< the held answer (tpdo_late_*)
     Cia402Stats stats_{};
     char events_[4096] = {};
     std::size_t events_len_ = 0;

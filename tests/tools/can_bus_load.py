@@ -63,7 +63,11 @@ def exact_bits(can_id, data):
 # the frames of one cycle of the cia402 profile (docs/cia402.md), and what repeats less often
 CIA402_PER_CYCLE = [("SYNC", 0, 1), ("RPDO1 (controlword, target)", 6, 6), ("TPDO1 (statusword, actual)", 6, 6),
                     ("LEADER_A", 8, 1), ("LEADER_B", 8, 1)]
-CIA402_PERIODIC = [("heartbeat (6 drives + master)", 1, 7, 0.020), ("CTRL_STATUS", 8, 1, 0.1), ("CTRL_DIAG", 8, 1, 0.1)]
+CIA402_PERIODIC = [("heartbeat (6 drives)", 1, 6, 0.020)]
+# the follower's own periodic frames go into distinct cycles (CTRL_STATUS and
+# CTRL_DIAG half a status period apart, the master's heartbeat deferred out of
+# both): at most one of them per cycle, the longest counts
+CIA402_EXCLUSIVE = [("master heartbeat", 1, 0.020), ("CTRL_STATUS", 8, 0.1), ("CTRL_DIAG", 8, 0.1)]
 
 
 def worst_case(cycle_s, bitrate):
@@ -78,6 +82,12 @@ def worst_case(cycle_s, bitrate):
         rows.append({"frame": name, "bytes": n, "per_cycle": "%d every %g s" % (count, period), "bits": b})
         total += b
         mean += b * min(1.0, cycle_s / period)
+    worst = max(CIA402_EXCLUSIVE, key=lambda x: worst_case_bits(x[1]))
+    b = worst_case_bits(worst[1])
+    rows.append({"frame": "one of " + ", ".join(x[0] for x in CIA402_EXCLUSIVE) + " (never two in a cycle)",
+                 "bytes": worst[1], "per_cycle": "1 at most", "bits": b})
+    total += b
+    mean += sum(worst_case_bits(n) * min(1.0, cycle_s / period) for _, n, period in CIA402_EXCLUSIVE)
     # the shortest cycle whose worst case stays at or below 50 %: the periodic
     # frames can all fall into one cycle whatever its length
     shortest_us = 2.0 * total / bitrate * 1e6

@@ -39,8 +39,9 @@ class BusLoad(unittest.TestCase):
 
     def test_cia402_worst_case_at_4_ms(self):
         w = can_bus_load.worst_case(0.004, 1e6)
-        # SYNC 55 + 12 PDOs x 115 + 2 leader x 135 + 7 heartbeats x 65 + status + diag 2 x 135
-        self.assertEqual(w["worst_case_bits_per_cycle"], 55 + 12 * 115 + 2 * 135 + 7 * 65 + 2 * 135)
+        # SYNC 55 + 12 PDOs x 115 + 2 leader x 135 + 6 drive heartbeats x 65 + one status frame 135
+        # (the master's heartbeat, CTRL_STATUS and CTRL_DIAG never share a cycle)
+        self.assertEqual(w["worst_case_bits_per_cycle"], 55 + 12 * 115 + 2 * 135 + 6 * 65 + 135)
         self.assertAlmostEqual(w["shortest_cycle_s_at_50pct_worst_case"], 2 * w["worst_case_bits_per_cycle"] * 1e-6)
 
 

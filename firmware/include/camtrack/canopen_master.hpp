@@ -46,7 +46,11 @@ struct MasterConfig {
     double following_error_window_rad = 0.1;
     std::uint16_t sdo_timeout_ms = 50;
     std::uint8_t sdo_retries = 2;
-    std::uint16_t boot_timeout_ms = 2000;   ///< from reset communication to the last boot-up
+    std::uint16_t boot_timeout_ms = 2000;  ///< from reset communication to the last boot-up
+    /// A drive whose TPDO is missing (lost, or late) keeps its last accepted
+    /// state this many SYNCs, as the follower tolerates a missing report for
+    /// watchdog.drive_timeout_cycles - 1 cycles (Cia402Bus sets it so); 0..100.
+    std::uint8_t tpdo_hold_cycles = 1;
     std::uint16_t enable_timeout_ms = 500;  ///< demand Enable to operation enabled
 };
 
@@ -113,14 +117,20 @@ enum class Demand : std::uint8_t {
     FaultReset,  ///< controlword bit 7 (0x0080): sent only on the operator's acknowledge
 };
 
-/// A drive as the master sees it.
+/// A drive as the master sees it: its last TPDO the follower accepted.
 struct DriveView {
-    bool seen = false;   ///< a TPDO arrived since the master started this bring-up
-    bool fresh = false;  ///< a TPDO arrived since the last SYNC
+    bool seen = false;  ///< a TPDO was accepted since the master started this bring-up
     std::uint16_t statusword = 0;
     std::int32_t actual = 0;       ///< position actual, counts
     std::uint64_t rx_ns = 0;       ///< receive time of that TPDO
-    std::uint32_t duplicates = 0;  ///< TPDOs beyond the first per SYNC (not used)
+    std::uint32_t duplicates = 0;  ///< TPDOs beyond Master::kMaxReports per SYNC (not used)
+};
+
+/// One TPDO1 as received: a candidate report until the follower accepts it.
+struct TpdoReport {
+    std::uint16_t statusword = 0;
+    std::int32_t actual = 0;
+    std::uint64_t rx_ns = 0;
 };
 
 struct MasterCounters {
@@ -132,11 +142,15 @@ struct MasterCounters {
     std::uint32_t bringups = 0;    ///< bring-ups started
     std::uint32_t own_frames = 0;  ///< frames with our own identifiers seen on RX
     std::uint32_t tx_failed = 0;
+    std::uint32_t stale_boot_ups = 0;  ///< boot-ups received before this bring-up's reset was sent (not counted)
+    std::uint32_t boot_restarts = 0;   ///< boot-ups during configuration: that drive's configuration started again
+    std::uint32_t tpdo_held = 0;       ///< (drive, SYNC) pairs without an accepted TPDO that kept the last state
 };
 
 class Master {
   public:
-    static constexpr int kMaxSteps = 40;  ///< SDO transfers per drive at bring-up
+    static constexpr int kMaxSteps = 40;   ///< SDO transfers per drive at bring-up
+    static constexpr int kMaxReports = 4;  ///< candidate TPDOs kept per drive and SYNC (take_report)
 
     /// Take a configuration that check() accepted; Idle until start().
     void configure(const MasterConfig& c);
@@ -161,20 +175,31 @@ class Master {
     /// requests, or (Running) the RPDOs with `targets` (counts) and `demand`, then
     /// SYNC; and the master's heartbeat when due.  The caller gives a drive that
     /// does not follow its accepted position actual as target (no jump when it
-    /// enables).  A statusword that does not answer the last SYNC is not used:
-    /// that drive is not taken as enabled (quick stop under Run).
-    void cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus);
+    /// enables).  A drive's state is its last accepted TPDO's (accept_report),
+    /// held tpdo_hold_cycles SYNCs when none came; a rebooted drive, or one that
+    /// reported a stop while it had to run, gets no enable operation before the
+    /// next start-up.
+    /// defer_heartbeat: the master's heartbeat, if due, waits for the next cycle
+    /// (the follower's status frames go out in this one); it is then at most
+    /// one cycle late, far inside the drives' consumer time (master_lost_ms).
+    void cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus,
+               bool defer_heartbeat = false);
 
     MasterPhase phase() const { return phase_; }
     bool running() const { return phase_ == MasterPhase::Running; }
     const FaultInfo& fault() const { return fault_; }
     const DriveView& drive(int i) const { return view_[i]; }
-    /// Take drive i's freshness flag (true once per TPDO).
-    bool take_fresh(int i) {
-        const bool f = view_[i].fresh;
-        view_[i].fresh = false;
-        return f;
-    }
+    /// The next candidate report of drive i since the last SYNC: up to
+    /// kMaxReports TPDOs in the order received, those that do not say operation
+    /// enabled first (fault, quick stop active, not enabled: a safety-relevant
+    /// state wins within its window, even against an older frame that came
+    /// late); false when none is left.  Nothing counts until accept_report().
+    bool take_report(int i, TpdoReport& out);
+    /// The follower accepted the report take_report() gave last (its position
+    /// was plausible): it becomes the drive's state.  A report the follower
+    /// refused is never used: the drive then keeps its last accepted state for
+    /// tpdo_hold_cycles SYNCs, as for a lost TPDO.
+    void accept_report(int i);
     const MasterCounters& counters() const { return counters_; }
     const MasterConfig& config() const { return c_; }
     /// Time from start() to the cycle all drives were in operation enabled (0: not yet).
@@ -210,10 +235,21 @@ class Master {
     MasterPhase phase_ = MasterPhase::Idle;
     FaultInfo fault_{};
     bool reset_pending_ = false;  ///< send NMT reset communication on the next cycle
+    /// after acknowledge(): one fault reset for a drive still in fault
     bool reset_on_ack_[kJoints] = {};
-    bool answered_[kJoints] = {};  ///< a TPDO arrived since the last SYNC sent (its statusword is current)  ///< after
-                                   ///< acknowledge(): one fault reset for a drive still in fault
-    std::uint64_t start_ns_ = 0;   ///< time of the NMT reset communication
+    bool answered_[kJoints] = {};  ///< a TPDO accepted since the last SYNC sent (its statusword is current)
+
+    TpdoReport cand_[kJoints][kMaxReports] = {};  ///< this SYNC's candidate reports (cand_[i][0] offered first)
+    int ncand_[kJoints] = {};
+    int taken_[kJoints] = {};   ///< candidates take_report() gave since the last SYNC
+    int missed_[kJoints] = {};  ///< SYNCs since the last accepted TPDO
+    /// rebooted while running: not configured, never enabled until bring-up restarts
+    bool unconfigured_[kJoints] = {};
+    /// reported a state other than operation enabled while it had to run: no
+    /// enable operation until the next start-up (an operator's acknowledge)
+    bool stopped_[kJoints] = {};
+    int boot_restarts_[kJoints] = {};
+    std::uint64_t start_ns_ = 0;  ///< time of the NMT reset communication
     bool have_start_ = false;
     std::uint64_t enabled_ns_ = 0;
     std::uint64_t now_ns_ = 0;  ///< t of the last cycle (for stamping on_frame without a timestamp)
@@ -221,7 +257,7 @@ class Master {
     Step steps_[kJoints][kMaxSteps] = {};
     int nsteps_[kJoints] = {};
     Client client_[kJoints] = {};
-    DriveView view_[kJoints] = {};
+    DriveView view_[kJoints] = {};  ///< each drive's last accepted report
     bool hb_seen_[kJoints] = {};
     std::uint64_t hb_rx_ns_[kJoints] = {};
     std::uint64_t running_since_ns_ = 0;

@@ -89,6 +89,10 @@ struct DriveOrder {
     bool stop_requested = false;  ///< an operator stop is pending: no drive is walked up
     const VecJ* q_cmd = nullptr;  ///< the commanded position after this cycle's increment
     const VecJ* dq = nullptr;     ///< this cycle's increment
+    /// the follower sends CTRL_STATUS or CTRL_DIAG this cycle: a bus with a
+    /// periodic frame of its own that can wait a cycle (cia402: the master's
+    /// heartbeat) sends it in another cycle, so that the three never share one
+    bool status_frames = false;
 };
 
 /// An identifier the platform's receive filter passes: (id & mask) == (filter.id & mask).
@@ -119,7 +123,9 @@ class DriveBus {
     /// The follower took the sample on_drive_message() returned.  Returns how
     /// many frames of that drive its alive counter says were lost.
     virtual std::uint32_t accept(const DriveSample& s) = 0;
-    /// Samples the bus received through on_frame() (cia402's TPDOs), once each.
+    /// Samples the bus received through on_frame() (cia402's TPDOs), once each,
+    /// the most safety-relevant first; the follower takes them until one passes
+    /// its checks, and accept()s that one (the bus uses nothing it refused).
     virtual bool take_sample(int drive, DriveSample& s) = 0;
 
     /// The bus's own time bounds due at t_ns (heartbeats), before the follower decides.
