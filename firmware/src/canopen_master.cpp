@@ -269,6 +269,7 @@ void Master::start() {
     have_start_ = false;
     enabled_ns_ = 0;
     heartbeat_started_ = false;
+    heartbeat_deferred_ = false;
     enabling_ = false;
     ++counters_.bringups;
     for (int i = 0; i < kJoints; ++i) {
@@ -645,7 +646,13 @@ void Master::cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targe
     if (phase_ == MasterPhase::Running) run_pdos(t_ns, demand, targets, bus);
     // the master's heartbeat: from the first bring-up on, so that a drive whose
     // consumer is armed sees it at once
-    if ((!heartbeat_started_ || t_ns >= next_heartbeat_ns_) && !defer_heartbeat) {
+    // (deferred at most one cycle: with a status period of 1 or 2 cycles every
+    // cycle carries a status frame, and the heartbeat must still go out)
+    const bool due = !heartbeat_started_ || t_ns >= next_heartbeat_ns_;
+    if (due && defer_heartbeat && !heartbeat_deferred_) {
+        heartbeat_deferred_ = true;
+    } else if (due) {
+        heartbeat_deferred_ = false;
         heartbeat_started_ = true;
         next_heartbeat_ns_ = t_ns + ms(c_.master_heartbeat_ms);
         if (encode_heartbeat(c_.master_node, NmtState::Operational, f)) send(bus, f);

@@ -180,8 +180,9 @@ class Master {
     /// reported a stop while it had to run, gets no enable operation before the
     /// next start-up.
     /// defer_heartbeat: the master's heartbeat, if due, waits for the next cycle
-    /// (the follower's status frames go out in this one); it is then at most
-    /// one cycle late, far inside the drives' consumer time (master_lost_ms).
+    /// (the follower's status frames go out in this one), never two cycles in a
+    /// row; it is then at most one cycle late, far inside the drives' consumer
+    /// time (master_lost_ms).
     void cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus,
                bool defer_heartbeat = false);
 
@@ -263,6 +264,7 @@ class Master {
     std::uint64_t running_since_ns_ = 0;
     std::uint64_t next_heartbeat_ns_ = 0;
     bool heartbeat_started_ = false;
+    bool heartbeat_deferred_ = false;    ///< the due heartbeat waited a cycle (never two in a row)
     std::uint64_t enable_since_ns_ = 0;  ///< first cycle of the current Enable demand
     bool enabling_ = false;
     Emcy last_emcy_{};
