@@ -70,7 +70,7 @@ case "$TEST" in
       QARGS=""
       [ $clock = icount ] && QARGS=${CAMTRACK_BOARD_QEMU_ARGS-"-icount shift=0,sleep=off"}
       CAMTRACK_BOARD_QEMU_ARGS=$QARGS bash "$ROOT/toolchain/board/board.sh" run --share "$R" --timeout 600 \
-        ${CONFIG:+--env CAMTRACK_CONFIG="$R/camtrack.yaml"} \
+        ${CONFIG:+--env CAMTRACK_LOOP_CONFIG="$R/camtrack.yaml"} \
         -- sh "$R/bin/guest_jitter.sh" "$R/bin" "$R" "${PERIOD_US:-4000}" 10 > "$R.log" 2>&1 || { cat "$R.log"; exit 1; }
       echo "== $clock"
       "$PY" "$HERE/check_closed_loop.py" jitter --dir "$R"

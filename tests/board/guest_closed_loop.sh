@@ -14,7 +14,7 @@ while [ $# -gt 0 ]; do
 done
 IF=${CAMTRACK_CAN:-vcan0}
 CFG=""
-[ -n "${CAMTRACK_CONFIG:-}" ] && CFG="--config $CAMTRACK_CONFIG"
+[ -n "${CAMTRACK_LOOP_CONFIG:-}" ] && CFG="--config $CAMTRACK_LOOP_CONFIG"
 mkdir -p "$OUT"
 rm -f "$OUT"/*.csv "$OUT"/*.json "$OUT"/*.log
 # everything is written to local memory while the loop runs (the shared folder

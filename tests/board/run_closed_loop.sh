@@ -26,7 +26,9 @@ OUT=$(cd "$OUT" && pwd)
 if [ -n "$CONFIG" ]; then
   cp "$CONFIG" "$OUT/camtrack.yaml"
   for f in "${WITH[@]}"; do cp "$f" "$OUT/"; done
-  export CAMTRACK_CONFIG="$OUT/camtrack.yaml"
+  export CAMTRACK_LOOP_CONFIG="$OUT/camtrack.yaml"
+else
+  unset CAMTRACK_LOOP_CONFIG  # (one from the caller's environment is not this run's)
 fi
 if [ -z "${CAMTRACK_FORCE_BOARD:-}" ] && ip link show vcan0 >/dev/null 2>&1 && [ -n "$HOST_BIN" ]; then
   echo "run_closed_loop: vcan0 exists on this host: running natively"
@@ -43,7 +45,7 @@ cp "$HERE"/guest_*.sh "$OUT/bin/"
 [ -x "$OUT/bin/camtrack-follower" ] || { echo "run_closed_loop: $BOARD_BIN has no aarch64 camtrack-follower" >&2; exit 2; }
 set +e
 ENVS=()
-for v in CAMTRACK_INJECT CAMTRACK_INJECT_AFTER CAMTRACK_CONFIG; do
+for v in CAMTRACK_INJECT CAMTRACK_INJECT_AFTER CAMTRACK_LOOP_CONFIG; do
   [ -n "${!v:-}" ] && ENVS+=(--env "$v=${!v}")
 done
 # The board's clock: by default qemu's -icount shift=0,sleep=off, i.e. the
