@@ -7,7 +7,7 @@ find_package(CLI11 REQUIRED)
 # searches /usr/include (for nlohmann/json.hpp) after its own include tree.
 find_package(nlohmann_json 3.11 REQUIRED)
 
-add_library(camtrack_sim STATIC sim/scenario.cpp sim/plant.cpp sim/recorder.cpp sim/simulation.cpp sim/speed_sweep.cpp sim/bus_peers.cpp sim/cia402_drives.cpp)
+add_library(camtrack_sim STATIC sim/scenario.cpp sim/plant.cpp sim/recorder.cpp sim/simulation.cpp sim/speed_sweep.cpp sim/bus_peers.cpp sim/cia402_drives.cpp sim/cia402_sdo.cpp)
 target_include_directories(camtrack_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(camtrack_sim PUBLIC camtrack_firmware nlohmann_json::nlohmann_json)
 
