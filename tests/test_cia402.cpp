@@ -630,33 +630,45 @@ TEST_CASE("cia402: the master's heartbeat never shares a cycle with CTRL_STATUS 
     CHECK(co.follower.state() == ControllerState::Tracking);
     CHECK(shared == 0);
     CHECK(status.size() >= 190u);  // CTRL_STATUS and CTRL_DIAG every 25 cycles each
-    CHECK(max_gap <= period + 1);  // at most one cycle late
+    CHECK(max_gap <= period + 2);  // at most two cycles late
     CHECK(hb.size() >= static_cast<std::size_t>(2500 / (period + 1)));
 }
 
-TEST_CASE("cia402: with a status period of 1 or 2 cycles the master's heartbeat still goes out, one cycle late at most",
-          "[cia402][schedule]") {
+TEST_CASE(
+    "cia402: with a status period of 1 to 3 cycles the master's heartbeat still goes out, two cycles late at most",
+    "[cia402][schedule]") {
     // (every cycle then carries CTRL_STATUS or CTRL_DIAG: a heartbeat that waited
     // for a free cycle would never leave, and every drive would stop on its
     // consumer time)
-    for (const int period_cycles : {1, 2}) {
+    for (const int period_cycles : {1, 2, 3}) {
         INFO("status_period_cycles " << period_cycles);
         FollowerConfig c = cia402_config();
         c.status_period_cycles = period_cycles;
         Rig co(cia402_peers("tracking"), c);
         const std::uint32_t hb_id = canopen::kIdHeartbeat + c.canopen.master_node;
         std::vector<long> hb;
+        long shared = 0, last = -1;
+        bool hb_now = false, status_now = false;
         co.on_sent = [&](const hal::CanFrame& f, long k) {
+            if (k != last) {
+                hb_now = status_now = false;
+                last = k;
+            }
+            const bool st = f.id == c.ids.ctrl_status || f.id == c.ids.ctrl_diag;
             if (f.id == hb_id) hb.push_back(k);
+            if ((f.id == hb_id && status_now) || (st && hb_now)) ++shared;
+            hb_now = hb_now || f.id == hb_id;
+            status_now = status_now || st;
         };
         co.run(1000);  // 4 s
         long max_gap = 0;
         for (std::size_t j = 1; j < hb.size(); ++j) max_gap = std::max(max_gap, hb[j] - hb[j - 1]);
         const long period = static_cast<long>(c.canopen.master_heartbeat_ms * 1000 / c.canopen.cycle_us);
-        std::printf("status period %d cycles: %zu heartbeats in 1,000 cycles, largest gap %ld cycles\n", period_cycles,
-                    hb.size(), max_gap);
-        CHECK(hb.size() >= static_cast<std::size_t>(1000 / (period + 1)));
-        CHECK(max_gap <= period + 1);
+        std::printf("status period %d cycles: %zu heartbeats in 1,000 cycles, largest gap %ld cycles, %ld shared\n",
+                    period_cycles, hb.size(), max_gap, shared);
+        CHECK(hb.size() >= static_cast<std::size_t>(1000 / (period + 2)));
+        CHECK(max_gap <= period + 2);
+        if (period_cycles == 3) CHECK(shared == 0);  // one free cycle in three is enough
         CHECK(co.follower.state() == ControllerState::Tracking);
         CHECK(co.follower.fault_count() == 0u);
         CHECK(co.peers.cia402()->stats().master_lost_stops == 0u);

@@ -315,3 +315,62 @@ TEST_CASE("cia402 legal: a babbler on a TPDO id is refused by the follower and t
     }
     std::printf("babbler on node %u's TPDO1 id (statusword fault, 1 rad off): %s\n", node, line.c_str());
 }
+
+TEST_CASE("cia402 legal: a TPDO received during bring-up (a babbler, or from before the reset) is never taken",
+          "[cia402][legal]") {
+    // (a frame on drive 2's TPDO1 id saying operation enabled at a position
+    // 1 rad from the drive's: taken as the drive's first report, it would be
+    // the target the drive is walked up to)
+    Rig r(legal_peers({}), legal_config());
+    const canopen::DriveScaling& sc = r.cfg.canopen.drives[1].scaling;
+    std::int32_t far = 0;
+    REQUIRE(canopen::to_counts(sc, r.peers.cia402()->actual()[1] + 1.0, far));
+    long sent = 0;
+    r.before_cycle = [&](long, std::uint64_t) {
+        if (r.buses.cia402.master().running()) return;
+        hal::CanFrame f;
+        REQUIRE(canopen::encode_tpdo_csp(2, 0x0037, far, f));
+        REQUIRE(r.pbus.send(f) == hal::IoResult::Ok);
+        ++sent;
+    };
+    const double bab = canopen::to_rad(sc, far);
+    long taken = 0;  // cycles in which the follower's report of drive 2 was the babbler's position
+    r.after_cycle = [&](long) {
+        if (std::abs(r.follower.last_record().q_fb[1] - bab) < 0.01) ++taken;
+    };
+    r.run(500);
+    const canopen::Master& m = r.buses.cia402.master();
+    std::printf("TPDOs during bring-up: %ld sent, %u ignored by the master, %ld cycles with the babbler's position\n",
+                sent, m.counters().tpdo_ignored, taken);
+    CHECK(sent > 10);
+    CHECK(m.counters().tpdo_ignored >= static_cast<std::uint32_t>(sent));
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.follower.fault_count() == 0u);
+    CHECK(taken == 0);
+    CHECK(r.peers.cia402()->stats().refused_targets == 0u);
+    CHECK(r.peers.stats().invariant_violations == 0u);
+}
+
+TEST_CASE("cia402 legal: a drive that rebooted behind a latched EMCY is brought up again on the acknowledge",
+          "[cia402][legal]") {
+    // (only the first fault is latched: the reboot behind the EMCY must still
+    // restart bring-up, or its missing reports refuse every acknowledge)
+    sim::Cia402Faults f;
+    f.emcy_drive = 3;
+    f.emcy_at_s = 3.0;
+    f.reboot_drive = 3;
+    f.reboot_at_s = 3.5;
+    Rig r(legal_peers(f), legal_config());
+    r.run(1000);  // 4 s: the EMCY, then the reboot
+    REQUIRE(r.follower.state() == ControllerState::Fault);
+    REQUIRE(r.buses.cia402.master().fault().kind == canopen::MasterFault::Emcy);
+    CHECK(r.buses.cia402.master().unconfigured_drive());
+    r.send_operator();
+    r.run(500);
+    std::printf("EMCY then reboot of drive 4: after the acknowledge %s, %u bring-ups, %u acknowledges\n",
+                to_string(r.follower.state()), r.buses.cia402.master().counters().bringups, r.follower.acknowledges());
+    CHECK(r.buses.cia402.master().counters().bringups == 2u);
+    CHECK(r.follower.state() == ControllerState::Tracking);
+    CHECK(r.follower.acknowledges() == 1u);
+    CHECK(r.peers.stats().invariant_violations == 0u);
+}

@@ -48,7 +48,8 @@ const char* to_string(MasterConfigError e) {
         case MasterConfigError::CyclePeriod: return "the cycle cannot be written to 0x60C2 (1..255 x 10^-3..10^-6 s)";
         case MasterConfigError::Heartbeat:
             return "heartbeat times: producers 1..65535 ms and each lost time above its producer's";
-        case MasterConfigError::Timeouts: return "SDO, boot and enable timeouts must be above 0";
+        case MasterConfigError::Timeouts:
+            return "SDO, boot and enable timeouts must be above 0, the TPDO hold at most 999 cycles";
         case MasterConfigError::FollowingWindow:
             return "following error window must be in (0, 2 pi] rad and fit 32 bits of counts";
     }
@@ -118,7 +119,7 @@ MasterConfigError check(const MasterConfig& c, double max_rad) {
     if (c.drive_heartbeat_ms < 1 || c.master_heartbeat_ms < 1 || c.drive_lost_ms <= c.drive_heartbeat_ms ||
         c.master_lost_ms <= c.master_heartbeat_ms)
         return MasterConfigError::Heartbeat;
-    if (c.sdo_timeout_ms < 1 || c.boot_timeout_ms < 1 || c.enable_timeout_ms < 1 || c.tpdo_hold_cycles > 100)
+    if (c.sdo_timeout_ms < 1 || c.boot_timeout_ms < 1 || c.enable_timeout_ms < 1 || c.tpdo_hold_cycles > 999)
         return MasterConfigError::Timeouts;
     if (!(c.following_error_window_rad > 0.0 && c.following_error_window_rad <= 6.2831853071795865))
         return MasterConfigError::FollowingWindow;
@@ -269,7 +270,7 @@ void Master::start() {
     have_start_ = false;
     enabled_ns_ = 0;
     heartbeat_started_ = false;
-    heartbeat_deferred_ = false;
+    heartbeat_deferred_ = 0;
     enabling_ = false;
     ++counters_.bringups;
     for (int i = 0; i < kJoints; ++i) {
@@ -284,10 +285,18 @@ void Master::start() {
     }
 }
 
+bool Master::unconfigured_drive() const {
+    for (bool u : unconfigured_)
+        if (u) return true;
+    return false;
+}
+
 bool Master::acknowledge() {
     const MasterFault k = fault_.kind;
     if (k == MasterFault::None) return false;
-    if (k == MasterFault::Emcy) {
+    // an EMCY alone is cleared; one behind which a drive rebooted (only the
+    // first fault is latched) restarts bring-up like the reboot itself
+    if (k == MasterFault::Emcy && !unconfigured_drive()) {
         fault_ = FaultInfo{};
         return false;
     }
@@ -361,17 +370,29 @@ bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
             std::uint16_t w = 0;
             std::int32_t a = 0;
             if (!decode_tpdo_csp(f, n, w, a)) return true;
-            if (unconfigured_[i]) return true;  // (rebooted: nothing it says counts until bring-up restarts)
+            // only while running (a drive sends PDOs only once started): one
+            // received during bring-up is from before it, or not the drive's;
+            // and nothing a rebooted drive says counts until bring-up restarts
+            if (phase_ != MasterPhase::Running || unconfigured_[i]) {
+                ++counters_.tpdo_ignored;
+                return true;
+            }
             // candidates until the follower accepts one (take_report), in the
             // order received, except that one not saying operation enabled goes
             // ahead of those that do (a late older frame must not mask a newer
             // stop); a frame the follower refuses (a babbler's) is passed over
+            const bool stop = power_state(w) != PowerState::OperationEnabled;
             if (ncand_[i] >= kMaxReports) {
-                ++view_[i].duplicates;  // beyond kMaxReports since the SYNC: not used
-                return true;
+                // beyond kMaxReports since the SYNC: not used, unless it says a
+                // stop and an enabled one can make room (the newest such)
+                ++view_[i].duplicates;
+                if (!stop || taken_[i] > 0 ||
+                    power_state(cand_[i][kMaxReports - 1].statusword) != PowerState::OperationEnabled)
+                    return true;
+                --ncand_[i];
             }
             int k = ncand_[i];
-            if (power_state(w) != PowerState::OperationEnabled)
+            if (stop)
                 while (k > 0 && power_state(cand_[i][k - 1].statusword) == PowerState::OperationEnabled) {
                     cand_[i][k] = cand_[i][k - 1];
                     --k;
@@ -403,6 +424,7 @@ bool Master::on_frame(const hal::CanFrame& f, std::uint64_t rx_ns) {
                     ++counters_.boot_restarts;
                     if (++boot_restarts_[i] > 2) {
                         fail(MasterFault::Rebooted, i);
+                        phase_ = MasterPhase::Failed;  // (Rebooted is not a bring-up fault by itself)
                     } else {
                         client_[i] = Client{};
                     }
@@ -538,6 +560,8 @@ void Master::run_bringup(std::uint64_t t_ns, hal::CanBus& bus) {
             phase_ = MasterPhase::Running;
             running_since_ns_ = t_ns;
             for (int i = 0; i < kJoints; ++i) {
+                answered_[i] = false;  // (nothing from before the start counts)
+                ncand_[i] = taken_[i] = missed_[i] = 0;
                 hb_seen_[i] = false;
                 hb_rx_ns_[i] = t_ns;  // the consumer's bound starts now
             }
@@ -621,7 +645,7 @@ void Master::run_pdos(std::uint64_t t_ns, Demand demand, const std::int32_t (&ta
 }
 
 bool Master::take_report(int i, TpdoReport& out) {
-    if (i < 0 || i >= kJoints || taken_[i] >= ncand_[i] || answered_[i]) return false;
+    if (phase_ != MasterPhase::Running || i < 0 || i >= kJoints || taken_[i] >= ncand_[i] || answered_[i]) return false;
     out = cand_[i][taken_[i]++];
     return true;
 }
@@ -646,13 +670,14 @@ void Master::cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targe
     if (phase_ == MasterPhase::Running) run_pdos(t_ns, demand, targets, bus);
     // the master's heartbeat: from the first bring-up on, so that a drive whose
     // consumer is armed sees it at once
-    // (deferred at most one cycle: with a status period of 1 or 2 cycles every
-    // cycle carries a status frame, and the heartbeat must still go out)
+    // (deferred at most two cycles: CTRL_STATUS and CTRL_DIAG can be in two
+    // adjacent cycles (a status period of 3), and with a period of 1 or 2
+    // every cycle carries one, where the heartbeat must still go out)
     const bool due = !heartbeat_started_ || t_ns >= next_heartbeat_ns_;
-    if (due && defer_heartbeat && !heartbeat_deferred_) {
-        heartbeat_deferred_ = true;
+    if (due && defer_heartbeat && heartbeat_deferred_ < 2) {
+        ++heartbeat_deferred_;
     } else if (due) {
-        heartbeat_deferred_ = false;
+        heartbeat_deferred_ = 0;
         heartbeat_started_ = true;
         next_heartbeat_ns_ = t_ns + ms(c_.master_heartbeat_ms);
         if (encode_heartbeat(c_.master_node, NmtState::Operational, f)) send(bus, f);

@@ -57,8 +57,8 @@ ConfigError Cia402Bus::configure(const RobotModel& model, const FollowerConfig& 
     if (c.watchdog.auto_recovery) return ConfigError::AutoRecovery;  // CANopen faults need the operator
     c_ = c.canopen;
     // a missing TPDO is held as long as the follower tolerates a missing report
-    c_.tpdo_hold_cycles = static_cast<std::uint8_t>(
-        c.watchdog.drive_timeout_cycles - 1 < 100 ? c.watchdog.drive_timeout_cycles - 1 : 100);
+    // (drive_timeout_cycles is 1..1000: Follower::configure checked it)
+    c_.tpdo_hold_cycles = static_cast<std::uint16_t>(c.watchdog.drive_timeout_cycles - 1);
     master_.configure(c_);
     master_.start();
     return ConfigError::Ok;
@@ -86,7 +86,9 @@ BusFault Cia402Bus::fault() const {
         case canopen::MasterFault::HeartbeatLost:
         case canopen::MasterFault::NmtState: return BusFault::Lost;
         case canopen::MasterFault::Rebooted: return BusFault::Rebooted;
-        case canopen::MasterFault::Emcy: return BusFault::Emergency;
+        case canopen::MasterFault::Emcy:
+            // a drive that rebooted behind the latched EMCY needs bring-up again
+            return master_.unconfigured_drive() ? BusFault::Rebooted : BusFault::Emergency;
         default: return BusFault::Startup;  // bring-up, SDO, enable timeout
     }
 }

@@ -49,8 +49,8 @@ struct MasterConfig {
     std::uint16_t boot_timeout_ms = 2000;  ///< from reset communication to the last boot-up
     /// A drive whose TPDO is missing (lost, or late) keeps its last accepted
     /// state this many SYNCs, as the follower tolerates a missing report for
-    /// watchdog.drive_timeout_cycles - 1 cycles (Cia402Bus sets it so); 0..100.
-    std::uint8_t tpdo_hold_cycles = 1;
+    /// watchdog.drive_timeout_cycles - 1 cycles (Cia402Bus sets it so); 0..999.
+    std::uint16_t tpdo_hold_cycles = 1;
     std::uint16_t enable_timeout_ms = 500;  ///< demand Enable to operation enabled
 };
 
@@ -145,6 +145,7 @@ struct MasterCounters {
     std::uint32_t stale_boot_ups = 0;  ///< boot-ups received before this bring-up's reset was sent (not counted)
     std::uint32_t boot_restarts = 0;   ///< boot-ups during configuration: that drive's configuration started again
     std::uint32_t tpdo_held = 0;       ///< (drive, SYNC) pairs without an accepted TPDO that kept the last state
+    std::uint32_t tpdo_ignored = 0;    ///< TPDOs outside running, or from a rebooted drive (not used)
 };
 
 class Master {
@@ -161,6 +162,9 @@ class Master {
     /// bring-up again; an EMCY fault is cleared (the drive's own fault needs
     /// Demand::FaultReset).  Returns true if bring-up restarts.
     bool acknowledge();
+    /// A drive rebooted while running (also behind another latched fault): its
+    /// configuration is gone until bring-up restarts.
+    bool unconfigured_drive() const;
 
     /// Offer a received frame.  true if it is a CANopen frame of this master's
     /// network (a configured node's EMCY, TPDO1, SDO reply, heartbeat, or the
@@ -180,9 +184,9 @@ class Master {
     /// reported a stop while it had to run, gets no enable operation before the
     /// next start-up.
     /// defer_heartbeat: the master's heartbeat, if due, waits for the next cycle
-    /// (the follower's status frames go out in this one), never two cycles in a
-    /// row; it is then at most one cycle late, far inside the drives' consumer
-    /// time (master_lost_ms).
+    /// (the follower's status frames go out in this one), two cycles at most;
+    /// it is then at most two cycles late, far inside the drives' consumer time
+    /// (master_lost_ms).
     void cycle(std::uint64_t t_ns, Demand demand, const std::int32_t (&targets)[kJoints], hal::CanBus& bus,
                bool defer_heartbeat = false);
 
@@ -264,7 +268,7 @@ class Master {
     std::uint64_t running_since_ns_ = 0;
     std::uint64_t next_heartbeat_ns_ = 0;
     bool heartbeat_started_ = false;
-    bool heartbeat_deferred_ = false;    ///< the due heartbeat waited a cycle (never two in a row)
+    int heartbeat_deferred_ = 0;         ///< cycles the due heartbeat waited (at most two)
     std::uint64_t enable_since_ns_ = 0;  ///< first cycle of the current Enable demand
     bool enabling_ = false;
     Emcy last_emcy_{};

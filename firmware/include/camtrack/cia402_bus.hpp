@@ -40,13 +40,13 @@ class Cia402Bus final : public DriveBus {  // NOLINT(cppcoreguidelines-virtual-c
     DriveRx on_drive_message(const proto::Message&, std::uint64_t, std::uint64_t, DriveSample&) override {
         return DriveRx::UnknownId;
     }
-    /// Up to two reports per drive and SYNC (canopen::Master::take_report):
-    /// one saying a stop first, then the first answer.
     /// The master counts a TPDO only once the follower accepted it (one rule for both).
     std::uint32_t accept(const DriveSample& s) override {
         master_.accept_report(s.drive);
         return 0;
     }
+    /// Up to canopen::Master::kMaxReports reports per drive and SYNC
+    /// (take_report): those saying a stop first, then the others in order.
     bool take_sample(int drive, DriveSample& s) override;
 
     void supervise(std::uint64_t t_ns) override { master_.supervise(t_ns); }
