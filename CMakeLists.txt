@@ -19,8 +19,11 @@ include(cmake/camtrack-warnings.cmake)
 
 if(CAMTRACK_SANITIZE)
   # -fsanitize=undefined does not include float-cast-overflow (a double outside
-  # the range of the integer it is converted to: undefined behaviour)
-  add_compile_options(-fsanitize=address,undefined,float-cast-overflow -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # the range of the integer it is converted to: undefined behaviour).  Its
+  # vptr check needs the typeinfo of polymorphic classes, which the firmware,
+  # built without RTTI, does not emit (the drive buses): not checked
+  add_compile_options(-fsanitize=address,undefined,float-cast-overflow -fno-sanitize=vptr -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined,float-cast-overflow)
 endif()
 
