@@ -117,6 +117,11 @@ void print_follower_summary(std::FILE* f, const Follower& fw, const hal::CanBus&
     std::fprintf(f, "  wake-up latency (cycle jitter): max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n",
                  static_cast<double>(t.wake_late_ns_hwm) * 1e-3, histogram_quantile_ns(t.wake_hist, 0.5) * 1e-3,
                  histogram_quantile_ns(t.wake_hist, 0.999) * 1e-3);
+    std::fprintf(
+        f,
+        "  cycle start to last frame sent (deadline budget %.3f ms): max %.1f us, p50 <= %.1f us, p99.9 <= %.1f us\n",
+        fw.deadline_budget_s() * 1e3, static_cast<double>(t.send_late_ns_hwm) * 1e-3,
+        histogram_quantile_ns(t.send_hist, 0.5) * 1e-3, histogram_quantile_ns(t.send_hist, 0.999) * 1e-3);
     std::fprintf(f, "  counters:");
     int n = 0;
     each_counter(fw, bus, [&](const char* k, std::uint64_t v) {
@@ -163,13 +168,20 @@ std::string follower_json(const Follower& fw, const hal::CanBus& bus, const Foll
     j["wake_late_ns_max"] = t.wake_late_ns_hwm;
     j["wake_late_ns_p50"] = quantile_ns(t.wake_hist, 0.5);
     j["wake_late_ns_p999"] = quantile_ns(t.wake_hist, 0.999);
+    j["deadline_budget_ns"] = static_cast<std::uint64_t>(std::llround(fw.deadline_budget_s() * 1e9));
+    j["send_late_ns_max"] = t.send_late_ns_hwm;
+    j["send_late_ns_p50"] = quantile_ns(t.send_hist, 0.5);
+    j["send_late_ns_p999"] = quantile_ns(t.send_hist, 0.999);
     nlohmann::ordered_json lower = nlohmann::ordered_json::array();
     for (int i = 0; i < Histogram::kBins; ++i) lower.push_back(static_cast<std::uint64_t>(Histogram::lower_ns(i)));
     j["histogram_bin_lower_ns"] = std::move(lower);
     const struct {
         const char* name;
         const Histogram* h;
-    } hs[] = {{"step_hist", &t.step_hist}, {"cycle_hist", &t.cycle_hist}, {"wake_late_hist", &t.wake_hist}};
+    } hs[] = {{"step_hist", &t.step_hist},
+              {"cycle_hist", &t.cycle_hist},
+              {"wake_late_hist", &t.wake_hist},
+              {"send_late_hist", &t.send_hist}};
     for (const auto& x : hs) {
         nlohmann::ordered_json a = nlohmann::ordered_json::array();
         for (int i = 0; i < Histogram::kBins; ++i) a.push_back(x.h->count[i]);

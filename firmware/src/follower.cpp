@@ -178,8 +178,11 @@ void Follower::cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock) {
     timing_.wake_hist.add(late);
     if (cyc > timing_.cycle_ns_hwm) timing_.cycle_ns_hwm = cyc;
     if (late > timing_.wake_late_ns_hwm) timing_.wake_late_ns_hwm = late;
+    const std::uint64_t sent = end > t_ns ? end - t_ns : 0;
+    timing_.send_hist.add(sent);
+    if (sent > timing_.send_late_ns_hwm) timing_.send_late_ns_hwm = sent;
     const double budget_ns = config_.watchdog.deadline_budget_s * 1e9;
-    if (static_cast<double>(end > t_ns ? end - t_ns : 0) > budget_ns) {
+    if (static_cast<double>(sent) > budget_ns) {
         ++timing_.overruns;
         ++timing_.consecutive_overruns;
     } else {

@@ -116,9 +116,11 @@ struct TimingStats {
     std::uint64_t step_ns_hwm = 0;         ///< control step alone
     std::uint64_t cycle_ns_hwm = 0;        ///< receive-to-send
     std::uint64_t wake_late_ns_hwm = 0;    ///< how late the cycle started against its nominal time
-    Histogram step_hist;                   ///< control step alone
-    Histogram cycle_hist;                  ///< receive-to-send
-    Histogram wake_hist;                   ///< wake-up lateness (cycle jitter)
+    std::uint64_t send_late_ns_hwm = 0;  ///< nominal cycle start to the last frame sent: what deadline_budget_s bounds
+    Histogram step_hist;                 ///< control step alone
+    Histogram cycle_hist;                ///< receive-to-send
+    Histogram wake_hist;                 ///< wake-up lateness (cycle jitter)
+    Histogram send_hist;                 ///< nominal cycle start to the last frame sent (the overrun test's time)
 };
 
 /// What one cycle did, for logging (a copy goes to the platform's ring buffer).
@@ -151,6 +153,7 @@ class Follower {
     /// if it returned Ok, or refused something that is not a range: ids, profile, ...).
     const params::Refusal& refusal() const { return refusal_; }
     BusProfile config_profile() const { return config_.profile; }
+    double deadline_budget_s() const { return config_.watchdog.deadline_budget_s; }
     /// Every identifier the follower receives (the drive bus's, the leader's and
     /// the operator's): writes at most max, returns how many there are.
     int rx_filters(RxFilter* out, int max) const;
