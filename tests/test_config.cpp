@@ -7,7 +7,9 @@
 #include <vector>
 
 #include "camtrack/kinematics.hpp"
+#include "camtrack/param_ranges.hpp"
 #include "config/app_config.hpp"
+#include "config/yaml_schema.hpp"
 #include "config_helpers.hpp"
 
 using namespace camtrack;
@@ -557,6 +559,27 @@ TEST_CASE("bus.profile cia402: the CANopen keys, its own default ids, and every 
                Contains("can.ids.leader_b an id outside it"));
     // a heartbeat lost time not above its period
     CHECK_THAT(refused("bus:\n  profile: cia402\n  cia402:\n    drive_lost_s: 0.02\n"), Contains("bus.cia402"));
+}
+
+TEST_CASE("a refusal of configure() names the key, its unit and the value in that unit", "[config]") {
+    // review of issue #21: the message gave the key's value (s) next to the C++ field's
+    // name, which says ms ("MasterConfig::drive_lost_ms = 0.02")
+    const auto e = errors_of("bus:\n  profile: cia402\n  cia402:\n    drive_lost_s: 0.02\n");
+    const std::string m = message_for(e, "bus.cia402.drive_lost_s");
+    CHECK_THAT(m, Contains("bus.cia402.drive_lost_s = 0.02 s, inside its range but refused with another value"));
+    CHECK_THAT(m, Contains("(the firmware's MasterConfig::drive_lost_ms)"));
+    CHECK_THAT(m, !Contains("_ms ="));
+    CHECK_THAT(m, !Contains("_ms]"));
+    // a parameter without a key: its C++ name, and the value in the unit that name says
+    params::Refusal r{params::find("MasterConfig::cycle_us"), -1, 0.0041, true};
+    CHECK_THAT(schema::refusal_text(r), Contains("MasterConfig::cycle_us = 4100 us, inside its range"));
+    r = {params::find("MasterConfig::drive_heartbeat_ms"), -1, 0.0, false};
+    CHECK(schema::refusal_text(r) ==
+          "bus.cia402.drive_heartbeat_s = 0 s, out of its range: must be in [0.001, 65.535] s "
+          "(the firmware's MasterConfig::drive_heartbeat_ms)");
+    r = {params::find("JointLimits::a_max"), 3, -1.0, false};
+    CHECK_THAT(schema::refusal_text(r), Contains("robot.acceleration[3] = -1 rad/s^2, out of its range"));
+    CHECK(schema::refusal_text(params::Refusal{}).empty());
 }
 
 TEST_CASE("the distance band's keys: ranges, and 0 turns it off", "[config]") {

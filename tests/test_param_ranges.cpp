@@ -12,6 +12,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "camtrack/cia402_bus.hpp"
@@ -150,7 +151,7 @@ TEST_CASE("param ranges: every name is unique and every range is well formed", "
         names.push_back(r.name);
         CHECK(params::find(r.name) == &r);
     });
-    CHECK(names.size() >= 60);  // (60 rows when this was written; a row more is fine)
+    CHECK(names.size() >= 59);  // (60 rows when this was written, then tpdo_hold_cycles left: derived)
 }
 
 TEST_CASE("param ranges: Follower::configure refuses every value outside its range, naming it, and no other",
@@ -210,4 +211,164 @@ TEST_CASE("param ranges: the Limiter and canopen::check on their own name the pa
     CHECK(canopen::check(m, 3.0, &why) == canopen::MasterConfigError::Timeouts);
     REQUIRE(why.range != nullptr);
     CHECK(std::string(why.range->label()) == "bus.cia402.sdo_retries");
+}
+
+// The sweep above reads each range from the table and checks the refusal
+// against the same table: a wrong bound or key in the table would pass it.
+// These cases are pinned to literal values and key names, as
+// docs/configuration.md gives them (issue #21, review).
+namespace {
+
+struct Pinned {
+    ConfigError error;
+    std::string label;  ///< the refused parameter's name in the message: its key, or its C++ name
+    int index;
+    bool linked;
+};
+
+Pinned pinned(const Rig& rig) {
+    const Result r = configure(rig);
+    return {r.error, r.why.range != nullptr ? r.why.range->label() : "", r.why.index, r.why.linked};
+}
+
+}  // namespace
+
+TEST_CASE("param ranges: pinned values, refused or accepted naming the key as configuration.md does", "[params]") {
+    const double inf = std::numeric_limits<double>::infinity();
+    SECTION("watchdog") {
+        Rig rig = default_rig(BusProfile::Camtrack);
+        rig.cfg.watchdog.leader_max_speed_mps = inf;
+        Pinned p = pinned(rig);
+        CHECK(p.error == ConfigError::Watchdog);
+        CHECK(p.label == "watchdog.leader_max_speed_mps");
+        CHECK(!p.linked);
+        rig = default_rig(BusProfile::Camtrack);
+        rig.cfg.watchdog.leader_max_speed_mps = 100.0;  // (0, 100]: the top end is in
+        CHECK(pinned(rig).error == ConfigError::Ok);
+        rig.cfg.watchdog.leader_max_speed_mps = 100.001;
+        CHECK(pinned(rig).label == "watchdog.leader_max_speed_mps");
+        rig = default_rig(BusProfile::Camtrack);
+        rig.cfg.watchdog.drive_timeout_cycles = 0;  // [1, 1000]
+        p = pinned(rig);
+        CHECK(p.error == ConfigError::Watchdog);
+        CHECK(p.label == "watchdog.drive_timeout_cycles");
+        rig.cfg.watchdog.drive_timeout_cycles = 1001;
+        CHECK(pinned(rig).label == "watchdog.drive_timeout_cycles");
+        rig.cfg.watchdog.drive_timeout_cycles = 1000;
+        CHECK(pinned(rig).error == ConfigError::Ok);
+        rig = default_rig(BusProfile::Camtrack);
+        rig.cfg.watchdog.deadline_budget_s = 0.004;  // (0, cycle_s): the cycle itself is out, by the rule
+        p = pinned(rig);
+        CHECK(p.error == ConfigError::Watchdog);
+        CHECK(p.label == "watchdog.deadline_budget_s");
+        CHECK(p.linked);
+        rig.cfg.watchdog.deadline_budget_s = 0.0;
+        p = pinned(rig);
+        CHECK(p.label == "watchdog.deadline_budget_s");
+        CHECK(!p.linked);
+        rig.cfg.watchdog.deadline_budget_s = 0.0039;
+        CHECK(pinned(rig).error == ConfigError::Ok);
+        rig = default_rig(BusProfile::Camtrack);
+        rig.cfg.status_period_cycles = 10001;  // [1, 10000]
+        p = pinned(rig);
+        CHECK(p.error == ConfigError::StatusPeriod);
+        CHECK(p.label == "can.status_period_cycles");
+    }
+    SECTION("control and the model's limits") {
+        Rig rig = default_rig(BusProfile::Camtrack);
+        rig.cfg.control.kp = 0.0;  // (0, 0.5/cycle_s]
+        Pinned p = pinned(rig);
+        CHECK(p.error == ConfigError::Controller);
+        CHECK(p.label == "control.kp");
+        rig.cfg.control.kp = 125.0;  // 0.5 / 0.004
+        CHECK(pinned(rig).error == ConfigError::Ok);
+        rig.cfg.control.kp = 126.0;  // inside the row's widest bound (1000), refused by the rule
+        p = pinned(rig);
+        CHECK(p.label == "control.kp");
+        CHECK(p.linked);
+        rig = default_rig(BusProfile::Camtrack);
+        rig.model.limits.a_max[4] = 1e300;  // (0, 1000] rad/s^2
+        p = pinned(rig);
+        CHECK(p.error == ConfigError::Controller);
+        CHECK(p.label == "robot.acceleration");
+        CHECK(p.index == 4);
+        rig = default_rig(BusProfile::Camtrack);
+        rig.model.limits.v_max[1] = -1.0;  // (0, 100] rad/s, no key
+        p = pinned(rig);
+        CHECK(p.label == "JointLimits::v_max");
+        CHECK(p.index == 1);
+    }
+    SECTION("the CANopen master, in the key's unit (s) although held in ms") {
+        Rig rig = default_rig(BusProfile::Cia402);
+        rig.cfg.canopen.drive_heartbeat_ms = 0;  // [0.001, 65.535] s
+        Pinned p = pinned(rig);
+        CHECK(p.error == ConfigError::Canopen);
+        CHECK(p.label == "bus.cia402.drive_heartbeat_s");
+        rig = default_rig(BusProfile::Cia402);
+        rig.cfg.canopen.sdo_retries = 11;  // [0, 10]
+        CHECK(pinned(rig).label == "bus.cia402.sdo_retries");
+        rig.cfg.canopen.sdo_retries = 10;
+        CHECK(pinned(rig).error == ConfigError::Ok);
+        rig = default_rig(BusProfile::Cia402);
+        rig.cfg.canopen.drive_lost_ms = rig.cfg.canopen.drive_heartbeat_ms;  // must be above the heartbeat
+        p = pinned(rig);
+        CHECK(p.label == "bus.cia402.drive_lost_s");
+        CHECK(p.linked);
+    }
+}
+
+TEST_CASE("param ranges: tpdo_hold_cycles is derived from drive_timeout_cycles, never refused", "[params]") {
+    // review of issue #21: the field has no key; a value the caller left in it was refused as
+    // "MasterConfig::tpdo_hold_cycles", a name the user never wrote
+    for (int timeout : {1, 2, 7, 1000}) {
+        Rig rig = default_rig(BusProfile::Cia402);
+        rig.cfg.canopen.tpdo_hold_cycles = 5000;  // whatever was in the field
+        rig.cfg.watchdog.drive_timeout_cycles = timeout;
+        auto buses = std::make_unique<DriveBuses>();
+        auto f = std::make_unique<Follower>();
+        INFO("drive_timeout_cycles " << timeout);
+        REQUIRE(f->configure(rig.model, rig.cfg, buses->of(rig.cfg.profile)) == ConfigError::Ok);
+        CHECK(buses->cia402.master().config().tpdo_hold_cycles == timeout - 1);
+    }
+    // Cia402Bus on its own, with a drive timeout outside its range: the key it comes from is named
+    Rig rig = default_rig(BusProfile::Cia402);
+    rig.cfg.watchdog.drive_timeout_cycles = 0;
+    Cia402Bus bus;
+    CHECK(bus.configure(rig.model, rig.cfg) == ConfigError::Watchdog);
+    REQUIRE(bus.refusal().range != nullptr);
+    CHECK(std::string(bus.refusal().range->label()) == "watchdog.drive_timeout_cycles");
+    // and no row of the tables names it
+    CHECK(params::find("MasterConfig::tpdo_hold_cycles") == nullptr);
+}
+
+TEST_CASE("param ranges: inverted joint limits are the limits' fault, not limit_margin's", "[params]") {
+    // review of issue #21: q_min > q_max was refused as BadMargin naming control.limit_margin
+    Rig rig = default_rig(BusProfile::Camtrack);
+    rig.model.limits.q_min[2] = 1.0;
+    rig.model.limits.q_max[2] = -1.0;
+    const Result r = configure(rig);
+    CHECK(r.error == ConfigError::Controller);
+    CHECK(r.controller == ParamError::BadLimits);
+    REQUIRE(r.why.range != nullptr);
+    CHECK(std::string(r.why.range->name) == "JointLimits::q_max");
+    CHECK(std::string(r.why.range->label()) == "robot.position_limits");
+    CHECK(r.why.index == 2);
+    CHECK(r.why.linked);
+    // equal limits too; a range that the margin eats is still the margin's
+    rig.model.limits.q_min[2] = rig.model.limits.q_max[2] = 0.5;
+    CHECK(configure(rig).controller == ParamError::BadLimits);
+    rig.model.limits.q_min[2] = 0.5;
+    rig.model.limits.q_max[2] = 0.5 + 2.0 * rig.cfg.control.limit_margin;
+    const Result m = configure(rig);
+    CHECK(m.controller == ParamError::BadMargin);
+    REQUIRE(m.why.range != nullptr);
+    CHECK(std::string(m.why.range->label()) == "control.limit_margin");
+    // the Limiter on its own says the same
+    Limiter l;
+    JointLimits lim = default_rig(BusProfile::Camtrack).model.limits;
+    std::swap(lim.q_min[0], lim.q_max[0]);
+    CHECK(l.configure(lim, 0.004, 0.02, 2e-6) == LimiterError::BadLimits);
+    REQUIRE(l.refusal().range != nullptr);
+    CHECK(std::string(l.refusal().range->name) == "JointLimits::q_max");
+    CHECK(l.refusal().index == 0);
 }

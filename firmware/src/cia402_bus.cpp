@@ -49,7 +49,22 @@ ConfigError Cia402Bus::configure(const RobotModel& model, const FollowerConfig& 
     for (int i = 0; i < kJoints; ++i)
         range = std::max(range, std::max(std::abs(model.limits.q_min[i]), std::abs(model.limits.q_max[i])));
     refusal_ = {};
-    canopen_error_ = canopen::check(c.canopen, range, &refusal_);
+    // derived, not configured: a missing TPDO is held as long as the follower
+    // tolerates a missing report.  Whatever the caller left in the field is not
+    // checked (it names no key the user wrote); drive_timeout_cycles' own range
+    // (1..1000, Follower::configure checks it first) is what makes this fit.
+    const int hold = c.watchdog.drive_timeout_cycles - 1;
+    constexpr const params::Range* kTimeout = params::find("WatchdogParams::drive_timeout_cycles");
+    static_assert(kTimeout->lo >= 1.0 && kTimeout->hi - 1.0 <= 65535.0,
+                  "drive_timeout_cycles - 1 must fit MasterConfig::tpdo_hold_cycles");
+    if (!kTimeout->contains(static_cast<double>(c.watchdog.drive_timeout_cycles))) {
+        // (only when called without Follower::configure: then the key the value comes from is named)
+        refusal_ = {kTimeout, -1, static_cast<double>(c.watchdog.drive_timeout_cycles), false};
+        return ConfigError::Watchdog;
+    }
+    canopen::MasterConfig given = c.canopen;
+    given.tpdo_hold_cycles = static_cast<std::uint16_t>(hold);
+    canopen_error_ = canopen::check(given, range, &refusal_);
     if (canopen_error_ != canopen::MasterConfigError::Ok) return ConfigError::Canopen;
     if (std::abs(static_cast<double>(c.canopen.cycle_us) * 1e-6 - c.control.cycle_s) > 1e-9) {
         canopen_error_ = canopen::MasterConfigError::CyclePeriod;
@@ -59,10 +74,7 @@ ConfigError Cia402Bus::configure(const RobotModel& model, const FollowerConfig& 
     collision_ = IdCollision{};
     if (find_collision(c.ids, c.canopen, collision_)) return ConfigError::IdCollision;
     if (c.watchdog.auto_recovery) return ConfigError::AutoRecovery;  // CANopen faults need the operator
-    c_ = c.canopen;
-    // a missing TPDO is held as long as the follower tolerates a missing report
-    // (drive_timeout_cycles is 1..1000: Follower::configure checked it)
-    c_.tpdo_hold_cycles = static_cast<std::uint16_t>(c.watchdog.drive_timeout_cycles - 1);
+    c_ = given;
     master_.configure(c_);
     master_.start();
     return ConfigError::Ok;

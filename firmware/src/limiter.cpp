@@ -19,6 +19,12 @@ LimiterError Limiter::configure(const JointLimits& limits, double cycle_s, doubl
     // (a quantum below 1e-9 rad: the rounding margin of the quantiser, 1e-9 of
     // a quantum, no longer covers the rounding of the bounds, ~1e-18 rad)
     if (!params::check(params::kIncrementQuantum, quantum, &refusal_)) return LimiterError::BadQuantum;
+    // the joint range itself first: inverted limits are the limits' fault, not the margin's
+    for (int i = 0; i < kJoints; ++i)
+        if (!(limits.q_min[i] < limits.q_max[i])) {
+            refusal_ = {params::find("JointLimits::q_max"), i, limits.q_max[i], true};
+            return LimiterError::BadLimits;
+        }
     const double T = cycle_s;
     bool one_side = true;
     for (int i = 0; i < kJoints; ++i) {

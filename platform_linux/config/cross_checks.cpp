@@ -216,10 +216,7 @@ void check_cross_keys(Ctx& c, const AppConfig& cfg, bool accel_given) {
             named = why.range != nullptr && why.range->key == std::string("robot.acceleration") ? accel_key
                                                                                                 : robot_key(cfg);
         std::string what = to_string(pe);
-        if (why.range != nullptr)
-            what += std::string(" (") + why.range->name +
-                    (why.index >= 0 ? "[" + std::to_string(why.index) + "]" : std::string()) + " = " + num(why.value) +
-                    ")";
+        if (why.range != nullptr) what += " (" + schema::refusal_text(why) + ")";
         if (!c.is_bad(named) && !c.has_error(accel_key))
             c.error(named, std::string("refused by Controller::configure: ") + what);
         return;
@@ -246,10 +243,7 @@ void check_cross_keys(Ctx& c, const AppConfig& cfg, bool accel_given) {
         std::string named = key;
         if (refused.range != nullptr && refused.range->key[0] != '\0') named = refused.range->key;
         std::string why = to_string(fe);
-        if (refused.range != nullptr)
-            why += std::string(" (") + refused.range->name +
-                   (refused.index >= 0 ? "[" + std::to_string(refused.index) + "]" : std::string()) + " = " +
-                   num(refused.value) + ")";
+        if (refused.range != nullptr) why += " (" + schema::refusal_text(refused) + ")";
         if (fe == ConfigError::Canopen) why += std::string(": ") + canopen::to_string(buses.cia402.canopen_error());
         if (fe == ConfigError::IdCollision) {
             const IdCollision& k = buses.cia402.collision();

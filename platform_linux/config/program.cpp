@@ -2,6 +2,8 @@
 
 #include <cstdio>
 
+#include "config/yaml_schema.hpp"
+
 namespace camtrack::platform {
 
 bool load_config(const char* program, const std::string& path, const std::string& profile, config::AppConfig& cfg) {
@@ -42,13 +44,7 @@ bool configure_follower(const char* program, Follower& f, const RobotModel& mode
         why = b;
     }
     const params::Refusal& r = f.refusal();  // the parameter, where a range or a rule refused one
-    if (r.range != nullptr) {
-        char v[40];
-        std::snprintf(v, sizeof v, "%.10g", r.value);
-        why += std::string(" (") + r.range->label() + (r.linked ? ", with another value" : ", out of its range") +
-               ": " + r.range->name + (r.index >= 0 ? "[" + std::to_string(r.index) + "]" : std::string()) + " = " + v +
-               ")";
-    }
+    if (r.range != nullptr) why += " (" + config::schema::refusal_text(r) + ")";
     std::fprintf(stderr, "%s: configuration refused: %s%s\n", program, to_string(ce), why.c_str());
     return false;
 }

@@ -196,6 +196,34 @@ const params::Range& range(const char* name) {
     return *r;
 }
 
+std::string refusal_text(const params::Refusal& r) {
+    if (r.range == nullptr) return std::string();
+    const params::Range& g = *r.range;
+    const std::string index = r.index >= 0 ? "[" + std::to_string(r.index) + "]" : std::string();
+    const std::string name = g.name;
+    auto ends_with = [&](const char* tail) {
+        const std::string t = tail;
+        return name.size() > t.size() && name.compare(name.size() - t.size(), t.size(), t) == 0;
+    };
+    std::string what;
+    if (g.key[0] != '\0') {
+        const std::string unit = g.unit[0] != '\0' ? std::string(" ") + g.unit : std::string();
+        what = std::string(g.key) + index + " = " + num(r.value) + unit;
+    } else {
+        // the field's own unit where its name says one, the range's otherwise
+        double v = r.value;
+        std::string unit = g.unit;
+        if (unit == "s" && ends_with("_ms")) v *= 1e3, unit = "ms";
+        if (unit == "s" && ends_with("_us")) v *= 1e6, unit = "us";
+        what = name + index + " = " + num(v) + (unit.empty() ? std::string() : " " + unit);
+    }
+    const Rule in = rule(g);
+    what += r.linked ? ", inside its range but refused with another value (" + in.text + ")"
+                     : ", out of its range: " + in.text;
+    if (g.key[0] != '\0') what += std::string(" (the firmware's ") + g.name + ")";
+    return what;
+}
+
 std::string unit_hint(const std::string& unit, double v, const Rule& r) {
     if (unit == "s" && r.ok(v * 1e-3))
         return " (the unit is s: did you mean " + num(v * 1e-3) + ", i.e. " + num(v) + " ms?)";

@@ -96,6 +96,16 @@ Rule rule(const params::Range& r);
 /// std::logic_error if there is none (a typo here, not in the file).
 const params::Range& range(const char* name);
 
+/// What a configure() refused, in one sentence for a message: the parameter
+/// as the user gives it (its YAML key, with the joint or axis), its value in
+/// that key's unit and the unit, and why: "bus.cia402.drive_heartbeat_s =
+/// 0.0005 s, out of its range: must be in [0.001, 65.535] s (the firmware's
+/// MasterConfig::drive_heartbeat_ms)".  A parameter without a key is named by
+/// its C++ name and its value is given in that field's own unit where the name
+/// says one (_ms, _us), so that a name and a value never disagree.  "" if
+/// `r.range` is null.
+std::string refusal_text(const params::Refusal& r);
+
 /// A hint when the value `v` (given for a key in `unit`) looks like it was
 /// given in a neighbouring unit (ms for s, mm for m, deg for rad); "" if not.
 std::string unit_hint(const std::string& unit, double v, const Rule& r);

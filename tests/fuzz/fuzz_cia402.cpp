@@ -75,7 +75,11 @@
 //     consecutive cycles |step| <= v_max T and |step change| <= a_max T^2
 //     (after a stall against rest), in counts with one count of rounding per
 //     position (docs/cia402.md: "The speed, acceleration and soft-limit
-//     invariants hold on the counts the drives receive"), and the record's
+//     invariants hold on the counts the drives receive"); the first enable
+//     operation target after an RPDO that did not enable is within v_max T
+//     of the drive's position actual as the master took it (docs/cia402.md:
+//     "While a drive does not follow yet, its target is its own position
+//     actual (no jump when it enables)"), and the record's
 //     increments obey the same bounds as in fuzz_cycle;
 //  G. dq, q_cmd, q_fb, p_est, v_est finite; reject counters never decrease.
 // No heap check: fuzz_cycle has none either (tests/test_alloc*.cpp count the
@@ -147,6 +151,7 @@ struct Rig {
     long resets[kJoints];          ///< E: fault resets sent
     canopen::DriveView view_before[kJoints];
     bool have_prev_target[kJoints];  ///< F: an enable operation target in the previous cycle
+    bool prev_not_enable[kJoints];   ///< F: an RPDO in the previous cycle, not enable operation
     bool have_prev_step[kJoints];
     std::int32_t prev_target[kJoints];
     double prev_step[kJoints];
@@ -163,7 +168,7 @@ struct Rig {
             unconfigured[i] = true;
             sdo_since_boot[i] = enabled_seen[i] = blocked[i] = false;
             resets[i] = 0;
-            have_prev_target[i] = have_prev_step[i] = false;
+            have_prev_target[i] = have_prev_step[i] = prev_not_enable[i] = false;
             prev_target[i] = 0;
             prev_step[i] = 0.0;
         }
@@ -409,14 +414,31 @@ struct Rig {
                     have_prev_step[i] = true;
                 } else {
                     have_prev_step[i] = false;
+                    if (prev_not_enable[i]) {
+                        // the first enable operation after a controlword that did not enable: the
+                        // drive did not follow, its target was its own position actual
+                        // (docs/cia402.md, bring-up step 4: no jump when it enables), so this
+                        // target is at most one step v_max T from the position the master took
+                        // from it last
+                        const canopen::DriveView& v = master().drive(i);
+                        if (!v.seen)
+                            broken("enable operation to a drive whose position actual was never taken", i, &fr);
+                        const double from = static_cast<double>(target) - static_cast<double>(v.actual);
+                        if (std::abs(from) > L.v_max[i] * T * cpr(i) + 1.0 + 1e-6)
+                            broken(
+                                "the first enable operation target is more than v_max T from the drive's position "
+                                "actual",
+                                i, &fr);
+                    }
                 }
                 prev_target[i] = target;
             }
             have_prev_target[i] = enable_op;
+            prev_not_enable[i] = !enable_op;
             if (!enable_op) have_prev_step[i] = false;
         }
         for (int i = 0; i < kJoints; ++i)
-            if (!rpdo_seen[i]) have_prev_target[i] = have_prev_step[i] = false;
+            if (!rpdo_seen[i]) have_prev_target[i] = have_prev_step[i] = prev_not_enable[i] = false;
         if (r.state == ControllerState::Fault) fault_latched = true;
         if (bus_dead && nout > 0) broken("frames crossed a dead bus", -1, &out[0]);
 

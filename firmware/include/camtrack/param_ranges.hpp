@@ -305,10 +305,8 @@ inline constexpr Row<canopen::MasterConfig, canopen::MasterConfigError> kCanopen
      [](canopen::MasterConfig& c, int, double v) {
          c.enable_timeout_ms = store<decltype(c.enable_timeout_ms)>(v * 1e3);
      }},
-    // Cia402Bus sets it to watchdog.drive_timeout_cycles - 1
-    {ints("MasterConfig::tpdo_hold_cycles", "", "cycles", 0, 999), canopen::MasterConfigError::Timeouts, 1,
-     [](const canopen::MasterConfig& c, int) { return double(c.tpdo_hold_cycles); },
-     [](canopen::MasterConfig& c, int, double v) { c.tpdo_hold_cycles = store<decltype(c.tpdo_hold_cycles)>(v); }},
+    // (not MasterConfig::tpdo_hold_cycles: no configuration value but derived,
+    // watchdog.drive_timeout_cycles - 1, by Cia402Bus::configure, which asserts it)
 };
 
 /// Call f(range) for every row of every table, in table order.
