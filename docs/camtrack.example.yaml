@@ -51,7 +51,7 @@ watchdog:
   drive_timeout_cycles: 2       # cycles of missing drive feedback before a fault, [1, 1000]
   following_error_rad: 0.02     # rad, allowed |reported - commanded| at rest, (0, 1]
   following_error_lag_s: 0.05   # s, plus this many seconds of the commanded speed, [0, 10]
-  deadline_budget_s: 0.002      # s, frames later than this after the cycle start overran, (0, cycle_s)
+  deadline_budget_s: 0          # s, frames later than this after the cycle start overran, 0 or (0, cycle_s); 0: the profile's, camtrack 0.0009, cia402 0.000545
   overrun_fault_cycles: 3       # consecutive overruns before a controlled stop and fault, [1, 10000]
   auto_recovery: false          # true: a fault restarts by itself after recovery_cycles (no acknowledge); off: only an acknowledge
   recovery_cycles: 250          # healthy cycles after a fault before start-up again, [1, 1000000], with auto_recovery only

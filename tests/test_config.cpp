@@ -582,6 +582,20 @@ TEST_CASE("a refusal of configure() names the key, its unit and the value in tha
     CHECK(schema::refusal_text(params::Refusal{}).empty());
 }
 
+TEST_CASE("watchdog.deadline_budget_s: 0 is the profile's budget, which must fit the cycle", "[config]") {
+    AppConfig c;
+    std::vector<std::string> errors;
+    REQUIRE(load_config_string("watchdog:\n  deadline_budget_s: 0\n", "t.yaml", "", c, errors));
+    CHECK(c.follower.watchdog.deadline_budget_s == 0.0);
+    CHECK(deadline_budget_s(c.follower) == 0.0009);
+    select_profile(c, BusProfile::Cia402);
+    CHECK(deadline_budget_s(c.follower) == 0.000545);
+    const auto e = errors_of("control:\n  cycle_s: 0.0008\n");
+    CHECK_THAT(
+        message_for(e, "watchdog.deadline_budget_s"),
+        Contains("0 (the default) is the camtrack profile's 0.0009 s, which must be < control.cycle_s = 0.0008 s"));
+}
+
 TEST_CASE("the distance band's keys: ranges, and 0 turns it off", "[config]") {
     const auto e = errors_of(R"(
 control:

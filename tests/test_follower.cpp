@@ -346,7 +346,7 @@ TEST_CASE("deadline overruns are counted and three in a row stop the follower", 
     Rig r(profile_peers(profile, "tracking"), profile_config(profile));
     r.run(250);
     REQUIRE(r.follower.state() == ControllerState::Tracking);
-    r.clock.step_ = 1000000;  // every clock read takes 1 ms: each cycle ends past its 2 ms budget
+    r.clock.step_ = 1000000;  // every clock read takes 1 ms: each cycle ends past its budget (<= 0.9 ms)
     r.run(4);
     CHECK(r.follower.timing().overruns >= 3);
     CHECK(r.follower.state() == ControllerState::Stopping);

@@ -262,11 +262,13 @@ TEST_CASE("param ranges: pinned values, refused or accepted naming the key as co
         CHECK(p.error == ConfigError::Watchdog);
         CHECK(p.label == "watchdog.deadline_budget_s");
         CHECK(p.linked);
-        rig.cfg.watchdog.deadline_budget_s = 0.0;
+        rig.cfg.watchdog.deadline_budget_s = -0.0001;
         p = pinned(rig);
         CHECK(p.label == "watchdog.deadline_budget_s");
         CHECK(!p.linked);
         rig.cfg.watchdog.deadline_budget_s = 0.0039;
+        CHECK(pinned(rig).error == ConfigError::Ok);
+        rig.cfg.watchdog.deadline_budget_s = 0.0;  // 0: the profile's default
         CHECK(pinned(rig).error == ConfigError::Ok);
         rig = default_rig(BusProfile::Camtrack);
         rig.cfg.status_period_cycles = 10001;  // [1, 10000]
@@ -313,6 +315,34 @@ TEST_CASE("param ranges: pinned values, refused or accepted naming the key as co
         rig.cfg.canopen.drive_lost_ms = rig.cfg.canopen.drive_heartbeat_ms;  // must be above the heartbeat
         p = pinned(rig);
         CHECK(p.label == "bus.cia402.drive_lost_s");
+        CHECK(p.linked);
+    }
+}
+
+TEST_CASE("param ranges: the deadline budget's default is the profile's", "[params]") {
+    // issue #21: the response-time analysis of each profile's bus (tests/tools/can_rta.py) allows
+    // sends within 0.95 ms (camtrack) and 0.545 ms (cia402) of the cycle start at 25 % margin
+    for (BusProfile profile : {BusProfile::Camtrack, BusProfile::Cia402}) {
+        const double want = profile == BusProfile::Cia402 ? 0.000545 : 0.0009;
+        Rig rig = default_rig(profile);
+        INFO(to_string(profile));
+        CHECK(rig.cfg.watchdog.deadline_budget_s == 0.0);
+        CHECK(deadline_budget_s(rig.cfg) == want);
+        auto buses = std::make_unique<DriveBuses>();
+        auto f = std::make_unique<Follower>();
+        REQUIRE(f->configure(rig.model, rig.cfg, buses->of(profile)) == ConfigError::Ok);
+        CHECK(f->deadline_budget_s() == want);
+        rig.cfg.watchdog.deadline_budget_s = 0.0015;  // a budget given is taken as it is
+        REQUIRE(f->configure(rig.model, rig.cfg, buses->of(profile)) == ConfigError::Ok);
+        CHECK(f->deadline_budget_s() == 0.0015);
+        // a cycle the profile's default does not fit in: refused, naming the budget
+        rig = default_rig(profile);
+        rig.cfg.control.cycle_s = 0.0005;
+        rig.cfg.canopen.cycle_us = 500;
+        for (int i = 0; i < kJoints; ++i) rig.model.limits.a_max[i] = 100.0;  // (a quantum small against a_max T^2)
+        const Pinned p = pinned(rig);
+        CHECK(p.error == ConfigError::Watchdog);
+        CHECK(p.label == "watchdog.deadline_budget_s");
         CHECK(p.linked);
     }
 }

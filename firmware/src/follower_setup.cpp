@@ -78,8 +78,9 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
     const WatchdogParams& w = c.watchdog;
     // every value within its documented range (param_ranges.hpp), then the rules linking them
     if (const auto* row = params::first_refused(params::kFollowerRows, c, &refusal_)) return row->error;
-    if (!(w.deadline_budget_s < c.control.cycle_s)) {
-        refusal_ = {params::find("WatchdogParams::deadline_budget_s"), -1, w.deadline_budget_s, true};
+    const double budget = camtrack::deadline_budget_s(c);  // (0: the profile's default)
+    if (!(budget < c.control.cycle_s)) {
+        refusal_ = {params::find("WatchdogParams::deadline_budget_s"), -1, budget, true};
         return ConfigError::Watchdog;
     }
     for (int i = 0; i < 3; ++i)
@@ -104,6 +105,7 @@ ConfigError Follower::configure(const RobotModel& model, const FollowerConfig& c
         return be;
     }
     config_ = c;
+    config_.watchdog.deadline_budget_s = budget;  // (what cycle() and deadline_budget_s() use)
     drives_ = &drives;
     traits_ = drives.traits();
     EstimatorBounds eb;

@@ -77,7 +77,13 @@ void check_cross_keys(Ctx& c, const AppConfig& cfg, bool accel_given) {
         c.error("control.kp", "must be > 0 and <= 0.5/cycle_s 1/s, got " + num(p.kp));
     if (cycle_ok && !c.is_bad("control.kp") && !(p.kp > 0.0 && p.kp <= 0.5 / T))
         c.error("control.kp", "must be > 0 and <= 0.5/cycle_s = " + num(0.5 / T) + " 1/s, got " + num(p.kp));
-    if (!c.is_bad("watchdog.deadline_budget_s") && cycle_ok &&
+    const double budget = deadline_budget_s(cfg.follower);  // 0: the profile's default
+    if (!c.is_bad("watchdog.deadline_budget_s") && cycle_ok && cfg.follower.watchdog.deadline_budget_s == 0.0 &&
+        !(budget < T))
+        c.error("watchdog.deadline_budget_s",
+                std::string("0 (the default) is the ") + to_string(cfg.follower.profile) + " profile's " + num(budget) +
+                    " s, which must be < control.cycle_s = " + num(T) + " s: give a budget below the cycle");
+    if (!c.is_bad("watchdog.deadline_budget_s") && cycle_ok && cfg.follower.watchdog.deadline_budget_s != 0.0 &&
         !(cfg.follower.watchdog.deadline_budget_s > 0.0 && cfg.follower.watchdog.deadline_budget_s < T))
         c.error("watchdog.deadline_budget_s", "must be > 0 and < control.cycle_s = " + num(T) + " s, got " +
                                                   num(cfg.follower.watchdog.deadline_budget_s) +

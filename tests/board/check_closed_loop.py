@@ -343,9 +343,10 @@ def cmd_endurance(a):
     throughout with no drive timeout and no fault."""
     cfg = board_config.load(a.config)
     T = cfg[("control", "cycle_s")]
-    budget = cfg[("watchdog", "deadline_budget_s")]
     r = common(a.dir, "endurance", "endurance", a.config)
     f = report_follower(a.dir, "endurance")
+    # the budget the follower ran with (watchdog.deadline_budget_s, or its profile's default where that is 0)
+    budget = f["deadline_budget_ns"] * 1e-9
     check("endurance: the follower ran the whole %d s" % a.seconds, f["duration_s"] >= 0.99 * a.seconds,
           "%.1f s, %d cycles" % (f["duration_s"], f["cycles"]))
     check("endurance: no fault, no drive timeout", f["fault_count"] == 0 and f["drive_timeout_cycles"] == 0

@@ -10,7 +10,8 @@ log's frames are the ones analysed.
 
 analyse exits 1 if any frame's margin (D - R) / D is below --min-margin for
 any of the send jitters given (the first is the default configuration's:
-watchdog.deadline_budget_s, 2 ms), check-log exits 1 if the log's frames
+watchdog.deadline_budget_s, read from firmware/include/camtrack/
+follower_config.hpp: the profile's own where the field is 0), check-log exits 1 if the log's frames
 differ from the profile's frame set (tests/tools/can_frames.py).
 
 The analysis is that of Davis, Burns, Bril, Lukkien, "Controller Area Network
@@ -56,6 +57,7 @@ drains the received frames (its receive point, docs/architecture.md).
 import argparse
 import json
 import math
+import os
 import re
 import statistics
 import sys
@@ -63,7 +65,37 @@ import sys
 import can_bus_load
 import can_frames
 
-DEADLINE_BUDGET_S = 0.002  # watchdog.deadline_budget_s: frames later than this after the cycle start overran
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+FOLLOWER_CONFIG_HPP = os.path.join(ROOT, "firmware", "include", "camtrack", "follower_config.hpp")
+
+
+def firmware_default(name, header=FOLLOWER_CONFIG_HPP, text=None):
+    """The default of a double of the firmware's configuration ("double
+    deadline_budget_s = 0.0;", "inline constexpr double kDeadlineBudgetCia402S =
+    0.000545;" in follower_config.hpp): the default configuration is the
+    firmware's, not a figure copied here."""
+    if text is None:
+        with open(header) as fh:
+            text = fh.read()
+    m = re.findall(r"^\s*(?:inline\s+)?(?:constexpr\s+)?double\s+%s\s*=\s*([0-9.eE+-]+)\s*;" % re.escape(name),
+                   text, re.M)
+    if len(m) != 1:
+        raise ValueError("%s: %d definitions of double %s with a default" % (header, len(m), name))
+    return float(m[0])
+
+
+def deadline_budget_s(profile, text=None):
+    """watchdog.deadline_budget_s as the firmware's default configuration has
+    it for a profile: the field's default, or where that is 0 the profile's
+    (kDeadlineBudgetCamtrackS, kDeadlineBudgetCia402S; camtrack::deadline_budget_s())."""
+    v = firmware_default("deadline_budget_s", text=text)
+    if v != 0.0:
+        return v
+    return firmware_default("kDeadlineBudgetCia402S" if profile == "cia402" else "kDeadlineBudgetCamtrackS", text=text)
+
+
+# watchdog.deadline_budget_s per profile: frames later than this after the cycle start overran
+DEADLINE_BUDGET_S = {p: deadline_budget_s(p) for p in can_frames.PROFILES}
 # the emulated drives' reaction, SYNC to feedback: at most 337 us (cia402) and
 # 270 us (camtrack) in the candump logs of the cia402 board test (no bus time
 # on vcan: that is the drives' processing and scheduling alone)
@@ -131,7 +163,7 @@ def _instances(m, hp, blockers, per_instance, prefix, tau, all_instances, own, b
     return {"R": best[0], "B": B, "t": t, "Q": Q, "w": best[1]}
 
 
-def analyse(profile, send_jitter_s=DEADLINE_BUDGET_S, drive_reaction_s=DRIVE_REACTION_S, bitrate=1e6,
+def analyse(profile, send_jitter_s=None, drive_reaction_s=DRIVE_REACTION_S, bitrate=1e6,
             cycle_s=can_frames.CYCLE_S, frames=None, refill_gaps=False):
     """Per frame: C, T, J, D, B, busy period, Q, R (bit times) and the margin.
     refill_gaps: the follower's controller has one transmit buffer, refilled
@@ -139,6 +171,8 @@ def analyse(profile, send_jitter_s=DEADLINE_BUDGET_S, drive_reaction_s=DRIVE_REA
     two of its frames and another node's lower-priority frame start there:
     one blocking per frame ahead (otherwise the FIFO sends back to back)."""
     fs = frames if frames is not None else can_frames.frames(profile, cycle_s=cycle_s)
+    if send_jitter_s is None:
+        send_jitter_s = DEADLINE_BUDGET_S[profile]
 
     def bt(s):
         return int(round(s * bitrate))
@@ -306,8 +340,9 @@ def main(argv=None):
     sub = p.add_subparsers(dest="mode", required=True)
     a = sub.add_parser("analyse")
     a.add_argument("--profile", choices=sorted(can_frames.PROFILES), default="cia402")
-    a.add_argument("--send-jitter-s", type=float, nargs="+", default=[DEADLINE_BUDGET_S],
-                   help="latest send of the follower's frames after the cycle start (default: the deadline budget)")
+    a.add_argument("--send-jitter-s", type=float, nargs="+", default=None,
+                   help="latest send of the follower's frames after the cycle start (default: the profile's "
+                        "deadline budget at the firmware's default configuration)")
     a.add_argument("--drive-reaction-s", type=float, default=DRIVE_REACTION_S)
     a.add_argument("--cycle-s", type=float, default=can_frames.CYCLE_S)
     a.add_argument("--bitrate", type=float, default=1e6)
@@ -328,7 +363,7 @@ def main(argv=None):
             print("can_rta check-log: %s" % x, file=sys.stderr)
         return 0 if r["ok"] else 1
     kw = dict(drive_reaction_s=o.drive_reaction_s, bitrate=o.bitrate, cycle_s=o.cycle_s, refill_gaps=o.refill_gaps)
-    runs = [analyse(o.profile, send_jitter_s=j, **kw) for j in o.send_jitter_s]
+    runs = [analyse(o.profile, send_jitter_s=j, **kw) for j in (o.send_jitter_s or [DEADLINE_BUDGET_S[o.profile]])]
     jmax = max_send_jitter(o.profile, o.min_margin, **kw)
     bad = [(r, x) for r in runs for x in r["frames"] if x["margin"] < o.min_margin] + [(r, None) for r in runs
                                                                                       if not r["valid"]]

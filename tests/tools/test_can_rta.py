@@ -7,6 +7,7 @@ import contextlib
 import io
 import os
 import random
+import re
 import sys
 import tempfile
 import unittest
@@ -176,16 +177,14 @@ class Profiles(unittest.TestCase):
         b = {x["frame"]: x for x in can_rta.analyse("camtrack", send_jitter_s=0.0005, frames=fs)["frames"]}
         self.assertEqual(b["SYNC"]["R"], 500 + 135 + 105)  # blocked, then first: the commands come after
 
-    def test_default_configuration_fails_the_margin(self):
-        # the deadline budget (2 ms) as the follower's latest send: feedback misses 25 %
+    def test_main_exit_status(self):
+        # analyse's default send jitter is the firmware's deadline budget: 0 at the default,
+        # 1 at the old 2 ms, 1 for a margin nothing meets
         for p in can_frames.PROFILES:
-            r, a = self.rows(p, can_rta.DEADLINE_BUDGET_S)
-            self.assertLess(a["min_margin"], 0.25)
             with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-                self.assertEqual(can_rta.main(["analyse", "--profile", p]), 1)
-                self.assertEqual(can_rta.main(["analyse", "--profile", p, "--send-jitter-s", "0.0005"]), 0)
-                self.assertEqual(can_rta.main(["analyse", "--profile", p, "--send-jitter-s", "0.0005",
-                                               "--min-margin", "0.9"]), 1)
+                self.assertEqual(can_rta.main(["analyse", "--profile", p]), 0)
+                self.assertEqual(can_rta.main(["analyse", "--profile", p, "--send-jitter-s", "0.002"]), 1)
+                self.assertEqual(can_rta.main(["analyse", "--profile", p, "--min-margin", "0.9"]), 1)
 
     def test_docs_tables_are_the_tools_output(self):
         # docs/cia402.md and docs/protocol.md print the table of the command they give
@@ -193,8 +192,10 @@ class Profiles(unittest.TestCase):
         for p, doc in (("cia402", "cia402.md"), ("camtrack", "protocol.md")):
             with open(os.path.join(root, "docs", doc)) as fh:
                 text = fh.read()
-            self.assertIn("python3 tests/tools/can_rta.py analyse --profile %s --send-jitter-s 0.002 0.0005" % p, text)
-            table = can_rta.markdown([can_rta.analyse(p, send_jitter_s=j) for j in (0.002, 0.0005)], 0.25)
+            self.assertIn("python3 tests/tools/can_rta.py analyse --profile %s --send-jitter-s %g 0.002" %
+                          (p, can_rta.DEADLINE_BUDGET_S[p]), text)
+            table = can_rta.markdown(
+                [can_rta.analyse(p, send_jitter_s=j) for j in (can_rta.DEADLINE_BUDGET_S[p], 0.002)], 0.25)
             self.assertIn(table, text, doc)
             flat = " ".join(text.split())
             self.assertIn("The largest send jitter that keeps 25 %% everywhere is %g ms" %
@@ -207,6 +208,79 @@ class Profiles(unittest.TestCase):
             self.assertGreater(j, 0)
             self.assertGreaterEqual(can_rta.analyse(p, send_jitter_s=j)["min_margin"], 0.25)
             self.assertLess(can_rta.analyse(p, send_jitter_s=j + 1e-6)["min_margin"], 0.25)
+
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+FOLLOWER_CONFIG = os.path.join(ROOT, "firmware", "include", "camtrack", "follower_config.hpp")
+CONTROLLER = os.path.join(ROOT, "firmware", "include", "camtrack", "controller.hpp")
+EXAMPLE = os.path.join(ROOT, "docs", "camtrack.example.yaml")
+
+
+def read(path):
+    with open(path) as fh:
+        return fh.read()
+
+
+def below_margin_at_default(follower_config_text, controller_text, min_margin=0.25):
+    """The frames of both profiles with less than min_margin at the default
+    configuration the firmware's headers give (each profile's deadline budget as
+    the follower's latest send, control.cycle_s), and the profiles whose
+    analysis does not hold: [] when every frame keeps its margin."""
+    cycle = can_rta.firmware_default("cycle_s", text=controller_text)
+    bad = []
+    for p in sorted(can_frames.PROFILES):
+        budget = can_rta.deadline_budget_s(p, text=follower_config_text)
+        a = can_rta.analyse(p, send_jitter_s=budget, cycle_s=cycle)
+        if not a["valid"]:
+            bad.append((p, "the analysis does not hold"))
+        bad += [(p, x["frame"], round(x["margin"], 4)) for x in a["frames"] if x["margin"] < min_margin]
+    return bad
+
+
+class DefaultConfiguration(unittest.TestCase):
+    """Issue #21: at the default configuration, the firmware's own, every frame of
+    both profiles has a margin of at least 25 %."""
+
+    def test_every_frame_keeps_25_percent_at_the_firmware_default(self):
+        self.assertEqual(below_margin_at_default(read(FOLLOWER_CONFIG), read(CONTROLLER)), [])
+
+    def test_the_tool_analyses_the_firmware_default(self):
+        text = read(FOLLOWER_CONFIG)
+        field = can_rta.firmware_default("deadline_budget_s", text=text)
+        for p in can_frames.PROFILES:
+            self.assertEqual(can_rta.DEADLINE_BUDGET_S[p], can_rta.deadline_budget_s(p, text=text))
+            self.assertGreater(can_rta.DEADLINE_BUDGET_S[p], 0.0)
+            self.assertLess(can_rta.DEADLINE_BUDGET_S[p], can_frames.CYCLE_S)
+        if field == 0.0:  # 0: the profile's own, one constant each
+            self.assertEqual(can_rta.DEADLINE_BUDGET_S["cia402"], can_rta.firmware_default("kDeadlineBudgetCia402S"))
+            self.assertEqual(can_rta.DEADLINE_BUDGET_S["camtrack"],
+                             can_rta.firmware_default("kDeadlineBudgetCamtrackS"))
+        # the example configuration (the documented defaults) says the same
+        m = re.search(r"^\s+deadline_budget_s:\s*([0-9.eE+-]+)", read(EXAMPLE), re.M)
+        self.assertIsNotNone(m)
+        self.assertEqual(float(m.group(1)), field)
+        self.assertEqual(can_rta.firmware_default("cycle_s", text=read(CONTROLLER)), can_frames.CYCLE_S)
+
+    def test_the_old_default_fails(self):
+        # the header as it was (a deadline budget of 2 ms for both profiles): TPDO1 and
+        # DRIVE_FB miss 25 %, on both profiles
+        text = read(FOLLOWER_CONFIG)
+        old = re.sub(r"(\n\s*double\s+deadline_budget_s\s*=\s*)[0-9.eE+-]+;", r"\g<1>0.002;", text)
+        self.assertNotEqual(old, text)
+        bad = below_margin_at_default(old, read(CONTROLLER))
+        self.assertEqual({b[0] for b in bad}, {"camtrack", "cia402"})
+        self.assertIn(("cia402", "the analysis does not hold"), bad)
+        # and so does either profile's budget above what its analysis allows
+        for name, profile, value in (("kDeadlineBudgetCia402S", "cia402", 0.000546),
+                                     ("kDeadlineBudgetCamtrackS", "camtrack", 0.000951)):
+            raised = re.sub(r"(double\s+%s\s*=\s*)[0-9.eE+-]+;" % name, r"\g<1>%g;" % value, text)
+            self.assertNotEqual(raised, text)
+            self.assertEqual({b[0] for b in below_margin_at_default(raised, read(CONTROLLER))}, {profile})
+        # and a header without the field, or with it twice, is an error, not a guess
+        with self.assertRaises(ValueError):
+            can_rta.firmware_default("deadline_budget_s", text="struct W { double x = 1.0; };")
+        with self.assertRaises(ValueError):
+            can_rta.firmware_default("deadline_budget_s", text=text + "\n    double deadline_budget_s = 0.001;\n")
 
 
 def synthetic_log(profile, seconds=2.5, change=None, extra=None, drop=None):

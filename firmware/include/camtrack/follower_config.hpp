@@ -10,6 +10,15 @@
 
 namespace camtrack {
 
+/// watchdog.deadline_budget_s when it is 0 (its default), per bus profile: the
+/// latest send after the cycle start at which every frame on that profile's bus
+/// keeps 25 % of its deadline at the default 4 ms cycle (tests/tools/can_rta.py;
+/// docs/protocol.md and docs/cia402.md, "Response times": at most 0.95 and
+/// 0.545 ms), above the latest send the emulated board showed in three runs of
+/// the cia402 board test (camtrack 0.346, cia402 0.530 ms; docs/cia402.md).
+inline constexpr double kDeadlineBudgetCamtrackS = 0.0009;
+inline constexpr double kDeadlineBudgetCia402S = 0.000545;
+
 struct WatchdogParams {
     int leader_stale_cycles = 3;  ///< no new valid leader sample for more cycles: holding
     /// The leader's speed bound.  A sample further from the estimator's prediction at
@@ -50,8 +59,10 @@ struct WatchdogParams {
     int counter_max_step = 5;
     double following_error_rad = 0.02;    ///< allowed |reported - commanded| at rest, rad
     double following_error_lag_s = 0.05;  ///< plus this many seconds of the commanded speed
-    double deadline_budget_s = 0.002;     ///< a cycle whose frames leave later than this after its start overran
-    int overrun_fault_cycles = 3;         ///< this many consecutive overruns: controlled stop, fault
+    /// A cycle whose frames leave later than this after its start overran; 0: the
+    /// profile's own (kDeadlineBudgetCamtrackS, kDeadlineBudgetCia402S; deadline_budget_s()).
+    double deadline_budget_s = 0.0;
+    int overrun_fault_cycles = 3;  ///< this many consecutive overruns: controlled stop, fault
     /// Fault is left only on an operator's acknowledge (OPERATOR_CMD), unless this
     /// is set: then healthy for recovery_cycles means start-up again by itself
     /// (reported at start-up and in CTRL_STATUS).  Off by default.
@@ -97,5 +108,12 @@ enum class ConfigError : std::uint8_t {
     Estimator,       ///< an estimator parameter out of range (window, lead_s)
 };
 const char* to_string(ConfigError e);
+
+/// The deadline budget `c` gives: watchdog.deadline_budget_s, or where that is 0
+/// the default of c.profile.
+inline double deadline_budget_s(const FollowerConfig& c) {
+    if (c.watchdog.deadline_budget_s != 0.0) return c.watchdog.deadline_budget_s;
+    return c.profile == BusProfile::Cia402 ? kDeadlineBudgetCia402S : kDeadlineBudgetCamtrackS;
+}
 
 }  // namespace camtrack

@@ -175,9 +175,9 @@ inline constexpr Row<FollowerConfig, ConfigError> kFollowerRows[] = {
     {closed("WatchdogParams::following_error_lag_s", "watchdog.following_error_lag_s", "s", 0.0, 10.0),
      ConfigError::Watchdog, 1, [](const FollowerConfig& c, int) { return c.watchdog.following_error_lag_s; },
      [](FollowerConfig& c, int, double v) { c.watchdog.following_error_lag_s = v; }},
-    // < control.cycle_s: Follower::configure
-    {with_hi_expr(above("WatchdogParams::deadline_budget_s", "watchdog.deadline_budget_s", "s", 0.0, 0.1), "cycle_s",
-                  true),
+    // < control.cycle_s: Follower::configure (0: the profile's default, which must be too)
+    {zero_or(with_hi_expr(above("WatchdogParams::deadline_budget_s", "watchdog.deadline_budget_s", "s", 0.0, 0.1),
+                          "cycle_s", true)),
      ConfigError::Watchdog, 1, [](const FollowerConfig& c, int) { return c.watchdog.deadline_budget_s; },
      [](FollowerConfig& c, int, double v) { c.watchdog.deadline_budget_s = v; }},
     {ints("WatchdogParams::overrun_fault_cycles", "watchdog.overrun_fault_cycles", "cycles", 1, 10000),
