@@ -77,7 +77,13 @@ void check_cross_keys(Ctx& c, const AppConfig& cfg, bool accel_given) {
         c.error("control.kp", "must be > 0 and <= 0.5/cycle_s 1/s, got " + num(p.kp));
     if (cycle_ok && !c.is_bad("control.kp") && !(p.kp > 0.0 && p.kp <= 0.5 / T))
         c.error("control.kp", "must be > 0 and <= 0.5/cycle_s = " + num(0.5 / T) + " 1/s, got " + num(p.kp));
-    if (!c.is_bad("watchdog.deadline_budget_s") && cycle_ok &&
+    const double budget = deadline_budget_s(cfg.follower);  // 0: the profile's default
+    if (!c.is_bad("watchdog.deadline_budget_s") && cycle_ok && cfg.follower.watchdog.deadline_budget_s == 0.0 &&
+        !(budget < T))
+        c.error("watchdog.deadline_budget_s",
+                std::string("0 (the default) is the ") + to_string(cfg.follower.profile) + " profile's " + num(budget) +
+                    " s, which must be < control.cycle_s = " + num(T) + " s: give a budget below the cycle");
+    if (!c.is_bad("watchdog.deadline_budget_s") && cycle_ok && cfg.follower.watchdog.deadline_budget_s != 0.0 &&
         !(cfg.follower.watchdog.deadline_budget_s > 0.0 && cfg.follower.watchdog.deadline_budget_s < T))
         c.error("watchdog.deadline_budget_s", "must be > 0 and < control.cycle_s = " + num(T) + " s, got " +
                                                   num(cfg.follower.watchdog.deadline_budget_s) +
@@ -216,10 +222,7 @@ void check_cross_keys(Ctx& c, const AppConfig& cfg, bool accel_given) {
             named = why.range != nullptr && why.range->key == std::string("robot.acceleration") ? accel_key
                                                                                                 : robot_key(cfg);
         std::string what = to_string(pe);
-        if (why.range != nullptr)
-            what += std::string(" (") + why.range->name +
-                    (why.index >= 0 ? "[" + std::to_string(why.index) + "]" : std::string()) + " = " + num(why.value) +
-                    ")";
+        if (why.range != nullptr) what += " (" + schema::refusal_text(why) + ")";
         if (!c.is_bad(named) && !c.has_error(accel_key))
             c.error(named, std::string("refused by Controller::configure: ") + what);
         return;
@@ -246,10 +249,7 @@ void check_cross_keys(Ctx& c, const AppConfig& cfg, bool accel_given) {
         std::string named = key;
         if (refused.range != nullptr && refused.range->key[0] != '\0') named = refused.range->key;
         std::string why = to_string(fe);
-        if (refused.range != nullptr)
-            why += std::string(" (") + refused.range->name +
-                   (refused.index >= 0 ? "[" + std::to_string(refused.index) + "]" : std::string()) + " = " +
-                   num(refused.value) + ")";
+        if (refused.range != nullptr) why += " (" + schema::refusal_text(refused) + ")";
         if (fe == ConfigError::Canopen) why += std::string(": ") + canopen::to_string(buses.cia402.canopen_error());
         if (fe == ConfigError::IdCollision) {
             const IdCollision& k = buses.cia402.collision();
