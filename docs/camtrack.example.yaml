@@ -16,6 +16,8 @@ robot:
     rpy: [0.0, 0.0, 0.0]        # rad, URDF roll/pitch/yaw of the camera frame; view = its z axis; each in [-2pi, 2pi]
   acceleration: ~               # rad/s^2, 6 values (joint 1..6), each in (0, 1000];
                                 #   ~ = 2 x each joint's velocity limit (full speed in 0.5 s)
+  jerk: ~                       # rad/s^3, 6 values, each 0 or in (0, 1e6]; ~ (or 0) = 50 x each
+                                #   joint's acceleration limit (20 ms to full acceleration)
   position_limits: ~            # rad, per joint name: [lower, upper] inside [-7, 7] (DRIVE_FB), e.g.
                                 #   {A1: [-1.5, 1.5]}; a continuous URDF joint any such range, others only
                                 #   narrowed; ~ = each joint's own: URDF <limit> or built-in limits, and for

@@ -180,6 +180,7 @@ void simulate(const Controller& c, const VecJ& q0, const Target& t, int cycles, 
         c.step(in, out);
         tr.flags[n] = out.flags;
         in.q += out.dq;
+        in.ddq_prev = out.dq - in.dq_prev;
         in.dq_prev = out.dq;
         in.residue = out.residue;
     }

@@ -32,6 +32,7 @@ VecJ converge(const Controller& c, VecJ q, const Target& t, int n, double* err_d
     for (int i = 0; i < n; ++i) {
         c.step(in, out);
         in.q += out.dq;
+        in.ddq_prev = out.dq - in.dq_prev;
         in.dq_prev = out.dq;
     }
     if (err_deg) {
@@ -137,6 +138,7 @@ TEST_CASE("the step's invariants hold over 100,000 random states", "[controller]
                 REQUIRE(qn >= c.soft_min()[i]);
             }
             in.q += out.dq;
+            in.ddq_prev = out.dq - in.dq_prev;
             in.dq_prev = out.dq;
             ++steps;
         }
@@ -298,6 +300,7 @@ Run run_fast_path(const Controller& c, const VecJ& q0, const Target& t, int step
             REQUIRE(std::abs(out.residue[i]) < qu);
         }
         in.q += out.dq;
+        in.ddq_prev = out.dq - in.dq_prev;
         in.dq_prev = out.dq;
         if (feed_residue) in.residue = out.residue;
         Kinematics k;

@@ -197,8 +197,71 @@ TEST_CASE("jerk axis: configure refuses what the bounds cannot hold", "[jerk]") 
     CHECK(ax.configure(-1, 1, 2, 4, 200, 0.004, 1e-10) == JerkAxisError::BadQuantum);
     // a ramp of more than kMaxRamp cycles: j_max < 2 a_max / (64 T)
     CHECK(ax.configure(-1, 1, 2, 4, 30, 0.004, 0.0) == JerkAxisError::TooSlowJerk);
-    // a range below twice the braking zone
-    CHECK(ax.configure(-0.3, 0.3, 2, 4, 200, 0.004, 2e-6) == JerkAxisError::Narrow);
+    // a range below twice the braking zone is taken (both limits bound at once:
+    // the case below)
+    CHECK(ax.configure(-0.3, 0.3, 2, 4, 200, 0.004, 2e-6) == JerkAxisError::Ok);
+}
+
+TEST_CASE("jerk axis: soft ranges from 3 mrad to 2 rad, both limits binding at once, keep every bound", "[jerk]") {
+    // ranges far below the braking distance from full speed (0.72 to 2.8 rad
+    // on the KR16-2): a joint narrowed by an integrator's position_limits.
+    // Both position bounds are in the box at once; the smooth stop's box keeps
+    // the states away from the corners where the two fallbacks disagree.
+    const std::uint64_t seed = 5;
+    std::printf("jerk axis narrow ranges: seed %llu\n", static_cast<unsigned long long>(seed));
+    std::mt19937_64 rng(seed);
+    const RobotSpec s = kr16_spec();
+    long steps = 0, empty = 0, both = 0;
+    double wj = -1, wa = -1, wv = -1, wout = -1;
+    for (const double range : {0.003, 0.01, 0.06, 0.2, 0.5, 1.0, 2.0}) {
+        for (const double T : {0.004, 0.008}) {
+            for (int i = 0; i < kJoints; ++i) {
+                const auto& jt = s.joints[static_cast<std::size_t>(i)];
+                for (const double quantum : {kQuantum, 0.0}) {
+                    JerkAxis ax;
+                    const double lo = 0.1, hi = 0.1 + range;
+                    REQUIRE(ax.configure(lo, hi, jt.velocity, jt.acceleration, 50.0 * jt.acceleration, T, quantum) ==
+                            JerkAxisError::Ok);
+                    both += (range < 2.0 * ax.zone()) ? 1 : 0;
+                    for (int run = 0; run < 10; ++run) {
+                        std::uniform_real_distribution<double> uq(lo, hi), ud(-1.5 * ax.V(), 1.5 * ax.V());
+                        Stream st(ax, lo, hi, uq(rng), jt.velocity, jt.acceleration, 50.0 * jt.acceleration);
+                        st.vt = jt.velocity * T;
+                        st.at = jt.acceleration * T * T;
+                        st.jt = 50.0 * jt.acceleration * T * T * T;
+                        double v_d = 0.0;
+                        int left = 0;
+                        for (int k = 0; k < 3000; ++k) {
+                            if (left-- <= 0) {
+                                left = 1 + static_cast<int>(rng() % 300);
+                                const int kind = static_cast<int>(rng() % 4);
+                                v_d = kind == 0 ? 0.0 : kind == 1 ? (rng() % 2 ? ax.V() : -ax.V()) : ud(rng);
+                            }
+                            double d = v_d;
+                            if (run % 2 == 1 && (k / 300) % 2 == 1) d = (k % 2) ? 1e300 : -1e300;  // bang-bang
+                            st.step(d);
+                        }
+                        steps += st.steps;
+                        empty += st.empty;
+                        wj = std::max(wj, st.worst_j);
+                        wa = std::max(wa, st.worst_a);
+                        wv = std::max(wv, st.worst_v);
+                        wout = std::max(wout, st.worst_out);
+                    }
+                }
+            }
+        }
+    }
+    std::printf(
+        "jerk axis narrow ranges: %ld steps (%ld configurations where both limits bind); beyond the bound |v| %.3g, "
+        "|a| %.3g, |j| %.3g; beyond a soft limit %.3g rad; empty boxes %ld\n",
+        steps, both, wv, wa, wj, wout, empty);
+    CHECK(both > 100);
+    CHECK(wv <= 0.0);
+    CHECK(wa <= 0.0);
+    CHECK(wj <= 0.0);
+    CHECK(wout <= 0.0);
+    CHECK(empty == 0);
 }
 
 TEST_CASE("jerk axis: a stop from any speed does not reverse and ends at rest", "[jerk]") {
@@ -234,7 +297,8 @@ TEST_CASE("jerk axis: a stop from any speed does not reverse and ends at rest", 
                         "jerk axis stop from full speed, joint %d: %.3f s, %.4f rad (time-optimal %.3f s, %.4f rad)\n",
                         i + 1, k * kT, st.q - q0, t_opt, d_opt);
                 CHECK(k * kT <= 1.05 * t_opt + 3.0 * kT);
-                CHECK(st.q - q0 <= 1.05 * d_opt);
+                // (the distance as the time: within 5 % and two cycles' travel at the start)
+                CHECK(st.q - q0 <= 1.05 * d_opt + 2.0 * v_d);
             }
             CHECK_FALSE(reversed);
             CHECK(st.dp == 0.0);

@@ -133,24 +133,28 @@ TEST_CASE("limiter: the Controller's limiter is the same limiter", "[limiter]") 
     const RobotModel m = kr16();
     Controller c;
     REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
+    // the Controller's limits are the model's with the default jerk bound
+    CHECK(c.model().limits.j_max == (kDefaultJerkPerAccel * m.limits.a_max).eval());
     Limiter l;
-    REQUIRE(l.configure(m.limits, kT, kMargin, kQuantum) == LimiterError::Ok);
+    REQUIRE(l.configure(c.model().limits, kT, kMargin, kQuantum) == LimiterError::Ok);
+    CHECK(l.jerk_limited());
     CHECK(l.soft_min() == c.soft_min());
     CHECK(l.soft_max() == c.soft_max());
     auto rng = seeded("controller vs limiter");
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     const Bounds b = bounds_of(m);
     for (int n = 0; n < 2000; ++n) {
-        VecJ q, dp, des, r1, r2;
+        VecJ q, dp, ap, des, r1, r2;
         for (int i = 0; i < kJoints; ++i) {
             q[i] = 0.5 * (b.lo[i] + b.hi[i]) + 0.6 * u(rng) * (b.hi[i] - b.lo[i]);
             dp[i] = u(rng) * b.v[i];
+            ap[i] = u(rng) * b.a[i];
             des[i] = u(rng) * 3.0 * b.v[i];
             r1[i] = r2[i] = u(rng) * kQuantum;
         }
         std::uint16_t f1 = 0, f2 = 0;
-        const VecJ a = c.limit(q, dp, des, f1, nullptr, &r1);
-        const VecJ d = l.limit(q, dp, des, f2, nullptr, &r2);
+        const VecJ a = c.limit(q, dp, des, f1, nullptr, &r1, nullptr, &ap);
+        const VecJ d = l.limit(q, dp, des, f2, nullptr, &r2, nullptr, &ap);
         REQUIRE(a == d);
         REQUIRE(r1 == r2);
         REQUIRE(f1 == f2);
@@ -393,8 +397,18 @@ TEST_CASE("speed scaling keeps the direction of the joint velocity", "[controlle
     VecJ dq = c.limit(VecJ::Zero(), scaled, dq_des, flags, &s);
     CHECK((flags & kFlagSpeedScaled) != 0);
     CHECK(s < 1.0);
-    CHECK(std::abs(dq.normalized().dot(dq_des.normalized()) - 1.0) < 1e-12);
+    // under the jerk bound each joint approaches its share without overshoot
+    // (JerkAxis::shape), which bends the direction by the square of the step:
+    // here 1e-9; the limiter without a jerk bound keeps it exactly
+    CHECK(std::abs(dq.normalized().dot(dq_des.normalized()) - 1.0) < 1e-8);
     CHECK(std::abs(dq[0]) <= c.max_increment()[0]);
+    Limiter l;
+    REQUIRE(l.configure(m.limits, p.cycle_s, p.limit_margin, 0.0) == LimiterError::Ok);
+    REQUIRE_FALSE(l.jerk_limited());
+    flags = 0;
+    dq = l.limit(VecJ::Zero(), scaled, dq_des, flags, &s);
+    CHECK((flags & kFlagSpeedScaled) != 0);
+    CHECK(std::abs(dq.normalized().dot(dq_des.normalized()) - 1.0) < 1e-12);
 }
 
 TEST_CASE("a joint driven at its limit stops inside it, within the acceleration bound", "[controller][limits]") {
@@ -403,15 +417,16 @@ TEST_CASE("a joint driven at its limit stops inside it, within the acceleration 
     REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
     VecJ q = VecJ::Zero();
     q[1] = c.soft_min()[1] + 0.1;  // 3.2 rad of run: room to reach full speed (braking takes 0.68 rad)
-    VecJ dq_prev = VecJ::Zero();
+    VecJ dq_prev = VecJ::Zero(), ddq = VecJ::Zero();
     VecJ des = VecJ::Zero();
     des[1] = c.max_increment()[1];  // full speed toward the A2 upper limit
     double peak = 0;
     for (int n = 0; n < 5000; ++n) {
         std::uint16_t f = 0;
-        const VecJ dq = c.limit(q, dq_prev, des, f);
+        const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, nullptr, nullptr, &ddq);
         REQUIRE(std::abs(dq[1] - dq_prev[1]) <= c.max_increment_change()[1]);
         q += dq;
+        ddq = dq - dq_prev;
         dq_prev = dq;
         peak = std::max(peak, dq[1]);
         REQUIRE(q[1] <= c.soft_max()[1]);
@@ -440,16 +455,17 @@ TEST_CASE("a joint whose range is shorter than two braking distances stops insid
     for (int dir = -1; dir <= 1; dir += 2) {
         VecJ q = VecJ::Zero();
         q[4] = dir > 0 ? c.soft_min()[4] : c.soft_max()[4];  // from one limit at rest, toward the other
-        VecJ dq_prev = VecJ::Zero();
+        VecJ dq_prev = VecJ::Zero(), ddq = VecJ::Zero();
         VecJ des = VecJ::Zero();
         des[4] = dir * c.max_increment()[4];
         double peak = 0.0;
         for (int n = 0; n < 2000; ++n) {
             std::uint16_t f = 0;
-            const VecJ dq = c.limit(q, dq_prev, des, f);
+            const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, nullptr, nullptr, &ddq);
             REQUIRE(std::abs(dq[4]) <= c.max_increment()[4]);
             REQUIRE(std::abs(dq[4] - dq_prev[4]) <= c.max_increment_change()[4]);
             q += dq;
+            ddq = dq - dq_prev;
             dq_prev = dq;
             peak = std::max(peak, std::abs(dq[4]));
             REQUIRE(q[4] <= c.soft_max()[4]);
@@ -474,12 +490,12 @@ TEST_CASE("increments are whole multiples of the quantum and inside every bound"
     // 3x the speed limit: states the limiter's own earlier steps reach
     for (int episode = 0; episode < 400; ++episode) {
         VecJ q = random_q_soft(c, rng);
-        VecJ dq_prev = VecJ::Zero();
+        VecJ dq_prev = VecJ::Zero(), ddq = VecJ::Zero();
         for (int n = 0; n < 50; ++n) {
             VecJ des;
             for (int i = 0; i < kJoints; ++i) des[i] = 3.0 * u(rng) * c.max_increment()[i];
             std::uint16_t f = 0;
-            const VecJ dq = c.limit(q, dq_prev, des, f);
+            const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, nullptr, nullptr, &ddq);
             for (int i = 0; i < kJoints; ++i) {
                 const double k = dq[i] / qu;
                 REQUIRE(std::abs(k - std::round(k)) < 1e-6);
@@ -489,6 +505,7 @@ TEST_CASE("increments are whole multiples of the quantum and inside every bound"
                 REQUIRE(q[i] + dq[i] >= c.soft_min()[i]);
             }
             q += dq;
+            ddq = dq - dq_prev;
             dq_prev = dq;
         }
     }

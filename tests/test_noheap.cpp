@@ -112,6 +112,7 @@ TEST_CASE("the control step and the leader estimator allocate nothing", "[noheap
         StepOutput out;
         (n % 2 ? c : c2).step(in, out);
         in.q += out.dq;
+        in.ddq_prev = out.dq - in.dq_prev;
         in.dq_prev = out.dq;
     }
     Eigen::internal::set_is_malloc_allowed(true);

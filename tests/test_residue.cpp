@@ -28,9 +28,10 @@ TEST_CASE("the quantiser's residue: the sent increments sum to the limited ones 
     std::printf("residue seed %u\n", seed);
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> u(-1.0, 1.0), u01(0.0, 1.0);
-    VecJ q = mid, dq_prev = VecJ::Zero(), residue = VecJ::Zero();
+    VecJ q = mid, dq_prev = VecJ::Zero(), ddq = VecJ::Zero(), residue = VecJ::Zero();
     VecJ sum_sent = VecJ::Zero(), sum_limited = VecJ::Zero(), worst = VecJ::Zero(), excursion = VecJ::Zero();
-    long rounded_outward = 0, speed_scaled = 0, accel_limited = 0, slow = 0, box_clamped = 0;
+    VecJ sum_dropped = VecJ::Zero();
+    long rounded_outward = 0, speed_scaled = 0, accel_limited = 0, slow = 0, box_clamped = 0, drops = 0;
     VecJ des = VecJ::Zero();
     int hold = 0;
     for (int n = 0; n < 20000; ++n) {
@@ -49,7 +50,7 @@ TEST_CASE("the quantiser's residue: the sent increments sum to the limited ones 
         std::uint16_t f = 0;
         const VecJ r_in = residue;
         VecJ limited;
-        const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, &residue, &limited);
+        const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, &residue, &limited, &ddq);
         if (f & kFlagSpeedScaled) ++speed_scaled;
         if (f & kFlagAccelLimited) ++accel_limited;
         if (f & kFlagPositionLimited) ++box_clamped;  // (the per-joint clamp; rounding at the box's edges)
@@ -61,23 +62,42 @@ TEST_CASE("the quantiser's residue: the sent increments sum to the limited ones 
             REQUIRE(q[i] + dq[i] <= c.soft_max()[i]);
             REQUIRE(q[i] + dq[i] >= c.soft_min()[i]);
             REQUIRE(std::abs(residue[i]) < qu);
-            REQUIRE(std::abs(limited[i] + r_in[i] - dq[i] - residue[i]) < 1e-12 * qu + 1e-18);
+            // what the quantiser's clamp removed: nothing, except at an end without
+            // slack (the jerk bound's speed approach, JerkAxis::Box::xhi_derived:
+            // a residue beyond the speed the joint may still reach) or an end a
+            // quantum further in because the box excludes zero (the jerk bound
+            // keeps a reversal going through zero: a residue of the other sign)
+            const double dropped = limited[i] + r_in[i] - dq[i] - residue[i];
+            if (std::abs(dropped) >= 1e-12 * qu + 1e-18) {
+                const JerkAxis::Box b = c.limiter().axis(i).box(q[i], dq_prev[i], ddq[i]);
+                INFO("joint " << i << " step " << n << ": dropped " << dropped << ", clamp [" << b.xlo << ", " << b.xhi
+                              << "]");
+                REQUIRE((dropped > 0.0 ? (b.xhi_derived || b.xhi < 0.0) : (b.xlo_derived || b.xlo > 0.0)));
+                REQUIRE(std::abs(dropped) < qu);
+                REQUIRE_FALSE(b.position);  // (no position bound here: mid-range)
+                ++drops;
+                sum_dropped[i] += dropped;
+            }
             // not toward zero: the residue pushed beyond a bound, rounded inward the other way
-            if (dq[i] != std::trunc((limited[i] + r_in[i]) / qu) * qu) ++rounded_outward;
+            if (dq[i] != std::trunc((limited[i] + r_in[i] - dropped) / qu) * qu) ++rounded_outward;
             if (limited[i] != 0.0 && std::abs(limited[i]) < qu) ++slow;
             sum_sent[i] += dq[i];
             sum_limited[i] += limited[i];
-            worst[i] = std::max(worst[i], std::abs(sum_sent[i] - sum_limited[i]));
+            const double off = std::abs(sum_sent[i] - (sum_limited[i] - sum_dropped[i]));
+            worst[i] = std::max(worst[i], off);
             excursion[i] = std::max(excursion[i], std::abs(q[i] - mid[i]));
-            REQUIRE(std::abs(sum_sent[i] - sum_limited[i]) <= qu * (1.0 + 1e-6));
+            REQUIRE(off <= qu * (1.0 + 1e-6));
         }
         q += dq;
+        ddq = dq - dq_prev;
         dq_prev = dq;
     }
     std::printf(
         "residue: 20000 steps, |sum sent - sum limited| max %.3g quanta, %ld speed-scaled, %ld accel-limited, "
-        "%ld box-clamped, %ld joint-steps slower than 1 quantum, %ld rounded away from trunc, max |q - mid| %.3f rad\n",
-        worst.maxCoeff() / qu, speed_scaled, accel_limited, box_clamped, slow, rounded_outward, excursion.maxCoeff());
+        "%ld box-clamped, %ld joint-steps slower than 1 quantum, %ld rounded away from trunc, max |q - mid| %.3f rad, "
+        "%ld residues dropped (speed approach, reversal)\n",
+        worst.maxCoeff() / qu, speed_scaled, accel_limited, box_clamped, slow, rounded_outward, excursion.maxCoeff(),
+        drops);
     CHECK(speed_scaled > 1000);  // the limits were active
     CHECK(accel_limited > 1000);
     CHECK(slow > 1000);
@@ -103,7 +123,7 @@ TEST_CASE("the quantiser's residue keeps every bound at the soft limits", "[cont
         // limit, so that the braking bounds bind and the joints stop at their limits
         // every fifth cycle an arbitrary residue_in in (-quantum, quantum) (not
         // one a previous step left: the input is not trusted)
-        VecJ q = random_q_soft(c, rng), dq_prev = VecJ::Zero(), residue = VecJ::Zero(), dir;
+        VecJ q = random_q_soft(c, rng), dq_prev = VecJ::Zero(), ddq = VecJ::Zero(), residue = VecJ::Zero(), dir;
         for (int i = 0; i < kJoints; ++i) dir[i] = u(rng) < 0.0 ? -1.0 : 1.0;
         for (int n = 0; n < 400; ++n) {
             VecJ des;
@@ -113,7 +133,7 @@ TEST_CASE("the quantiser's residue keeps every bound at the soft limits", "[cont
             const VecJ r_in = residue;
             std::uint16_t f = 0;
             VecJ limited;
-            const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, &residue, &limited);
+            const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, &residue, &limited, &ddq);
             if (f & kFlagPositionLimited) ++limited_steps;
             for (int i = 0; i < kJoints; ++i) {
                 if (dq[i] != std::trunc((limited[i] + r_in[i]) / qu) * qu) ++rounded_inward;
@@ -126,6 +146,7 @@ TEST_CASE("the quantiser's residue keeps every bound at the soft limits", "[cont
                 REQUIRE(std::abs(residue[i]) < qu);
             }
             q += dq;
+            ddq = dq - dq_prev;
             dq_prev = dq;
         }
     }
@@ -141,16 +162,17 @@ TEST_CASE("a motion slower than one quantum per cycle still moves", "[controller
     Controller c;
     REQUIRE(c.configure(m, ControllerParams{}) == ParamError::Ok);
     const double qu = c.params().increment_quantum;
-    VecJ q = (c.soft_min() + c.soft_max()) * 0.5, dq_prev = VecJ::Zero(), residue = VecJ::Zero();
+    VecJ q = (c.soft_min() + c.soft_max()) * 0.5, dq_prev = VecJ::Zero(), ddq = VecJ::Zero(), residue = VecJ::Zero();
     const VecJ q0 = q;
     VecJ des;
     des << 0.3, -0.3, 0.07, -0.07, 0.999, -0.5;
     des *= qu;  // every joint below one quantum per cycle
     for (int n = 0; n < 1000; ++n) {
         std::uint16_t f = 0;
-        const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, &residue);
+        const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, &residue, nullptr, &ddq);
         for (int i = 0; i < kJoints; ++i) REQUIRE(std::abs(dq[i]) <= qu);
         q += dq;
+        ddq = dq - dq_prev;
         dq_prev = dq;
     }
     for (int i = 0; i < kJoints; ++i) {
@@ -159,11 +181,12 @@ TEST_CASE("a motion slower than one quantum per cycle still moves", "[controller
     }
     // without the residue (plain truncation toward zero) none of it moves
     q = q0;
-    dq_prev = VecJ::Zero();
+    dq_prev = ddq = VecJ::Zero();
     for (int n = 0; n < 1000; ++n) {
         std::uint16_t f = 0;
-        const VecJ dq = c.limit(q, dq_prev, des, f);
+        const VecJ dq = c.limit(q, dq_prev, des, f, nullptr, nullptr, nullptr, &ddq);
         q += dq;
+        ddq = dq - dq_prev;
         dq_prev = dq;
     }
     CHECK(q == q0);

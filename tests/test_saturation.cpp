@@ -73,6 +73,7 @@ TEST_CASE("a joint held at its soft limit hands its share of the view to the oth
         saturated += (out.flags & kFlagSaturated) ? 1 : 0;
         limited += (out.flags & kFlagPositionLimited) ? 1 : 0;
         in.q += out.dq;
+        in.ddq_prev = out.dq - in.dq_prev;
         in.dq_prev = out.dq;
         in.residue = out.residue;
         const double e = view_deg(c, in.q, in.target);
@@ -126,6 +127,7 @@ TEST_CASE("saturation in the null space keeps every bound of the limiter", "[sat
             require_bounds(c, in, out);
             saturated += (out.flags & kFlagSaturated) ? 1 : 0;
             in.q += out.dq;
+            in.ddq_prev = out.dq - in.dq_prev;
             in.dq_prev = out.dq;
             in.residue = out.residue;
             ++steps;
@@ -161,6 +163,7 @@ TEST_CASE("the redistribution leaves locked joints alone", "[saturation]") {
             REQUIRE(out.dq[3] == 0.0);
             REQUIRE(out.dq[5] == 0.0);
             in.q += out.dq;
+            in.ddq_prev = out.dq - in.dq_prev;
             in.dq_prev = out.dq;
             in.residue = out.residue;
         }
@@ -172,15 +175,17 @@ TEST_CASE("the redistribution leaves locked joints alone", "[saturation]") {
 TEST_CASE("an empty box keeps the limiter's rule: the lower end wins, whatever the redistribution does",
           "[saturation][limits]") {
     // A joint heading out of its soft limit at full speed (valid input, never
-    // reached by the controller itself): its box is empty and the limiter's clamp
-    // gives the lower end, dq >= dq_prev - a_max T^2.  With quantum 0 no later
-    // clamp would hide a redistribution that moved it (the reviewer's case).
+    // reached by the controller itself): its box is empty.  Without a jerk bound
+    // the limiter's clamp gave the lower end, dq >= dq_prev - a_max T^2; under
+    // the jerk bound it is the hardest brake the jerk allows, toward either
+    // limit.  With quantum 0 no later clamp would hide a redistribution that
+    // moved it (the reviewer's case).
     const RobotModel m = kr16();
     ControllerParams p;
     p.increment_quantum = 0.0;
     Controller c;
     REQUIRE(c.configure(m, p) == ParamError::Ok);
-    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change(), jm = c.max_increment_jerk();
     int cases = 0;
     for (int a = 0; a < 5; ++a) {
         for (int b = 0; b < 5; ++b) {
@@ -201,11 +206,14 @@ TEST_CASE("an empty box keeps the limiter's rule: the lower end wins, whatever t
                 for (int i : {a, b}) {
                     INFO("joints " << a << ", " << b << ", side " << side << ", joint " << i << ": dq_prev "
                                    << in.dq_prev[i] << ", dq " << out.dq[i]);
-                    // toward q_hi the acceleration bound holds (the lower end); toward q_lo the braking bound
+                    // under the jerk bound the position bound cannot be met: the box is
+                    // its hardest brake, dq_prev -+ J toward q_hi / q_lo, one value
+                    // (JerkAxis::box), and the redistribution does not move it
                     if (in.dq_prev[i] > 0.0)
-                        CHECK(out.dq[i] >= in.dq_prev[i] - ddqm[i] * (1.0 + 1e-12));
+                        CHECK(out.dq[i] == in.dq_prev[i] - c.limiter().axis(i).J());
                     else
-                        CHECK(out.dq[i] >= 0.0);
+                        CHECK(out.dq[i] == in.dq_prev[i] + c.limiter().axis(i).J());
+                    CHECK(std::abs(out.dq[i] - in.dq_prev[i]) <= std::min(ddqm[i], jm[i]));
                 }
                 ++cases;
             }
@@ -246,6 +254,7 @@ TEST_CASE("the distance band backs the lens away from a static target, within ev
         require_bounds(c, in, out);
         corrected += (out.flags & kFlagDistance) ? 1 : 0;
         in.q += out.dq;
+        in.ddq_prev = out.dq - in.dq_prev;
         in.dq_prev = out.dq;
         in.residue = out.residue;
         forward_kinematics(m, in.q, k);

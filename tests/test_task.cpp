@@ -216,6 +216,7 @@ TEST_CASE("Proposition 1: the stretched elbow has one singular view point", "[ta
             REQUIRE(std::abs(out.dq[i]) <= dqmax[i]);
             REQUIRE(std::abs(out.dq[i] - in.dq_prev[i]) <= c.max_increment_change()[i]);
         }
+        in.ddq_prev = out.dq - in.dq_prev;
         in.dq_prev = out.dq;
     }
 }

@@ -32,7 +32,11 @@ const char* to_string(ParamError e) {
             return "distance band: distance_min in [0, 10] m (0: off), distance_decel in [0.1, 100] m/s^2, "
                    "distance_speed in [0.01, 10] m/s";
         case ParamError::BadLimits:
-            return "joint limits: q_min, q_max in [-7, 7] rad, v_max in (0, 100] rad/s, a_max in (0, 1000] rad/s^2";
+            return "joint limits: q_min, q_max in [-7, 7] rad, v_max in (0, 100] rad/s, a_max in (0, 1000] rad/s^2, "
+                   "j_max 0 or in (0, 1e6] rad/s^3";
+        case ParamError::BadJerk:
+            return "jerk limit: j_max at least a_max / (32 cycle_s), and each soft range at least twice the joint's "
+                   "braking distance under it";
     }
     return "unknown";
 }
@@ -54,13 +58,18 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
         refusal_ = {params::find("ControllerParams::mobility"), -1, static_cast<double>(free), true};
         return ParamError::BadMobility;
     }
-    const LimiterError le = limiter_.configure(model.limits, p.cycle_s, p.limit_margin, p.increment_quantum);
+    // the jerk bound where the model gives none (robot.hpp)
+    JointLimits lim = model.limits;
+    for (int i = 0; i < kJoints; ++i)
+        lim.j_max[i] = default_jerk(lim.j_max[i], lim.a_max[i], p.increment_quantum, p.cycle_s);
+    const LimiterError le = limiter_.configure(lim, p.cycle_s, p.limit_margin, p.increment_quantum);
     if (le != LimiterError::Ok) refusal_ = limiter_.refusal();
     switch (le) {
         case LimiterError::Ok: break;
         case LimiterError::BadMargin: return ParamError::BadMargin;
         case LimiterError::BadQuantum: return ParamError::BadQuantum;
         case LimiterError::BadLimits: return ParamError::BadLimits;
+        case LimiterError::BadJerk: return ParamError::BadJerk;
         case LimiterError::BadCycle: return ParamError::CycleOutOfRange;  // checked above: not reached
     }
     bool any_rot = false;
@@ -86,6 +95,7 @@ ParamError Controller::configure(const RobotModel& model, const ControllerParams
                                                  kDistanceWatchSpeed * kDistanceWatchSpeed / (2.0 * p.distance_decel)
                                            : 0.0;
     model_ = model;
+    model_.limits.j_max = lim.j_max;
     params_ = p;
     configured_ = true;
     return ParamError::Ok;
@@ -135,17 +145,23 @@ VecJ Controller::resolve(const Mat2J& Jt, const Vec2& r, const VecJ& q, std::uin
 }
 
 VecJ Controller::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
-                       double* speed_scale, VecJ* residue, VecJ* limited) const {
-    return limiter_.limit(q, dq_prev, dq_des, flags, speed_scale, residue, limited);
+                       double* speed_scale, VecJ* residue, VecJ* limited, const VecJ* ddq_prev) const {
+    return limiter_.limit(q, dq_prev, dq_des, flags, speed_scale, residue, limited, ddq_prev);
 }
 
 VecJ Controller::stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags) const {
     return limiter_.stop_increment(q, dq_prev, flags);
 }
 
+VecJ Controller::stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags) const {
+    return limiter_.stop_increment(q, dq_prev, ddq_prev, flags);
+}
+
 void Controller::invalid_input(const StepInput& in, StepOutput& out) const {
     out.flags |= kFlagInputInvalid;
-    out.dq = configured_ ? limiter_.limit(in.q, in.dq_prev, VecJ::Zero(), out.flags) : VecJ::Zero();
+    out.dq = configured_
+                 ? limiter_.limit(in.q, in.dq_prev, VecJ::Zero(), out.flags, nullptr, nullptr, nullptr, &in.ddq_prev)
+                 : VecJ::Zero();
     out.residue = VecJ::Zero();
 }
 
@@ -307,14 +323,15 @@ __attribute__((noinline, cold)) void keep_distance(const ControllerParams& p, co
 /// Stage 0, the input check.  Takes the input and the limiter's true speed box
 /// (v_max T); gives true if every value is finite, |dq_prev_i| <= v_max,i T and
 /// |q_i| < kMaxAngle.
-[[gnu::always_inline]] inline bool input_valid(const StepInput& in, const VecJ& speed_box) {
+[[gnu::always_inline]] inline bool input_valid(const StepInput& in, const VecJ& speed_box, const VecJ& accel_box) {
     // every input finite: x * 0 is NaN exactly for x = +-inf and NaN, so one
     // sum tests all 24 values without a branch per value (a NaN residue would be
     // clamped to a bound, a jump of a_max T^2: invalid too)
     // (summed first: a sum overflowing to inf, |values| ~ 1e308, counts as invalid too)
     d2 fin = load2(in.target.p.data()) + load2(in.target.v.data()) + d2{in.target.p.z(), in.target.v.z()};
     for (int j = 0; j < 3; ++j)
-        fin += (load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j)) + load2(in.residue.data() + 2 * j);
+        fin += (load2(in.q.data() + 2 * j) + load2(in.dq_prev.data() + 2 * j)) + load2(in.residue.data() + 2 * j) +
+               load2(in.ddq_prev.data() + 2 * j);
     fin *= 0.0;
     // and dq_prev inside the true speed box |dq_prev| <= v_max T (every increment
     // the limiter sends is; NaN fails the comparison): a larger one did not come
@@ -325,6 +342,8 @@ __attribute__((noinline, cold)) void keep_distance(const ControllerParams& p, co
     for (int j = 0; j < 3; ++j) {
         over |= ~(abs2(load2(in.dq_prev.data() + 2 * j)) <= load2(speed_box.data() + 2 * j));
         over |= ~(abs2(load2(in.q.data() + 2 * j)) < qmax);
+        // ddq_prev inside the true acceleration box (Limiter::safe_change)
+        over |= ~(abs2(load2(in.ddq_prev.data() + 2 * j)) <= load2(accel_box.data() + 2 * j) * (1.0 + 1e-9));
     }
     return fin[0] + fin[1] == 0.0 && (over[0] | over[1]) == 0;
 }
@@ -334,7 +353,7 @@ __attribute__((noinline, cold)) void keep_distance(const ControllerParams& p, co
 /// kFlagTaskUndefined with the limiter's flags.
 [[gnu::always_inline]] inline void stop_undefined(const Limiter& lim, const StepInput& in, StepOutput& out) {
     out.flags |= kFlagTaskUndefined;
-    out.dq = lim.stop_increment(in.q, in.dq_prev, &out.flags);
+    out.dq = lim.stop_increment(in.q, in.dq_prev, in.ddq_prev, &out.flags);
     out.residue = VecJ::Zero();
 }
 
@@ -346,7 +365,7 @@ void limit_saturating(const ControllerParams& p, const Limiter& lim, const StepI
                       const double* J0, const double* J1, StepOutput& out) {
     const LimitBounds L = lim.bounds();
     JointBox B;
-    joint_box(L, in.q.data(), in.dq_prev.data(), B);
+    joint_box(L, in.q.data(), in.dq_prev.data(), in.ddq_prev.data(), B);
     d2 v[3], v0[3];
     const bool clamped = limit_box(L, B, des, v, v0, out.flags, out.speed_scale);
     if ((out.flags & (kFlagTaskUndefined | kFlagInputInvalid)) != 0) {
@@ -731,7 +750,7 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     out.psi = Vec2::Zero();
     out.qdot = VecJ::Zero();
     out.speed_scale = 1.0;
-    if (__builtin_expect(!configured_ || !input_valid(in, limiter_.speed_box()), 0)) {
+    if (__builtin_expect(!configured_ || !input_valid(in, limiter_.speed_box(), limiter_.accel_box()), 0)) {
         invalid_input(in, out);
         return;
     }
@@ -743,7 +762,7 @@ void Controller::step(const StepInput& in, StepOutput& out) const {
     // q and dq_prev alone; see joint_box())
     const LimitBounds L = limiter_.bounds();
     JointBox B;
-    joint_box(L, in.q.data(), in.dq_prev.data(), B);
+    joint_box(L, in.q.data(), in.dq_prev.data(), in.ddq_prev.data(), B);
     const FastModel fm{model_, &trans_pairs_[0][0], zyyxyx_, tool_about_y_};
     const bool point = !in.target.direction;
     ForwardPass f;

@@ -52,10 +52,10 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
             } else {
                 q_cmd_ = q_fb_;
             }
-            dq_prev_ = VecJ::Zero();
+            dq_prev_ = ddq_prev_ = VecJ::Zero();
             enable_ = !stop_requested_;
             break;
-        case ControllerState::Fault: dq_prev_ = VecJ::Zero(); break;
+        case ControllerState::Fault: dq_prev_ = ddq_prev_ = VecJ::Zero(); break;
         case ControllerState::Tracking:
         case ControllerState::Holding: {
             enable_ = true;
@@ -65,6 +65,7 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
             StepInput in;
             in.q = q_cmd_;
             in.dq_prev = dq_prev_;
+            in.ddq_prev = ddq_prev_;
             in.residue = residue_;
             if (predict && estimator_.count() > 0 && !leader_estimate(t_ns, in.target.p, in.target.v))
                 ++rejects_.leader_outside_workspace;  // not used: the step below decelerates
@@ -77,14 +78,14 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
                 record_.p_est = in.target.p;
                 record_.v_est = in.target.v;
             } else {
-                dq = controller_.stop_increment(q_cmd_, dq_prev_, &flags);
+                dq = controller_.stop_increment(q_cmd_, dq_prev_, ddq_prev_, &flags);
                 residue_ = VecJ::Zero();
             }
             break;
         }
         case ControllerState::Stopping:
             enable_ = true;
-            dq = controller_.stop_increment(q_cmd_, dq_prev_, &flags);
+            dq = controller_.stop_increment(q_cmd_, dq_prev_, ddq_prev_, &flags);
             break;
     }
     if (state_ != ControllerState::Tracking && state_ != ControllerState::Holding) residue_ = VecJ::Zero();
@@ -101,6 +102,7 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
         dq[i] = proto::increment_from_raw(raw);
     }
     q_cmd_ += dq;
+    ddq_prev_ = dq - dq_prev_;
     dq_prev_ = dq;
     dq_ = dq;
     at_rest_ = dq.isZero(0.0);
@@ -145,7 +147,7 @@ void Follower::cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock) {
     if (stalled_) {
         ++timing_.stalls;
         dq_before_stall_ = dq_prev_;  // the following-error bound keeps its lag allowance for a cycle
-        dq_prev_ = VecJ::Zero();
+        dq_prev_ = ddq_prev_ = VecJ::Zero();
         residue_ = VecJ::Zero();
     } else {
         dq_before_stall_ = VecJ::Zero();
@@ -163,7 +165,7 @@ void Follower::cycle(std::uint64_t t_ns, hal::CanBus& bus, hal::Clock& clock) {
         if (gap > config_.watchdog.drive_sync_timeout_cycles * config_.control.cycle_s * 1e9) {
             stalled_ = true;
             ++timing_.stalls;
-            dq_prev_ = VecJ::Zero();  // (supervise() above already used the increment before)
+            dq_prev_ = ddq_prev_ = VecJ::Zero();  // (supervise() above already used the increment before)
             residue_ = VecJ::Zero();
         }
     }

@@ -47,7 +47,7 @@ void Follower::supervise(std::uint64_t t_ns, hal::CanBus& bus) {
         if (state_ != ControllerState::Fault)
             enter(ControllerState::Fault, off ? FaultCode::BusOff : FaultCode::BusDown);
         at_rest_ = true;
-        dq_prev_ = VecJ::Zero();
+        dq_prev_ = ddq_prev_ = VecJ::Zero();
         healthy_cycles_ = 0;
         return;
     }
@@ -126,7 +126,7 @@ void Follower::on_startup(const Conditions& c) {
         }
     }
     if (!traits_.absolute_targets) q_cmd_ = q_fb_;  // (else q_cmd_ is the target the enabled drives hold)
-    dq_prev_ = VecJ::Zero();
+    dq_prev_ = ddq_prev_ = VecJ::Zero();
     enter(ControllerState::Tracking);
 }
 

@@ -41,7 +41,6 @@ JerkAxisError JerkAxis::configure(double q_lo, double q_hi, double v_max, double
     // farther than the travel from the largest state (V, A), neither the hard
     // bound nor the smooth stop's can bind (both travels increase with v and a)
     zone_ = V_ + smooth_travel(V_, A_);
-    if (!(q_hi - q_lo > 2.0 * (zone_ + quantum))) return JerkAxisError::Narrow;
     configured_ = true;
     return JerkAxisError::Ok;
 }
@@ -138,6 +137,21 @@ JerkAxis::Box JerkAxis::box(double q, double dp, double ap) const {
     }
     b.lo = lo;
     b.hi = hi;
+    // the smooth stop's box inside it (a preference, not a bound: approach())
+    b.soft_lo = lo;
+    b.soft_hi = hi;
+    if (lo > hi) {
+        b.soft_hi = lo;  // (lo wins)
+    } else {
+        if (q_hi_ - q < zone_) b.soft_hi = smooth_hi(q, dp, lo, hi);
+        if (q - q_lo_ < zone_) {
+            // the mirror (-q, -dp toward -q_lo)
+            JerkAxis m = *this;
+            m.q_hi_ = -q_lo_;
+            m.q_lo_ = -q_hi_;
+            b.soft_lo = -m.smooth_hi(-q, -dp, -hi, -lo);
+        }
+    }
     // the quantiser's clamp, a quantum further in on the side toward zero
     // where it excludes zero: truncation toward zero of anything in it stays
     // inside every true bound and every derived one
@@ -181,30 +195,26 @@ double JerkAxis::smooth_hi(double q, double dp, double v_lo, double v_hi) const 
     return search(g, v_lo, v_hi, D);
 }
 
-double JerkAxis::approach(double q, double dp, const Box& b, double v_d) const {
-    // the desired increment approached without overshoot: the speed approach
-    // with v_d for V
-    double t = v_d >= dp ? mn(v_d, dp - J_ + std::sqrt(J_ * J_ + 2.0 * J_ * (v_d - dp)))
-                         : mx(v_d, dp + J_ - std::sqrt(J_ * J_ + 2.0 * J_ * (dp - v_d)));
-    // then capped where the smooth stop before a limit would no longer fit
-    // (inside the zone; searched in the box, where the step can go).  Not
-    // shaped again: the cap follows a smooth stop itself
-    if (q_hi_ - q < zone_ && t > b.lo) t = mn(t, smooth_hi(q, dp, b.lo, mn(t, b.hi)));
-    if (q - q_lo_ < zone_ && t < b.hi) {
-        // the mirror (-q, -dp toward -q_lo)
-        JerkAxis m = *this;
-        m.q_hi_ = -q_lo_;
-        m.q_lo_ = -q_hi_;
-        t = mx(t, -m.smooth_hi(-q, -dp, -b.hi, mn(-t, -b.lo)));
-    }
-    return t;
+double JerkAxis::shape(double dp, double v_d) const {
+    // no overshoot of v_d: a change s toward it is released at J in the cycles
+    // after, rising by sum_k max(s - kJ, 0) <= s^2 / (2J) more, so s + s^2 /
+    // (2J) <= x = |v_d - dp| suffices (the speed approach with v_d for V), and
+    // so does any s <= min(x, J) (nothing to release beyond a cycle): s = the
+    // larger of the two, v_d itself where x <= J
+    return v_d >= dp ? mn(v_d, dp + mx(J_, std::sqrt(J_ * J_ + 2.0 * J_ * (v_d - dp)) - J_))
+                     : mx(v_d, dp - mx(J_, std::sqrt(J_ * J_ + 2.0 * J_ * (dp - v_d)) - J_));
+}
+
+double JerkAxis::approach(double dp, const Box& b, double v_d) const {
+    // shaped, then into the smooth stop's box (which the box's lo wins over)
+    return mx(mn(shape(dp, v_d), b.soft_hi), b.soft_lo);
 }
 
 double JerkAxis::step(double q, double dp, double ap, double v_d, double* residue, Box* box_out) const {
     const Box b = box(q, dp, ap);
     if (box_out) *box_out = b;
     // a non-finite desired increment or residue: a stop (zero), not a motion
-    double v = approach(q, dp, b, std::isfinite(v_d) ? v_d : 0.0);
+    double v = approach(dp, b, std::isfinite(v_d) ? v_d : 0.0);
     v = mx(mn(v, b.hi), b.lo);  // lo wins where the box is empty
     if (quantum_ > 0.0) {
         const double r = (residue && std::isfinite(*residue)) ? *residue : 0.0;

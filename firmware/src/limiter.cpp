@@ -56,6 +56,32 @@ LimiterError Limiter::configure(const JointLimits& limits, double cycle_s, doubl
         one_side &= (hi - lo) > 2.0 * free_dist_[i] * (1.0 + 1e-12) + 1e-12;
     }
     one_side_ = one_side;
+    // the jerk bound: all joints or none (0: not given)
+    jerk_on_ = false;
+    bool any_j = false, all_j = true;
+    for (int i = 0; i < kJoints; ++i) {
+        any_j |= limits.j_max[i] > 0.0;
+        all_j &= limits.j_max[i] > 0.0;
+    }
+    if (any_j && !all_j) {
+        for (int i = 0; i < kJoints; ++i)
+            if (!(limits.j_max[i] > 0.0)) refusal_ = {&params::kJerk, i, limits.j_max[i], true};
+        return LimiterError::BadJerk;
+    }
+    for (int i = 0; i < kJoints; ++i) {
+        ddq_true_[i] = limits.a_max[i] * T * T;
+        if (!any_j) continue;
+        if (axes_[i].configure(q_lo_[i], q_hi_[i], limits.v_max[i], limits.a_max[i], limits.j_max[i], T, quantum) !=
+            JerkAxisError::Ok) {
+            refusal_ = {&params::kJerk, i, limits.j_max[i], true};
+            return LimiterError::BadJerk;
+        }
+        jerk_[i] = axes_[i].J();
+        inv2j_[i] = 0.5 / axes_[i].J();
+        inv2a_[i] = 0.5 / axes_[i].A();
+        ramp_[i] = axes_[i].ramp();
+    }
+    jerk_on_ = any_j;
     quantum_ = quantum;
     inv_quantum_ = quantum > 0.0 ? 1.0 / quantum : 0.0;
     // (the bounds are ~1e-2 rad: 1e-9 of a quantum is far above their rounding)
@@ -89,7 +115,7 @@ bool Limiter::safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ&
 }
 
 VecJ Limiter::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags, double* speed_scale,
-                    VecJ* residue, VecJ* limited) const {
+                    VecJ* residue, VecJ* limited, const VecJ* ddq_prev) const {
     // 1. speed: one factor for the whole vector, so the direction is kept
     // 2. acceleration: one factor for the change of increment
     // 3. per joint: the intersection of the speed box, the acceleration box
@@ -98,8 +124,9 @@ VecJ Limiter::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std:
     //    then quantisation with the residue.  limit_pairs() does all four.
     // Inputs first (limiter.hpp): an invalid state or a non-finite desired
     // increment is flagged, and the limiter decelerates from the state made safe.
-    VecJ dq, r_out, qs, dps;
-    const bool state_ok = safe_state(q, dq_prev, qs, dps);
+    VecJ dq, r_out, qs, dps, aps = VecJ::Zero();
+    bool state_ok = safe_state(q, dq_prev, qs, dps);
+    if (ddq_prev) state_ok &= safe_change(*ddq_prev, aps);
     // the desired increment finite, and not so large that its ratio to the speed
     // bound overflows (1e307 would make the speed factor infinite and the
     // limited increment NaN, clamped to the top of the box); the residue finite
@@ -114,7 +141,7 @@ VecJ Limiter::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std:
             std::uint16_t f = 0;
             const LimitBounds L = bounds();
             JointBox B;
-            joint_box(L, qs.data(), dps.data(), B);
+            joint_box(L, qs.data(), dps.data(), aps.data(), B);
             limit_pairs(L, B, zero.data(), zero.data(), dq.data(), r_out.data(), lim.data(), f, s);
             flags |= f;
         } else {
@@ -129,7 +156,7 @@ VecJ Limiter::limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std:
     double s = 1.0;
     const LimitBounds L = bounds();
     JointBox B;
-    joint_box(L, q.data(), dq_prev.data(), B);
+    joint_box(L, q.data(), dq_prev.data(), aps.data(), B);
     limit_pairs(L, B, dq_des.data(), r_in.data(), dq.data(), r_out.data(), limited ? limited->data() : nullptr, flags,
                 s);
     if (residue) *residue = r_out;
@@ -142,6 +169,27 @@ VecJ Limiter::stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* 
     VecJ dq = limit(q, dq_prev, VecJ::Zero(), f);
     if (flags) *flags |= f;
     return dq;
+}
+
+VecJ Limiter::stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags) const {
+    std::uint16_t f = 0;
+    VecJ dq = limit(q, dq_prev, VecJ::Zero(), f, nullptr, nullptr, nullptr, &ddq_prev);
+    if (flags) *flags |= f;
+    return dq;
+}
+
+bool Limiter::safe_change(const VecJ& ddq_prev, VecJ& ddq_prev_safe) const {
+    // inside the true acceleration box |ddq_prev| <= a_max T^2 (every change the
+    // limiter sends is, to the rounding of the difference, hence the 1e-9 of
+    // it); else clamped into it, NaN to 0
+    bool ok = true;
+    for (int i = 0; i < kJoints; ++i) {
+        const double a = ddq_prev[i], b = ddq_true_[i];
+        const bool a_ok = std::abs(a) <= b * (1.0 + 1e-9);
+        ddq_prev_safe[i] = a > b ? b : (a < -b ? -b : (a == a ? a : 0.0));
+        ok = ok && a_ok;
+    }
+    return ok;
 }
 
 }  // namespace camtrack

@@ -33,12 +33,36 @@ struct LimitBounds {
     /// every joint's soft range exceeds twice its free distance, so at most the
     /// nearer soft limit's braking bound can be below the speed box
     bool one_side;
+    /// the jerk bound (jerk_axis.hpp), nullptr: none.  Then the box of stage 3
+    /// is the axes' (jerk, acceleration, speed approach, position under the
+    /// jerk bound) instead of the acceleration-limited one, and the increment
+    /// is approached without overshoot (jerk_box, limit_box).
+    const JerkAxis* axes;
+    const double* jerk;   ///< J = j_max T^3 - quantum
+    const double* inv2j;  ///< 1 / (2 J)
+    const double* inv2a;  ///< 1 / (2 ddq_max)
+    const double* ramp;   ///< the fallback brake's ramp, cycles (JerkAxis::ramp)
 };
 }  // namespace detail
 
 inline detail::LimitBounds Limiter::bounds() const {
-    return {dq_max_.data(), ddq_max_.data(), inv_dq_max_.data(), inv_ddq_max_.data(), free_dist_.data(), q_lo_.data(),
-            q_hi_.data(),   quantum_,        inv_quantum_,       quantum_w_,          trunc_i32_,        one_side_};
+    return {dq_max_.data(),
+            ddq_max_.data(),
+            inv_dq_max_.data(),
+            inv_ddq_max_.data(),
+            free_dist_.data(),
+            q_lo_.data(),
+            q_hi_.data(),
+            quantum_,
+            inv_quantum_,
+            quantum_w_,
+            trunc_i32_,
+            one_side_,
+            jerk_on_ ? axes_ : nullptr,
+            jerk_.data(),
+            inv2j_.data(),
+            inv2a_.data(),
+            ramp_.data()};
 }
 
 namespace {
@@ -57,9 +81,93 @@ struct JointBox {
     /// any value in [xlo, xhi] is inside every true bound
     d2 xlo[3];
     d2 xhi[3];
+    // the jerk bound's state (L.axes only)
+    d2 ap[3];  ///< ddq_prev
+    /// bit i: joint i is inside its braking zone (JerkAxis::box and cap ran for it)
+    unsigned near = 0;
 };
 
-inline void joint_box(const LimitBounds& L, const double* q, const double* dq_prev, JointBox& B) {
+/// The joint box under the jerk bound (L.axes): per joint the box of
+/// JerkAxis::box(q, dp, ap), with the quantiser's clamp resolved where it
+/// crosses (JerkAxis::step: the derived end wins).  Outside a dynamic braking
+/// zone (below) the position bounds cannot bind and are not searched; inside
+/// it the axis computes the box itself.  The zone: from v <= vc (the top of
+/// the clamp toward that limit, at least 0) and a change a <= ac, every later
+/// increment of the fallback brake and of the smooth stop is below vpk = vc +
+/// ac^2 / (2 J) (an acceleration released at J), so both travels are below
+/// ramp vpk + vpk^2 / (2 ddq_max) (jerk_axis.hpp) and the position and
+/// smooth-stop tests pass wherever the distance exceeds 2 vc plus that (the
+/// step's own travel and the smooth stop's margin of one cycle).
+/// tests/test_jerk_limiter.cpp checks the boxes against JerkAxis::box.
+inline void jerk_box(const LimitBounds& L, const double* q, const double* dq_prev, const double* ddq_prev,
+                     JointBox& B) {
+    const d2 w = splat(L.widen);
+    const d2 qu = splat(L.quantum);
+    const d2 zero = splat(0.0);
+    B.near = 0;
+    for (int j = 0; j < 3; ++j) {
+        const d2 dp = load2(dq_prev + 2 * j);
+        const d2 ap = load2(ddq_prev + 2 * j);
+        const d2 A = load2(L.ddq_max + 2 * j);
+        const d2 V = load2(L.dq_max + 2 * j);
+        const d2 J = load2(L.jerk + 2 * j);
+        const d2 qv = load2(q + 2 * j);
+        // plain bounds (jerk, acceleration, speed), widened by a quantum for the
+        // quantiser; the speed approach, derived, without slack (JerkAxis::box)
+        const d2 lo_p = max2(max2(dp + ap - J, dp - A), -V);
+        const d2 hi_p = min2(min2(dp + ap + J, dp + A), V);
+        const d2 lo_d = dp + J - fastmath::sqrt2(J * J + 2.0 * J * max2(V + dp, zero));
+        const d2 hi_d = dp - J + fastmath::sqrt2(J * J + 2.0 * J * max2(V - dp, zero));
+        const d2 lo = max2(lo_p, lo_d), hi = min2(hi_p, hi_d);
+        d2 xlo = max2(lo_p - w, lo_d), xhi = min2(hi_p + w, hi_d);
+        const i2 xlo_der = lo_d >= lo_p - w, xhi_der = hi_d <= hi_p + w;
+        // the dynamic braking zone toward each limit
+        const d2 d_hi = load2(L.q_hi + 2 * j) - qv - 1e-12;
+        const d2 d_lo = qv - load2(L.q_lo + 2 * j) - 1e-12;
+        const d2 n = load2(L.ramp + 2 * j), i2j = load2(L.inv2j + 2 * j), i2a = load2(L.inv2a + 2 * j);
+        const d2 vch = max2(xhi, zero), ach = max2(xhi - dp, zero);
+        const d2 pkh = vch + ach * ach * i2j;
+        const d2 vcl = max2(-xlo, zero), acl = max2(dp - xlo, zero);
+        const d2 pkl = vcl + acl * acl * i2j;
+        const i2 in_zone =
+            (d_hi < 2.0 * vch + n * pkh + pkh * pkh * i2a) | (d_lo < 2.0 * vcl + n * pkl + pkl * pkl * i2a);
+        // the quantiser's clamp a quantum further in on the side toward zero
+        // where it excludes zero; where it crosses, the derived end wins
+        xlo = xlo + reinterpret_cast<d2>((xlo > 0.0) & reinterpret_cast<i2>(qu));
+        xhi = xhi - reinterpret_cast<d2>((xhi < 0.0) & reinterpret_cast<i2>(qu));
+        const i2 cross = xlo > xhi;
+        const i2 take_hi = xhi_der | ~xlo_der;
+        const d2 e =
+            reinterpret_cast<d2>((take_hi & reinterpret_cast<i2>(xhi)) | (~take_hi & reinterpret_cast<i2>(xlo)));
+        B.dp[j] = dp;
+        B.ap[j] = ap;
+        B.lo[j] = lo;
+        B.hi[j] = hi;
+        B.xlo[j] = reinterpret_cast<d2>((cross & reinterpret_cast<i2>(e)) | (~cross & reinterpret_cast<i2>(xlo)));
+        B.xhi[j] = reinterpret_cast<d2>((cross & reinterpret_cast<i2>(e)) | (~cross & reinterpret_cast<i2>(xhi)));
+        if (__builtin_expect((in_zone[0] | in_zone[1]) != 0, 0)) {
+            for (int k = 0; k < 2; ++k) {
+                if (in_zone[k] == 0) continue;
+                const int i = 2 * j + k;
+                const JerkAxis::Box b = L.axes[i].box(q[i], dp[k], ap[k]);
+                double bxlo = b.xlo, bxhi = b.xhi;
+                if (bxlo > bxhi) bxlo = bxhi = (b.xhi_derived || !b.xlo_derived) ? b.xhi : b.xlo;
+                B.lo[j][k] = b.soft_lo;  // (the smooth stop's box, inside the box)
+                B.hi[j][k] = b.soft_hi;
+                B.xlo[j][k] = bxlo;
+                B.xhi[j][k] = bxhi;
+                B.near |= 1u << i;
+            }
+        }
+    }
+}
+
+inline void joint_box(const LimitBounds& L, const double* q, const double* dq_prev, const double* ddq_prev,
+                      JointBox& B) {
+    if (L.axes) {
+        jerk_box(L, q, dq_prev, ddq_prev, B);
+        return;
+    }
     const d2 lift = splat(1e300);
     const d2 w = splat(L.widen);
     const d2 qu = splat(L.quantum);
@@ -185,9 +293,28 @@ inline bool limit_box(const LimitBounds& L, const JointBox& B, const double* dq_
     flags = flag_if(flags, accel, kFlagAccelLimited);
     // 3. per joint: into the box (speed, acceleration around dq_prev, braking)
     i2 clamped = {0, 0};
+    for (int j = 0; j < 3; ++j) v0[j] = B.dp[j] + sa * diff[j];
+    if (L.axes) {
+        // under the jerk bound, the increment approached without overshoot: per
+        // joint the nearer to dq_prev of v0 (stages 1 and 2, which keep the
+        // direction) and JerkAxis::shape() of the speed-scaled increment; inside
+        // the braking zone the box below is the smooth stop's (jerk_box)
+        const d2 sv = splat(s);
+        for (int j = 0; j < 3; ++j) {
+            const d2 vs = m_s > 1.0 ? sv * des[j] : des[j];
+            const d2 dp = B.dp[j];
+            const d2 J = load2(L.jerk + 2 * j);
+            const d2 x = vs - dp;
+            const i2 up = vs >= dp;
+            const d2 sq = fastmath::sqrt2(J * J + 2.0 * J * abs2(x));
+            const d2 st = max2(J, sq - J);
+            const d2 sh_up = min2(min2(vs, dp + st), v0[j]);
+            const d2 sh_dn = max2(max2(vs, dp - st), v0[j]);
+            v0[j] = reinterpret_cast<d2>((up & reinterpret_cast<i2>(sh_up)) | (~up & reinterpret_cast<i2>(sh_dn)));
+        }
+    }
     for (int j = 0; j < 3; ++j) {
         // v > hi (or NaN): hi; then v < lo: lo (min2/max2 are exactly these selects)
-        v0[j] = B.dp[j] + sa * diff[j];
         v[j] = max2(min2(v0[j], B.hi[j]), B.lo[j]);
         clamped |= (v[j] != v0[j]);
     }

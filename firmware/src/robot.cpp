@@ -116,6 +116,7 @@ ModelError build_model(const RobotSpec& spec, RobotModel& out, int* bad_joint) {
         m.limits.q_max[i] = j.upper;
         m.limits.v_max[i] = j.velocity;
         m.limits.a_max[i] = j.acceleration;
+        m.limits.j_max[i] = j.jerk;
     }
     // last joint frame -> camera
     m.tool.R = pending * spec.flange.R * spec.camera.R;

@@ -26,10 +26,11 @@ static_assert(kProtocolPositionMin == -params::kJointRangeMax && kProtocolPositi
 
 /// What robot: gives besides the URDF, before it is combined into cfg.robot.
 struct RobotInput {
-    bool have_camera_xyz = false, have_camera_rpy = false, have_accel = false;
+    bool have_camera_xyz = false, have_camera_rpy = false, have_accel = false, have_jerk = false;
     double camera_xyz[3] = {0, 0, 0.10};
     double camera_rpy[3] = {0, 0, 0};
     double accel[kJoints] = {};
+    double jerk[kJoints] = {};
     bool base_given = false, tip_given = false;
 };
 
@@ -138,7 +139,7 @@ void millis(const Section& s, const std::string& k, std::uint16_t& out, const ch
 
 bool read_robot(const Section& top, const std::string& base_dir, AppConfig& cfg) {
     const Section r(top.ctx(), top.get("robot"), top.key("robot"),
-                    {"urdf", "base_link", "tip_link", "camera", "acceleration", "position_limits"});
+                    {"urdf", "base_link", "tip_link", "camera", "acceleration", "jerk", "position_limits"});
     RobotInput in;
     Ctx& c = r.ctx();
     std::string urdf;
@@ -153,6 +154,10 @@ bool read_robot(const Section& top, const std::string& base_dir, AppConfig& cfg)
     const YAML::Node acc = r.get("acceleration");
     if (acc.IsDefined() && !acc.IsNull())
         in.have_accel = number_list(r, "acceleration", in.accel, kJoints, "rad/s^2", rule(range("JointLimits::a_max")));
+    // (0: the default for that joint, as ~ for all of them)
+    const YAML::Node jrk = r.get("jerk");
+    if (jrk.IsDefined() && !jrk.IsNull())
+        in.have_jerk = number_list(r, "jerk", in.jerk, kJoints, "rad/s^3", rule(range("JointLimits::j_max")));
 
     if (!cfg.urdf.empty()) {
         if (cfg.urdf[0] != '/' && !base_dir.empty()) cfg.urdf = base_dir + "/" + cfg.urdf;
@@ -197,6 +202,7 @@ bool read_robot(const Section& top, const std::string& base_dir, AppConfig& cfg)
     for (int i = 0; i < kJoints; ++i)
         cfg.robot.joints[i].acceleration =
             in.have_accel ? in.accel[i] : kDefaultAccelPerVelocity * cfg.robot.joints[i].velocity;
+    for (int i = 0; i < kJoints; ++i) cfg.robot.joints[i].jerk = in.have_jerk ? in.jerk[i] : 0.0;
     return in.have_accel;
 }
 

@@ -13,6 +13,13 @@ bool FaultPlan::any() const {
 }
 
 BusPeers::BusPeers(const PeerOptions& o) : o_(o), plant_(o.drives), rec_(o.model.limits.v_max), rng_(o.faults.seed) {
+    // the jerk bound the follower keeps: the model's, else the firmware's default
+    // for the protocol's increment quantum
+    const double T = o.cycle_s;
+    for (int i = 0; i < kJoints; ++i)
+        jmax_[i] = default_jerk(o.model.limits.j_max[i], o.model.limits.a_max[i],
+                                1.0 / proto::kIncrementScale.counts_per_unit, T) *
+                   (T * T * T);
     plant_.reset(o.scenario.q0);
     q_ref_ = o.scenario.q0;
     if (o.profile == BusProfile::Cia402) {
@@ -103,8 +110,8 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
         plant_.advance(gap);  // the reference stops at the end of the increment
         if (gap > 1.5 * T) {
             // the drives stopped: the next increment is checked against rest
-            dq_prev_ = VecJ::Zero();
-            have_prev_ = true;
+            dq_prev_ = ddq_prev_ = VecJ::Zero();
+            have_prev_ = have_a_ = true;
             ++stats_.drive_watchdog_stops;
         }
     }
@@ -175,30 +182,38 @@ void BusPeers::on_sync(const proto::Message& m, double now_s, hal::CanBus& bus) 
                 const double d = cmd_[i / 3].dq[i % 3];
                 const double vmax = o_.model.limits.v_max[i] * T, amax = o_.model.limits.a_max[i] * T * T;
                 const double qn = cmd_pos_[i] + d;
+                // the position to the feedback's resolution: the follower takes its
+                // commanded position from the drives' reported one (1e-6 rad,
+                // DRIVE_FB), this check from the plant's own
+                const double pos_tol = 1.0 / proto::kPositionScale.counts_per_unit + 1e-9;
                 bool bad = !std::isfinite(d) || std::abs(d) > vmax + 1e-12 ||
-                           (d != 0 && (qn > hi[i] + 1e-9 || qn < lo[i] - 1e-9));
+                           (d != 0 && (qn > hi[i] + pos_tol || qn < lo[i] - pos_tol));
                 if (have_prev_) bad = bad || std::abs(d - dq_prev_[i]) > amax + 1e-9;
+                // the jerk bound: the third difference of the commanded positions
+                if (have_prev_ && have_a_) bad = bad || std::abs(d - dq_prev_[i] - ddq_prev_[i]) > jmax_[i] + 1e-9;
                 if (bad) {
                     ++stats_.invariant_violations;
                     if (notes_.size() < 5) {
                         char b[256];
                         std::snprintf(b, sizeof b,
                                       "t=%.3f state=%d joint %d: dq=%.7g (max %.7g) prev=%.7g (max change %.7g) "
-                                      "q=%.7g in [%.7g, %.7g]",
-                                      now_s, st, i + 1, d, vmax, have_prev_ ? dq_prev_[i] : 0.0, amax, qn, lo[i],
-                                      hi[i]);
+                                      "change before %.7g (max jerk %.7g) q=%.10g in [%.10g, %.10g]",
+                                      now_s, st, i + 1, d, vmax, have_prev_ ? dq_prev_[i] : 0.0, amax,
+                                      have_a_ ? ddq_prev_[i] : 0.0, jmax_[i], qn, lo[i], hi[i]);
                         notes_.push_back(b);
                     }
                 }
                 cmd_pos_[i] = qn;
+                ddq_prev_[i] = d - dq_prev_[i];
                 dq_prev_[i] = d;
             }
+            have_a_ = have_prev_;
             have_prev_ = true;
         } else if (both) {
-            dq_prev_ = VecJ::Zero();  // disabled: zero increments
-            have_prev_ = true;
+            dq_prev_ = ddq_prev_ = VecJ::Zero();  // disabled: zero increments
+            have_prev_ = have_a_ = true;
         } else {
-            have_prev_ = false;  // no command this cycle: the drives held on their own
+            have_prev_ = have_a_ = false;  // no command this cycle: the drives held on their own
         }
     }
     q_ref_ += dq;
@@ -247,7 +262,7 @@ void BusPeers::on_sync_cia402(double now_s) {
     const double T = o_.cycle_s;
     // a SYNC gap beyond the drives' watchdog: they stopped, the next step is from rest
     if (last_sync_s_ >= 0 && now_s - last_sync_s_ > 1.5 * T)
-        for (int i = 0; i < kJoints; ++i) prev_d_[i] = 0.0;
+        for (int i = 0; i < kJoints; ++i) prev_d_[i] = prev_a_[i] = 0.0;
     last_sync_s_ = now_s;
     VecJ dq = VecJ::Zero();
     const VecJ lo = o_.model.limits.q_min.array() + o_.limit_margin;
@@ -274,14 +289,22 @@ void BusPeers::on_sync_cia402(double now_s) {
                 }
                 have_t_[i] = true;
                 prev_t_[i] = t;
-                prev_d_[i] = 0.0;
+                prev_d_[i] = prev_a_[i] = 0.0;
             }
+            continue;
+        }
+        if (cia_->nmt(i) != canopen::NmtState::Operational) {
+            // not operational: it takes no RPDO, so its latched target is not what
+            // crossed the bus this cycle (nothing to check)
+            have_t_[i] = false;
             continue;
         }
         if (!cia_->following(i)) have_t_[i] = false;  // (checked once more, below)
         const double d = t - prev_t_[i];
         const double vmax = o_.model.limits.v_max[i] * T, amax = o_.model.limits.a_max[i] * T * T;
+        // (the third difference of targets rounded to counts: up to 4 counts off)
         const bool bad = !std::isfinite(d) || std::abs(d) > vmax + tol || std::abs(d - prev_d_[i]) > amax + tol ||
+                         std::abs(d - prev_d_[i] - prev_a_[i]) > jmax_[i] + 1.6 * tol ||
                          (d != 0 && (t > hi[i] + tol || t < lo[i] - tol));
         if (bad) {
             ++stats_.invariant_violations;
@@ -295,6 +318,7 @@ void BusPeers::on_sync_cia402(double now_s) {
             }
         }
         dq[i] = d;
+        prev_a_[i] = d - prev_d_[i];
         prev_d_[i] = d;
         prev_t_[i] = t;
     }

@@ -133,8 +133,11 @@ class BusPeers {
     std::uint8_t fault_code_[kJoints] = {};
     double last_sync_s_ = -1;
     long next_sample_ = 0;
-    VecJ q_ref_ = VecJ::Zero();    ///< integral of applied increments (what the drives were told)
-    VecJ dq_prev_ = VecJ::Zero();  ///< last commanded increments
+    VecJ q_ref_ = VecJ::Zero();     ///< integral of applied increments (what the drives were told)
+    VecJ dq_prev_ = VecJ::Zero();   ///< last commanded increments
+    VecJ ddq_prev_ = VecJ::Zero();  ///< their last change (the jerk check), valid if have_a_
+    bool have_a_ = false;
+    VecJ jmax_ = VecJ::Zero();     ///< j_max T^3: the firmware's default jerk bound (default_jerk, robot.hpp)
     VecJ cmd_pos_ = VecJ::Zero();  ///< the follower's commanded position, rebuilt from the bus
     bool have_prev_ = false;
     std::vector<std::string> notes_;
@@ -146,6 +149,7 @@ class BusPeers {
     bool have_t_[kJoints] = {};    ///< the drive followed at the previous SYNC
     double prev_t_[kJoints] = {};  ///< its target then, rad
     double prev_d_[kJoints] = {};  ///< its target step then, rad
+    double prev_a_[kJoints] = {};  ///< the change of step then, rad
 };
 
 }  // namespace camtrack::sim

@@ -27,7 +27,7 @@ bool run(const Scenario& s, const SimOptions& o, SimResult& out, std::string& er
     in.q = s.q0;
     long next_sample = 0;  // index of the next leader sample to deliver
     Vec3 prev_p = s.leader(0.0), prev_v = Vec3::Zero();
-    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change();
+    const VecJ dqm = c.max_increment(), ddqm = c.max_increment_change(), dddqm = c.max_increment_jerk();
     for (long k = 0; k <= cycles; ++k) {
         const double t = static_cast<double>(k) * T;
         // deliver every leader sample measured at j*Tl that has arrived by now
@@ -63,7 +63,7 @@ bool run(const Scenario& s, const SimOptions& o, SimResult& out, std::string& er
         if (est.estimate(t, in.target.p, in.target.v)) {
             c.step(in, so);
         } else {
-            so.dq = c.stop_increment(in.q, in.dq_prev, &so.flags);
+            so.dq = c.stop_increment(in.q, in.dq_prev, in.ddq_prev, &so.flags);
         }
         if (so.flags & kFlagTaskUndefined) ++out.undefined_cycles;
         if (so.flags & kFlagEscaped) ++out.escaped_cycles;
@@ -72,7 +72,8 @@ bool run(const Scenario& s, const SimOptions& o, SimResult& out, std::string& er
         for (int i = 0; i < kJoints; ++i) {
             const double qn = in.q[i] + so.dq[i];
             if (!(std::abs(so.dq[i]) <= dqm[i]) || !(std::abs(so.dq[i] - in.dq_prev[i]) <= ddqm[i]) ||
-                !(qn <= c.soft_max()[i]) || !(qn >= c.soft_min()[i]))
+                !(std::abs(so.dq[i] - in.dq_prev[i] - in.ddq_prev[i]) <= dddqm[i]) || !(qn <= c.soft_max()[i]) ||
+                !(qn >= c.soft_min()[i]))
                 out.invariants_ok = false;
         }
         smp.qdot = so.dq / T;
@@ -80,6 +81,7 @@ bool run(const Scenario& s, const SimOptions& o, SimResult& out, std::string& er
         out.recorder.add(smp);
 
         in.q += so.dq;
+        in.ddq_prev = so.dq - in.dq_prev;
         in.dq_prev = so.dq;
         drives.command(so.dq, T);
         drives.advance(T);

@@ -68,6 +68,7 @@ enum class ParamError : std::uint8_t {
     BadTaskDecel,     ///< task_decel not in [0, 1000]
     BadDistance,  ///< distance_min not in [0, 10], distance_decel not in [0.1, 100], distance_speed not in [0.01, 10]
     BadLimits,    ///< a joint limit of the model outside its range (Limiter::configure, LimiterError::BadLimits)
+    BadJerk,      ///< j_max too small against a_max / T, or a soft range too narrow for it (LimiterError::BadJerk)
 };
 const char* to_string(ParamError e);
 
@@ -98,6 +99,9 @@ struct StepInput {
     VecJ dq_prev = VecJ::Zero();  ///< the previous cycle's increment
     Target target;                ///< with velocity (feedforward) or zero velocity (paper's variant)
     VecJ residue = VecJ::Zero();  ///< previous StepOutput::residue (limited, not yet sent), |residue_i| < quantum
+    /// the previous cycle's change of increment, dq_prev less the increment
+    /// before it (the jerk bound's state; zero from rest), |ddq_prev_i| <= a_max,i T^2
+    VecJ ddq_prev = VecJ::Zero();
 };
 
 struct StepOutput {
@@ -145,6 +149,8 @@ class Controller {
     /// Decelerate uniformly to rest within the limits (controlled stop; Limiter::
     /// stop_increment); same guarantees as step().  Returns the increment for this cycle.
     VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags = nullptr) const;
+    /// The same from a state with a previous change of increment (StepInput::ddq_prev).
+    VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags) const;
 
     /// The limiter alone (Limiter::limit, limiter.hpp): bring a desired increment within every limit and
     /// quantise it.  residue (optional, in/out): the quantiser's residue as in
@@ -156,7 +162,8 @@ class Controller {
     /// kFlagInputInvalid and decelerates toward rest from the state made valid,
     /// residue out 0.
     VecJ limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
-               double* speed_scale = nullptr, VecJ* residue = nullptr, VecJ* limited = nullptr) const;
+               double* speed_scale = nullptr, VecJ* residue = nullptr, VecJ* limited = nullptr,
+               const VecJ* ddq_prev = nullptr) const;
 
     /// Redundancy resolution alone (generic path): q' for task Jacobian Jt and
     /// task-space velocity r.
@@ -171,6 +178,10 @@ class Controller {
     /// Per-cycle bounds the limiter enforces (before quantisation margin).
     VecJ max_increment() const { return model_.limits.v_max * params_.cycle_s; }
     VecJ max_increment_change() const { return model_.limits.a_max * params_.cycle_s * params_.cycle_s; }
+    /// j_max T^3: the bound of the third difference of the sent positions
+    VecJ max_increment_jerk() const {
+        return model_.limits.j_max * (params_.cycle_s * params_.cycle_s * params_.cycle_s);
+    }
 
   private:
     VecJ nullspace_gradient(const VecJ& q) const;

@@ -295,6 +295,7 @@ class Follower {
     // command
     VecJ q_cmd_ = VecJ::Zero();
     VecJ dq_prev_ = VecJ::Zero();
+    VecJ ddq_prev_ = VecJ::Zero();         ///< the last change of increment (the jerk bound's state)
     VecJ dq_before_stall_ = VecJ::Zero();  ///< the stall cycle: the increment before the stall
     VecJ residue_ = VecJ::Zero();          ///< the quantiser's residue, carried from step to step (StepInput::residue)
 

@@ -41,9 +41,10 @@
 // turns into a reversal.  So the desired increment is first approached without
 // overshoot: toward a target above dp no v beyond dp - J + sqrt(J^2 + 2J
 // (target - dp)) (the speed approach with the target for V), below it the
-// mirror; and then capped where the time-optimal smooth stop (jerk-limited, a
-// released to 0 as v reaches 0, plus one cycle's travel) would no longer fit
-// before the limit.  These are preferences: the box (safety) has the last word.
+// mirror; and then kept in the box where the time-optimal smooth stop (jerk-
+// limited, a released to 0 as v reaches 0, plus one cycle's travel) still fits
+// before the limit (Box::soft_lo, soft_hi).  These are preferences: the box
+// (safety) has the last word.
 #pragma once
 
 #include <cstdint>
@@ -55,7 +56,6 @@ enum class JerkAxisError : std::uint8_t {
     BadLimits,    ///< a bound not finite and > 0, soft limits not 1e-3 rad apart, T not > 0
     BadQuantum,   ///< quantum neither 0 nor >= 1e-9, or not below j_max T^3 / 4
     TooSlowJerk,  ///< N = ceil(2 A / J) over kMaxRamp: j_max too small against a_max / T
-    Narrow,       ///< the soft range is below twice the braking zone: both limits could bind at once
 };
 
 class JerkAxis {
@@ -74,6 +74,10 @@ class JerkAxis {
         bool xlo_derived = false, xhi_derived = false;
         /// the position bound (the fallback brake's) cut the box
         bool position = false;
+        /// the box where the smooth stop toward a limit (jerk-limited, a
+        /// released to 0 as v reaches 0, plus a cycle's travel) still fits:
+        /// inside [lo, hi] (where lo > hi: both lo); a preference (approach())
+        double soft_lo = 0.0, soft_hi = 0.0;
     };
 
     /// Soft limits (rad), true bounds (rad/s, rad/s^2, rad/s^3), cycle T (s),
@@ -94,10 +98,11 @@ class JerkAxis {
     /// (decelerate toward the nearer limit, as the limiter's clamp does).
     Box box(double q, double dp, double ap) const;
 
-    /// The desired increment v_d made smooth: capped where the smooth stop
-    /// toward a limit would no longer fit (searched in box, from box()) and
-    /// approached without overshoot (see the top).
-    double approach(double q, double dp, const Box& box, double v_d) const;
+    /// The desired increment v_d made smooth: approached without overshoot
+    /// (shape()), then into the smooth stop's box [soft_lo, soft_hi] of box().
+    double approach(double dp, const Box& box, double v_d) const;
+    /// approach()'s first part: v_d approached without overshoot from dp.
+    double shape(double dp, double v_d) const;
 
     /// One step: approach(), then into box() (lo wins where the box is empty).
     /// With a quantum: the residue r (in/out) is added and the sum truncated

@@ -79,6 +79,7 @@
 
 #include <cstdint>
 
+#include "camtrack/jerk_axis.hpp"
 #include "camtrack/param_range.hpp"
 #include "camtrack/robot.hpp"
 #include "camtrack/types.hpp"
@@ -114,6 +115,10 @@ enum class LimiterError : std::uint8_t {
     BadQuantum,  ///< quantum outside its range, or not below a_max T^2 / 4 and v_max T
     BadLimits,   ///< a joint limit (q_min, q_max, v_max, a_max) outside its range (param_ranges.hpp)
     BadCycle,    ///< cycle_s outside control.cycle_s's range
+    /// j_max too small against a_max / T (an acceleration ramp over
+    /// JerkAxis::kMaxRamp cycles), or the soft range of a joint narrower than
+    /// twice its braking distance under the jerk bound (jerk_axis.hpp)
+    BadJerk,
 };
 
 class Limiter {
@@ -140,18 +145,33 @@ class Limiter {
     /// file).  residue (optional, in/out): the quantiser's residue (nullptr: zero
     /// in, discarded).  limited (optional, out): the increment of stage 3,
     /// before quantisation.  speed_scale (optional, out): s of stage 1.
+    /// ddq_prev (optional): the previous change of increment, dq_prev less the
+    /// increment before it (the jerk bound's state; nullptr: zero).
     VecJ limit(const VecJ& q, const VecJ& dq_prev, const VecJ& dq_des, std::uint16_t& flags,
-               double* speed_scale = nullptr, VecJ* residue = nullptr, VecJ* limited = nullptr) const;
+               double* speed_scale = nullptr, VecJ* residue = nullptr, VecJ* limited = nullptr,
+               const VecJ* ddq_prev = nullptr) const;
 
-    /// limit() with dq_des = 0 and no residue: decelerate uniformly toward rest
-    /// within the limits.  flags (optional): or-ed with limit()'s flags.
+    /// limit() with dq_des = 0 and no residue: decelerate toward rest within the
+    /// limits.  flags (optional): or-ed with limit()'s flags.
     VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags = nullptr) const;
+    /// The same from a state with a previous change of increment (the jerk bound's).
+    VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags) const;
+
+    /// Whether a jerk bound is configured (JointLimits::j_max > 0).
+    bool jerk_limited() const { return jerk_on_; }
+    /// a_max T^2: the true acceleration box, the valid range of ddq_prev.
+    const VecJ& accel_box() const { return ddq_true_; }
+    /// The joint's jerk-limited axis (jerk_limited() only).
+    const JerkAxis& axis(int i) const { return axes_[i]; }
 
     /// Input validation of the state: true if |q_i| < kMaxAngle (finite) and
     /// |dq_prev_i| <= v_max,i T; q_safe, dq_prev_safe: the state made valid
     /// (invalid q_i: middle of the soft range; dq_prev_i clamped into the box,
     /// NaN: 0).
     bool safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ& dq_prev_safe) const;
+    /// The same for the previous change of increment: true if |ddq_prev_i| <=
+    /// a_max,i T^2 (1 + 1e-9); ddq_prev_safe: clamped into a_max T^2, NaN: 0.
+    bool safe_change(const VecJ& ddq_prev, VecJ& ddq_prev_safe) const;
 
     /// Soft limits (hard limits less the margin).
     const VecJ& soft_min() const { return q_lo_; }
@@ -168,6 +188,12 @@ class Limiter {
     VecJ dq_true_ = VecJ::Zero();  ///< v_max T
     VecJ dq_max_ = VecJ::Zero(), ddq_max_ = VecJ::Zero(), free_dist_ = VecJ::Zero();
     VecJ inv_dq_max_ = VecJ::Zero(), inv_ddq_max_ = VecJ::Zero();  ///< reciprocals (the limiter multiplies)
+    VecJ ddq_true_ = VecJ::Zero();                                 ///< a_max T^2
+    /// the jerk bound (jerk_on_): the axes, J = j_max T^3 - quantum, 1 / (2 J),
+    /// 1 / (2 ddq_max) and the ramp's length (LimitBounds)
+    JerkAxis axes_[kJoints];
+    VecJ jerk_ = VecJ::Zero(), inv2j_ = VecJ::Zero(), inv2a_ = VecJ::Zero(), ramp_ = VecJ::Zero();
+    bool jerk_on_ = false;
     double quantum_ = 0.0;
     double inv_quantum_ = 0.0;
     double quantum_w_ = 0.0;  ///< quantum (1 - 1e-9) (LimitBounds::widen)

@@ -79,6 +79,10 @@ inline constexpr Range kIncrementQuantum =
 /// range robot.position_limits takes
 inline constexpr double kJointRangeMax = 7.0;
 
+/// 0: not given (the Controller's default, kDefaultJerkPerAccel a_max); at
+/// least 2 a_max / (64 T) and with room for two braking zones: Limiter::configure
+inline constexpr Range kJerk = zero_or(above("JointLimits::j_max", "robot.jerk", "rad/s^3", 0.0, 1e6));
+
 inline constexpr Row<JointLimits, LimiterError> kLimitRows[] = {
     {closed("JointLimits::q_min", "robot.position_limits", "rad", -kJointRangeMax, kJointRangeMax),
      LimiterError::BadLimits, kJoints, [](const JointLimits& l, int i) { return l.q_min[i]; },
@@ -90,6 +94,8 @@ inline constexpr Row<JointLimits, LimiterError> kLimitRows[] = {
      [](const JointLimits& l, int i) { return l.v_max[i]; }, [](JointLimits& l, int i, double v) { l.v_max[i] = v; }},
     {above("JointLimits::a_max", "robot.acceleration", "rad/s^2", 0.0, 1000.0), LimiterError::BadLimits, kJoints,
      [](const JointLimits& l, int i) { return l.a_max[i]; }, [](JointLimits& l, int i, double v) { l.a_max[i] = v; }},
+    {kJerk, LimiterError::BadLimits, kJoints, [](const JointLimits& l, int i) { return l.j_max[i]; },
+     [](JointLimits& l, int i, double v) { l.j_max[i] = v; }},
 };
 
 // ---------------------------------------------------------------------------

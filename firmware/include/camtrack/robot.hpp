@@ -19,6 +19,7 @@ struct JointSpec {
     double upper = 0.0;         ///< position limit, rad
     double velocity = 0.0;      ///< speed limit, rad/s (> 0)
     double acceleration = 0.0;  ///< acceleration limit, rad/s^2 (> 0)
+    double jerk = 0.0;          ///< jerk limit, rad/s^3 (0: the Controller's default, default_jerk())
 };
 
 /// A whole robot description: base offset, 6 joints, fixed frames after the
@@ -36,7 +37,28 @@ struct JointLimits {
     VecJ q_max = VecJ::Zero();
     VecJ v_max = VecJ::Zero();
     VecJ a_max = VecJ::Zero();
+    /// jerk bound, rad/s^3 (0: not given; Controller::configure then takes
+    /// kDefaultJerkPerAccel a_max, and the Limiter alone has no jerk bound)
+    VecJ j_max = VecJ::Zero();
 };
+
+/// 1/s: the jerk bound where none is given, j_max = 50 a_max (20 ms from rest
+/// to full acceleration; issue #20, docs/controller.md)
+constexpr double kDefaultJerkPerAccel = 50.0;
+/// The default jerk bound is at least this many increment quanta per cycle^3:
+/// a finer one the bus's resolution cannot follow (the jerk box must hold more
+/// than four quanta, jerk_axis.hpp).  It binds on slow joints only (the Kinova
+/// j2s6s200's at 4 ms: 156 rad/s^3, 124 a_max/s).
+constexpr double kMinJerkQuanta = 5.0;
+/// The jerk bound a Controller configures for a joint (rad/s^3): j_max where
+/// given (not 0), else kDefaultJerkPerAccel a_max, at least kMinJerkQuanta
+/// quanta per cycle^3.
+inline double default_jerk(double j_max, double a_max, double quantum, double cycle_s) {
+    if (j_max != 0.0) return j_max;  // (NaN and negative values too: the range check refuses them)
+    const double floor_j = kMinJerkQuanta * quantum / (cycle_s * cycle_s * cycle_s);
+    const double j = kDefaultJerkPerAccel * a_max;
+    return j > floor_j ? j : floor_j;
+}
 
 /// The compiled chain.  Joint i's frame (after its rotation) is
 ///   F_i = F_{i-1} * Trans(t[i]) * Rfix[i] * Rot(axis e_{axis[i]}, sign[i] * q_i),
