@@ -48,7 +48,8 @@ BUILTIN_URDF = os.path.join(ROOT, "tests", "data", "kuka_kr16_2.urdf")  # the bu
 def independent_invariants(run_dir, config=None):
     """The motion invariants of a run computed a second time, by the independent
     decoder from the decoded increment signals of candump.log (the first
-    computation is camtrack-bus-sim's, with the firmware's codec).  Returns the
+    computation is camtrack-bus-sim's, with the firmware's codec), with the
+    decoder's default acceleration and jerk bounds (the firmware's).  Returns the
     decoder's "invariants" summary; raises ValueError if it cannot run."""
     import json
     import subprocess
@@ -63,6 +64,9 @@ def independent_invariants(run_dir, config=None):
         urdf = os.path.join(os.path.dirname(os.path.abspath(config)), urdf)
     if cfg.get(("robot", "acceleration"), "~") not in ("~", "null"):
         raise ValueError("robot.acceleration is set: the independent check knows only the default (2 x velocity)")
+    if cfg.get(("robot", "jerk"), "~") not in ("~", "null", 0.0):
+        raise ValueError("robot.jerk is set: the independent check knows only the default "
+                         "(50 x acceleration, at least 5 x 2e-6 rad / T^3)")
     cmd = [sys.executable, DECODER, "--invariants", "--urdf", urdf,
            "--base-link", unquote(cfg.get(("robot", "base_link"), "base_link")),
            "--tip-link", unquote(cfg.get(("robot", "tip_link"), "tool0")), "--cycle-s", str(cfg[("control", "cycle_s")]),

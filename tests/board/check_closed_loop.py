@@ -78,8 +78,10 @@ def independent(run_dir, label, config=None):
         return
     check("%s: no motion invariant violated, computed by the independent decoder" % label,
           inv["violations"] == 0 and inv["cycles_checked"] > 0 and inv["position_checked"],
-          "%d violations over %d enabled cycles (max |dq|/(v_max T) %.3f, max |ddq|/(a_max T^2) %.3f)%s" % (
+          "%d violations over %d enabled cycles (max |dq|/(v_max T) %.3f, max |ddq|/(a_max T^2) %.3f, "
+          "max |dddq|/(j_max T^3) %.3f)%s" % (
               inv["violations"], inv["cycles_checked"], inv["max_speed_ratio"], inv["max_accel_ratio"],
+              inv["max_jerk_ratio"],
               "; " + "; ".join(inv["first_violations"]) if inv["first_violations"] else ""))
 
 

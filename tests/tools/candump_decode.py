@@ -25,7 +25,12 @@ it) both enable the drives, every joint's increment d satisfies
                     increment; 0 after a disabled cycle or a SYNC gap above
                     1.5 T + 0.5 ms, when the drives stopped on their watchdog;
                     not checked after a gap within 0.5 ms of 1.5 T, where the
-                    log's timestamps cannot tell),
+                    log's timestamps cannot tell, or a cycle without command),
+  |d - d_prev - (d_prev - d_prev2)| <= j_max T^3   (reset with d_prev: from
+                    rest, d_prev - d_prev2 = 0, where d_prev is 0; not checked
+                    for the next two cycles where d_prev is not checked; j_max =
+                    jerk-factor x a_max, default 50 as camtrack's default, at
+                    least 5 x 2e-6 rad / T^3 per joint),
   q + d within [q_min + margin, q_max - margin] where d != 0, with q the
                     commanded position: the drives' reported positions while the
                     SYNC says start-up or fault, then the sum of the increments.
@@ -202,14 +207,27 @@ class Stats:
         }
 
 
+JERK_FACTOR = 50.0        # 1/s: camtrack's default j_max = 50 a_max (kDefaultJerkPerAccel)
+JERK_FLOOR_QUANTA = 5.0   # ... and at least 5 increment quanta per cycle^3 (kMinJerkQuanta)
+INCREMENT_QUANTUM = 2e-6  # rad: the protocol's increment resolution
+
+
+def default_jerk(a_max, cycle_s, jerk_factor=JERK_FACTOR):
+    """j_max per joint, rad/s^3: jerk_factor x a_max, at least 5 quanta / T^3."""
+    floor = JERK_FLOOR_QUANTA * INCREMENT_QUANTUM / cycle_s ** 3
+    return [max(jerk_factor * a, floor) for a in a_max]
+
+
 class Invariants:
     """The motion invariants from decoded signals (see the module docstring)."""
 
-    def __init__(self, q_min, q_max, v_max, a_max, cycle_s, margin, pos_tol=1e-9, gap_tol_s=0.5e-3):
+    def __init__(self, q_min, q_max, v_max, a_max, cycle_s, margin, pos_tol=1e-9, gap_tol_s=0.5e-3,
+                 jerk_factor=JERK_FACTOR):
         self.lo = [x + margin for x in q_min]
         self.hi = [x - margin for x in q_max]
         self.dq_max = [v * cycle_s for v in v_max]
         self.ddq_max = [a * cycle_s * cycle_s for a in a_max]
+        self.dddq_max = [j * cycle_s ** 3 for j in default_jerk(a_max, cycle_s, jerk_factor)]
         self.T = cycle_s
         self.pos_tol = pos_tol  # rounding (q is rebased on the same reported positions the follower uses)
         # the log's timestamps are not the drives' clock: a SYNC gap within this of
@@ -220,13 +238,15 @@ class Invariants:
         self.cmd = {}           # "CMD_A"/"CMD_B" -> (counter, signals)
         self.fb = [None] * 6
         self.q = None
-        self.prev = None
+        self.prev = None        # d_prev (None: unknown)
+        self.prev_change = None  # d_prev - d_prev2 (None: unknown)
         self.last_sync_t = None
         self.cycles_checked = 0
         self.violations = 0
         self.notes = []
         self.max_speed_ratio = 0.0
         self.max_accel_ratio = 0.0
+        self.max_jerk_ratio = 0.0
 
     def _violation(self, text):
         self.violations += 1
@@ -244,19 +264,19 @@ class Invariants:
     def _sync(self, t, counter, state):
         gap = t - self.last_sync_t if self.last_sync_t is not None else 0.0
         if gap > 1.5 * self.T + self.gap_tol:
-            self.prev = [0.0] * 6  # the drives stopped on their SYNC watchdog
+            self._from_rest()  # the drives stopped on their SYNC watchdog
         elif gap > 1.5 * self.T - self.gap_tol:
-            self.prev = None  # they may have stopped or not
+            self._unknown()  # they may have stopped or not
             self.ambiguous_gaps += 1
         self.last_sync_t = t
         if state in (0, 4) and all(x is not None for x in self.fb):
             self.q = list(self.fb)  # start-up, fault: commanded = reported
         a, b = self.cmd.get("CMD_A"), self.cmd.get("CMD_B")
         if not (a and b and a[0] == counter and b[0] == counter):
-            self.prev = None  # no command this cycle: the drives hold on their own
+            self._unknown()  # no command this cycle: the drives hold on their own
             return
         if not (a[1]["Enable"] and b[1]["Enable"]):
-            self.prev = [0.0] * 6
+            self._from_rest()
             return
         d = [a[1]["Increment_J%d" % (i + 1)] for i in range(3)] + [b[1]["Increment_J%d" % (i + 1)] for i in range(3, 6)]
         self.cycles_checked += 1
@@ -269,13 +289,29 @@ class Invariants:
                 if abs(d[i] - self.prev[i]) > self.ddq_max[i] + 1e-9:
                     self._violation("t=%.6f joint %d: |dq - dq_prev| %.7g > a_max T^2 %.7g" % (
                         t, i + 1, abs(d[i] - self.prev[i]), self.ddq_max[i]))
+                if self.prev_change is not None:
+                    jerk = abs(d[i] - self.prev[i] - self.prev_change[i])
+                    self.max_jerk_ratio = max(self.max_jerk_ratio, jerk / self.dddq_max[i])
+                    if jerk > self.dddq_max[i] + 1e-9:
+                        self._violation("t=%.6f joint %d: |dq - 2 dq_prev + dq_prev2| %.7g > j_max T^3 %.7g" % (
+                            t, i + 1, jerk, self.dddq_max[i]))
             if self.q is not None:
                 qn = self.q[i] + d[i]
                 if d[i] != 0 and (qn > self.hi[i] + self.pos_tol or qn < self.lo[i] - self.pos_tol):
                     self._violation("t=%.6f joint %d: commanded %.7g outside [%.7g, %.7g]" % (
                         t, i + 1, qn, self.lo[i], self.hi[i]))
                 self.q[i] = qn
+        self.prev_change = [d[i] - self.prev[i] for i in range(6)] if self.prev is not None else None
         self.prev = d
+
+    def _from_rest(self):
+        self.prev = [0.0] * 6
+        self.prev_change = [0.0] * 6
+
+    def _unknown(self):
+        # the next increment's change and the two next third differences are not checked
+        self.prev = None
+        self.prev_change = None
 
     def summary(self):
         return {
@@ -284,6 +320,7 @@ class Invariants:
             "first_violations": self.notes,
             "max_speed_ratio": round(self.max_speed_ratio, 6),
             "max_accel_ratio": round(self.max_accel_ratio, 6),
+            "max_jerk_ratio": round(self.max_jerk_ratio, 6),
             "position_checked": self.q is not None,
             "ambiguous_gaps": self.ambiguous_gaps,
         }
@@ -455,6 +492,9 @@ def main(argv=None):
     parser.add_argument("--tip-link", default="tool0", help="the chain's last link (default tool0)")
     parser.add_argument("--accel-factor", type=float, default=2.0,
                         help="a_max = this x v_max (default 2, camtrack's default)")
+    parser.add_argument("--jerk-factor", type=float, default=JERK_FACTOR,
+                        help="j_max = this x a_max, 1/s, at least 5 x 2e-6 rad / T^3 per joint "
+                        "(default 50, camtrack's default)")
     args = parser.parse_args(argv)
     if args.invariants and (args.urdf is None or args.cycle_s is None or args.limit_margin is None):
         parser.error("--invariants needs --urdf, --cycle-s and --limit-margin")
@@ -474,7 +514,8 @@ def main(argv=None):
         inv = None
         if args.invariants:
             inv = Invariants(*urdf_limits(args.urdf, args.accel_factor, args.base_link, args.tip_link,
-                                          position_range(messages)), args.cycle_s, args.limit_margin)
+                                          position_range(messages)), args.cycle_s, args.limit_margin,
+                             jerk_factor=args.jerk_factor)
         summary = decode_log(args.log, messages, writer, inv)
     except (OSError, ValueError) as e:
         print("candump_decode: %s" % e, file=sys.stderr)

@@ -332,7 +332,11 @@ class DecodeLogTest(unittest.TestCase):
 class InvariantsTest(unittest.TestCase):
     """--invariants: the motion invariants from the decoded increments alone."""
 
-    def run_inv(self, frames, *extra):
+    def run_inv(self, frames, *extra, jerk_factor="1e6"):
+        """The decoder's invariants of a log; jerk_factor (--jerk-factor, 1e6 here: no
+        jerk bound in effect for the tests of the other invariants; None: the default)."""
+        if jerk_factor is not None:
+            extra = extra + ("--jerk-factor", jerk_factor)
         with tempfile.TemporaryDirectory() as tmp:
             log = os.path.join(tmp, "bus.log")
             with open(log, "w") as f:
@@ -401,6 +405,58 @@ class InvariantsTest(unittest.TestCase):
         # nor 160 after rest is a violation then
         frames = self.loop([40, 80, 120, 160], gap_after=4, gap_s=0.0062)
         _, inv = self.run_inv(frames)
+        self.assertEqual(inv["violations"], 0, inv)
+        self.assertEqual(inv["ambiguous_gaps"], 1, inv)
+
+    # joint 1 of the KR16-2: a_max T^2 = 2 x 2.72271 x 0.004^2 rad = 43.56 quanta, and
+    # the default j_max T^3 = 50 x that x 0.004 = 8.71 quanta (above the floor, 5)
+    def test_jerk_default_bound(self):
+        self.assertAlmostEqual(candump_decode.default_jerk([5.44542726622], 0.004)[0], 272.271363311)
+        self.assertAlmostEqual(candump_decode.default_jerk([0.1], 0.004)[0], 5 * 2e-6 / 0.004 ** 3)  # the floor
+        self.assertAlmostEqual(candump_decode.default_jerk([5.0], 0.004, 10.0)[0], 156.25)  # the floor too
+
+    def test_jerk_violation(self):
+        # 0, 0, then a_max T^2 in one cycle: within the speed and acceleration bounds, a jerk of 43 quanta
+        proc, inv = self.run_inv(self.loop([0, 0, 43]), "--fail-on-errors", jerk_factor=None)
+        self.assertEqual(inv["violations"], 1, inv)
+        self.assertIn("joint 1: |dq - 2 dq_prev + dq_prev2| 8.6e-05 > j_max T^3", inv["first_violations"][0])
+        self.assertLess(inv["max_accel_ratio"], 1.0)
+        self.assertGreater(inv["max_jerk_ratio"], 4.9)
+        self.assertEqual(proc.returncode, 1)
+        # a larger --jerk-factor accepts it
+        proc, inv = self.run_inv(self.loop([0, 0, 43]), "--fail-on-errors", jerk_factor="250")
+        self.assertEqual(inv["violations"], 0, inv)
+
+    def test_jerk_limited_ramp(self):
+        # the change of increment ramps by 8 quanta per cycle (below 8.71) to 40, holds, ramps back to 0
+        changes = [8, 16, 24, 32, 40, 40, 40, 32, 24, 16, 8, 0, 0]
+        incs, d = [], 0
+        for a in changes:
+            d += a
+            incs.append(d)
+        proc, inv = self.run_inv(self.loop(incs), "--fail-on-errors", jerk_factor=None)
+        self.assertEqual(proc.returncode, 0, inv)
+        self.assertEqual(inv["violations"], 0)
+        self.assertEqual(inv["cycles_checked"], len(incs))
+        self.assertGreater(inv["max_jerk_ratio"], 0.9)
+        self.assertLessEqual(inv["max_jerk_ratio"], 1.0)
+        # a ramp at 16 quanta per cycle^3 (changes 16, 32, then held): flagged twice
+        _, inv = self.run_inv(self.loop([16, 48, 80]), jerk_factor=None)
+        self.assertEqual(inv["violations"], 2, inv)
+        self.assertLess(inv["max_accel_ratio"], 1.0)
+
+    def test_jerk_after_sync_gaps(self):
+        # 8, 24, 48 (jerk-limited), a gap, then 0, 40, 80
+        incs = [8, 24, 48, 0, 40, 80]
+        # no gap: 0 after 48 jumps (acceleration and jerk), 40 after it too (jerk 88 quanta)
+        _, inv = self.run_inv(self.loop(incs), jerk_factor=None)
+        self.assertEqual(inv["violations"], 3, inv)
+        # a gap beyond 1.5 T + 0.5 ms: from rest, 0 is no jump, 40 after it a jerk of 40 quanta
+        _, inv = self.run_inv(self.loop(incs, gap_after=4), jerk_factor=None)
+        self.assertEqual(inv["violations"], 1, inv)
+        self.assertIn("|dq - 2 dq_prev + dq_prev2| 8e-05", inv["first_violations"][0])
+        # a gap the log cannot classify: the next two third differences are not checked
+        _, inv = self.run_inv(self.loop(incs, gap_after=4, gap_s=0.0062), jerk_factor=None)
         self.assertEqual(inv["violations"], 0, inv)
         self.assertEqual(inv["ambiguous_gaps"], 1, inv)
 
