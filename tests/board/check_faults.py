@@ -126,9 +126,9 @@ class Runner:
             inv = board_config.independent_invariants(d, self.a.config)
             check("%s: motion invariants hold, computed by the independent decoder" % name,
                   inv["violations"] == 0 and inv["cycles_checked"] > 0,
-                  "%d violations over %d enabled cycles%s" % (inv["violations"], inv["cycles_checked"],
-                                                               "; " + "; ".join(inv["first_violations"])
-                                                               if inv["first_violations"] else ""))
+                  "%d violations over %d enabled cycles (max ratios: speed %.3f, acceleration %.3f, jerk %.3f)%s" % (
+                      inv["violations"], inv["cycles_checked"], inv["max_speed_ratio"], inv["max_accel_ratio"],
+                      inv["max_jerk_ratio"], "; " + "; ".join(inv["first_violations"]) if inv["first_violations"] else ""))
         except (OSError, ValueError) as e:
             check("%s: the independent decoder computes the motion invariants" % name, False, str(e))
         print("INFO %s: follower %d cycles, %d deadline overruns, %d missed periods, states startup/tracking/"
