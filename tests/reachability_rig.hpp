@@ -148,6 +148,11 @@ struct Trace {
     VecJ q_final = VecJ::Zero();
     VecJ q_snap = VecJ::Zero();  ///< q at sample snap_at (simulate's argument), if within the run
     double settle_s = -1.0;      ///< from then on below kSettleRad to the end (-1: not at the end)
+    /// the sent stream against the true bounds, every step: joint-steps beyond
+    /// v_max T, a_max T^2, j_max T^3 (third difference) or a soft limit, and
+    /// the largest ratio of |third difference| to j_max T^3
+    long bound_violations = 0;
+    double max_jerk_ratio = 0.0;
 
     double final_err() const { return err.back(); }
     bool settled() const { return settle_s >= 0.0; }
@@ -161,6 +166,9 @@ void simulate(const Controller& c, const VecJ& q0, const Target& t, int cycles, 
     tr.flags.assign(static_cast<std::size_t>(cycles), 0);
     const VecJ& lo = c.soft_min();
     const VecJ& hi = c.soft_max();
+    const VecJ vm = c.max_increment(), am = c.max_increment_change(), jm = c.max_increment_jerk();
+    tr.bound_violations = 0;
+    tr.max_jerk_ratio = 0.0;
     StepInput in;
     in.q = q0;
     in.target = t;
@@ -179,6 +187,15 @@ void simulate(const Controller& c, const VecJ& q0, const Target& t, int cycles, 
         if (n + 1 == n_samples) break;
         c.step(in, out);
         tr.flags[n] = out.flags;
+        for (int i = 0; i < kJoints; ++i) {
+            const double d = out.dq[i], a = d - in.dq_prev[i], j = a - in.ddq_prev[i];
+            // (the differences of sent values: a few ulp of the increment)
+            const double ulp = 1e-15;
+            tr.max_jerk_ratio = std::max(tr.max_jerk_ratio, std::abs(j) / jm[i]);
+            if (!(std::abs(d) <= vm[i]) || !(std::abs(a) <= am[i] + ulp) || !(std::abs(j) <= jm[i] + ulp) ||
+                !(in.q[i] + d <= hi[i]) || !(in.q[i] + d >= lo[i]))
+                ++tr.bound_violations;
+        }
         in.q += out.dq;
         in.ddq_prev = out.dq - in.dq_prev;
         in.dq_prev = out.dq;

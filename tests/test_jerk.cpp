@@ -10,6 +10,7 @@
 #include <random>
 
 #include "camtrack/jerk_axis.hpp"
+#include "camtrack/limiter.hpp"
 #include "camtrack/robot.hpp"
 
 using namespace camtrack;
@@ -356,4 +357,59 @@ TEST_CASE("jerk axis: driven into a soft limit, a joint comes to rest at it with
         }
     }
     CHECK(runs >= 190);
+}
+
+TEST_CASE("jerk axis: the limiter's pair kernels give JerkAxis's increment, inside and outside the braking zone",
+          "[jerk][limiter]") {
+    // Limiter::limit under the jerk bound computes the box on pairs and skips
+    // the position and smooth-stop searches outside a dynamic braking zone
+    // (limiter_pairs.hpp, jerk_box): wherever it skips them they must not have
+    // cut the box.  Desired increments inside the speed and acceleration boxes
+    // (stages 1 and 2 do nothing), quantum 0: the limited increment is then
+    // JerkAxis::step's, joint by joint, bit for bit.
+    const RobotSpec s = kr16_spec();
+    RobotModel m;
+    REQUIRE(build_model(s, m) == ModelError::Ok);
+    for (int i = 0; i < kJoints; ++i) m.limits.j_max[i] = 50.0 * m.limits.a_max[i];
+    Limiter l;
+    REQUIRE(l.configure(m.limits, kT, 0.02, 0.0) == LimiterError::Ok);
+    REQUIRE(l.jerk_limited());
+    const std::uint64_t seed = 99;
+    std::printf("jerk axis vs limiter: seed %llu\n", static_cast<unsigned long long>(seed));
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0), u01(0.0, 1.0);
+    long in_zone = 0, cut = 0, checked = 0;
+    for (int n = 0; n < 200000; ++n) {
+        VecJ q, dp, ap, des;
+        for (int i = 0; i < kJoints; ++i) {
+            const JerkAxis& ax = l.axis(i);
+            // near either limit (within 1.5 zones, often much closer) or anywhere
+            const double lo = l.soft_min()[i], hi = l.soft_max()[i];
+            const double d = ax.zone() * 1.5 * std::pow(u01(rng), 3.0);
+            q[i] = n % 3 == 0 ? lo + (hi - lo) * u01(rng) : (u(rng) < 0.0 ? lo + d : hi - d);
+            dp[i] = 0.98 * u(rng) * ax.V();
+            ap[i] = u(rng) * ax.A();
+            des[i] = dp[i] + 0.99 * u(rng) * ax.A();  // (inside the speed and acceleration boxes: A < V / 100)
+        }
+        std::uint16_t f = 0;
+        VecJ limited;
+        l.limit(q, dp, des, f, nullptr, nullptr, &limited, &ap);
+        REQUIRE((f & kFlagInputInvalid) == 0);
+        for (int i = 0; i < kJoints; ++i) {
+            const JerkAxis& ax = l.axis(i);
+            JerkAxis::Box b;
+            const double v = ax.step(q[i], dp[i], ap[i], des[i], nullptr, &b);
+            in_zone += (l.soft_max()[i] - q[i] < ax.zone() || q[i] - l.soft_min()[i] < ax.zone()) ? 1 : 0;
+            cut += (b.position || b.soft_hi < b.hi || b.soft_lo > b.lo) ? 1 : 0;
+            INFO("n " << n << " joint " << i << " q " << q[i] << " dp " << dp[i] << " ap " << ap[i] << " des "
+                      << des[i]);
+            REQUIRE(limited[i] == v);
+            ++checked;
+        }
+    }
+    std::printf(
+        "jerk axis vs limiter: %ld joint-steps, %ld within the static zone, %ld where a position or "
+        "smooth-stop bound cut the box\n",
+        checked, in_zone, cut);
+    CHECK(cut > 10000);
 }

@@ -98,6 +98,8 @@ struct Experiment {
     std::vector<Outcome> runs;
     long unreachable = 0;               ///< not settled, and the oracle found no pose
     long failures = 0;                  ///< not settled, and the oracle found a pose
+    long bound_violations = 0;          ///< joint-steps beyond a bound (Trace::bound_violations)
+    double max_jerk_ratio = 0.0;        ///< the largest |third difference| / (j_max T^3)
     long validated = 0;                 ///< converged runs the oracle was tried on
     long validation_misses = 0;         ///< of those, where the oracle found no pose
     long validation_misses_random = 0;  ///< where it found none from its random starts alone
@@ -130,6 +132,8 @@ Experiment run_experiment(const Arm& arm, std::uint64_t seed) {
         Outcome o;
         o.cs = draw_case(c, n % kBehindEvery == kBehindEvery - 1, rng);
         simulate(c, o.cs.q0, o.cs.target, cycles, tr);
+        ex.bound_violations += tr.bound_violations;
+        ex.max_jerk_ratio = std::max(ex.max_jerk_ratio, tr.max_jerk_ratio);
         o.settle_s = tr.settle_s;
         o.final_err = tr.final_err();
         o.q_final = tr.q_final;
@@ -294,6 +298,15 @@ void global_convergence(const Arm& arm, std::uint64_t seed, bool check_distance,
         ex.min_dist_after, closest, fmt_vec(cl.cs.q0).c_str(), fmt_vec(cl.cs.target.p).c_str(), ex.stall_runs,
         ex.stall_checked, ex.stall_events);
 
+    // every step of every run inside every bound: speed, acceleration, jerk
+    // (the third difference of the sent positions) and the soft limits
+    std::printf("%s: %ld joint-steps beyond a bound; |third difference| up to %.4f j_max T^3\n", arm.name.c_str(),
+                ex.bound_violations, ex.max_jerk_ratio);
+    CHECK(ex.bound_violations == 0);
+    CHECK(ex.max_jerk_ratio <= 1.0);
+    // (the jerk bound was reached: the working bound is j_max T^3 less a quantum,
+    // 0.8 of it on the Kinova, whose default is the floor of 5 quanta)
+    CHECK(ex.max_jerk_ratio >= 0.79);
     // the oracle is strong enough to find the poses the controller found
     CHECK(ex.validated >= 100);
     CHECK(ex.validation_misses == 0);

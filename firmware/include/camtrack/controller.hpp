@@ -10,9 +10,10 @@
 // smallest singular value of J~ M^1/2 falls below a threshold (section VI).
 // The desired increment q' T is then limited: uniform speed scaling (the
 // direction is kept), uniform scaling of the change of increment (acceleration),
-// a braking-distance bound per joint that keeps every joint inside its soft
-// limits with the acceleration it has, and quantisation to the bus's increment
-// resolution with the residue carried from cycle to cycle (StepInput::residue).
+// a per-joint box under the jerk bound (j_max) that keeps every joint inside
+// its soft limits with the speed, acceleration and jerk it has (limiter.hpp,
+// jerk_axis.hpp), and quantisation to the bus's increment resolution with the
+// residue carried from cycle to cycle (StepInput::residue).
 // See docs/controller.md.
 #pragma once
 
@@ -132,6 +133,7 @@ class Controller {
     /// One control step.  const: all state lives in StepInput.  No heap, no
     /// libm calls on the default task, never NaN/Inf in the output, and
     ///   |dq_i| <= v_max,i T,  |dq_i - dq_prev,i| <= a_max,i T^2,
+    ///   |dq_i - dq_prev,i - ddq_prev,i| <= j_max,i T^3,
     ///   q_i + dq_i within [q_min,i + margin, q_max,i - margin]
     /// provided StepInput came from previous steps starting inside the soft
     /// limits at rest.

@@ -38,6 +38,18 @@
 //      braking bounds as they are, a quantum further in on the side toward
 //      zero where the box excludes zero.  quantum 0: dq = l, residue_out 0.
 //
+// Under a jerk bound (JointLimits::j_max > 0; the Controller always configures
+// one, kDefaultJerkPerAccel a_max by default) the box of stage 3 is instead
+// JerkAxis::box of (q, dq_prev, ddq_prev) (jerk_axis.hpp: jerk, acceleration,
+// speed and its approach, the position bound under the jerk bound, the smooth
+// stop's box), stage 3 first takes per joint the nearer to dq_prev of v0 and
+// JerkAxis::shape() of the speed-scaled increment (no overshoot), and the
+// quantiser's clamp has no slack on the derived ends (speed approach,
+// position); the box is computed on pairs, the position searches only inside
+// a dynamic braking zone (limiter_pairs.hpp, jerk_box).  Then |dq_i - dq_prev,i
+// - ddq_prev,i| <= j_max,i T^3 holds as well, with the guarantees below for the
+// jerk box in place of the braking bound (tests/test_jerk.cpp, test_reachability.cpp).
+//
 // Preconditions: configure() returned Ok (otherwise limit() returns zero,
 // flags kFlagInputInvalid).  Any other input is accepted (invalid input is
 // flagged, below).  For the position guarantee (q stays within the soft
