@@ -370,6 +370,54 @@ TEST_CASE("a stop request ramps to rest and finishes", "[follower][both]") {
     CHECK(r.peers.stats().invariant_violations == 0);
 }
 
+TEST_CASE("stops keep the jerk bound through rest, also with a jerk bound below the default",
+          "[follower][jerk][both]") {
+    // (the review of the jerk bound: stops without the quantiser's residue are
+    // lifted by up to a quantum a cycle by the truncation toward zero, release
+    // slower than J and pass zero; at rest the follower disabled with a change
+    // still to release: a third difference of 2 to 6 j_max T^3 at 40 and 30
+    // a_max per second).  The sent increments, with 0 where the drives are
+    // disabled (they hold), over a stop requested at speed.
+    const BusProfile profile = GENERATE(BusProfile::Camtrack, BusProfile::Cia402);
+    const double factor = GENERATE(30.0, 40.0, 50.0);
+    INFO("profile " << to_string(profile) << ", j_max " << factor << " a_max/s");
+    RobotSpec spec = kr16_spec();
+    for (auto& j : spec.joints) j.jerk = factor * j.acceleration;
+    sim::PeerOptions po = profile_peers(profile, Rig::peer_options("approach", {}, spec));
+    Rig r(po, profile_config(profile), spec);
+    const double T = r.T;
+    VecJ jm;
+    for (int i = 0; i < kJoints; ++i) jm[i] = factor * spec.joints[i].acceleration * T * T * T;
+    std::vector<VecJ> sent;
+    long stop_at = -1;
+    r.after_cycle = [&](long k) {
+        sent.push_back(r.follower.last_record().dq);
+        // at speed: request the stop once a joint moves at a fifth of its speed bound
+        if (stop_at < 0 && r.follower.state() == ControllerState::Tracking) {
+            const VecJ& d = r.follower.last_record().dq;
+            for (int i = 0; i < kJoints; ++i)
+                if (std::abs(d[i]) > 0.2 * spec.joints[i].velocity * T) stop_at = k;
+            if (stop_at >= 0) r.follower.request_stop();
+        }
+    };
+    r.run(900);
+    REQUIRE(stop_at >= 0);
+    CHECK(r.follower.finished());
+    double worst = 0.0;
+    for (std::size_t k = 2; k < sent.size(); ++k)
+        for (int i = 0; i < kJoints; ++i) {
+            // (the increments are the positions' first difference)
+            const double third = (sent[k][i] - sent[k - 1][i]) - (sent[k - 1][i] - sent[k - 2][i]);
+            worst = std::max(worst, std::abs(third) / jm[i]);
+        }
+    std::printf(
+        "stop at speed (%s, j_max %.0f a_max/s): stop requested at cycle %ld, worst |third difference| %.3f "
+        "j_max T^3\n",
+        to_string(profile), factor, stop_at, worst);
+    CHECK(worst <= 1.0 + 1e-9);
+    CHECK(r.peers.stats().invariant_violations == 0);
+}
+
 // camtrack profile's configuration checks (the cia402 profile's own: test_cia402's configure() tests).
 TEST_CASE("bad follower configuration is refused", "[follower]") {
     RobotModel m;

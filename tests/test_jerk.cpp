@@ -413,3 +413,56 @@ TEST_CASE("jerk axis: the limiter's pair kernels give JerkAxis's increment, insi
         checked, in_zone, cut);
     CHECK(cut > 10000);
 }
+
+TEST_CASE("jerk axis: a stream of stops from full speed carries the residue and never passes zero", "[jerk][limiter]") {
+    // Limiter::stop_increment with the quantiser's residue, as the follower calls
+    // it while stopping: from full speed on every joint at once, for jerk bounds
+    // from 25 to 50 a_max per second.  Without the residue the truncation toward
+    // zero lifts the releasing deceleration by up to a quantum a cycle, the stop
+    // is released slower than J and passes zero (the review's case: A1 at 40
+    // a_max per second); that is shown too.
+    const RobotSpec s = kr16_spec();
+    for (const double factor : {25.0, 30.0, 40.0, 50.0}) {
+        RobotModel m;
+        REQUIRE(build_model(s, m) == ModelError::Ok);
+        for (int i = 0; i < kJoints; ++i) m.limits.j_max[i] = factor * m.limits.a_max[i];
+        Limiter l;
+        REQUIRE(l.configure(m.limits, kT, 0.02, kQuantum) == LimiterError::Ok);
+        VecJ jm, am;
+        for (int i = 0; i < kJoints; ++i) {
+            jm[i] = m.limits.j_max[i] * kT * kT * kT;
+            am[i] = m.limits.a_max[i] * kT * kT;
+        }
+        long reversed_without = 0;
+        for (const bool with_residue : {true, false}) {
+            VecJ q = 0.5 * (l.soft_min() + l.soft_max()), dp, ap = VecJ::Zero(), r = VecJ::Zero();
+            for (int i = 0; i < kJoints; ++i) dp[i] = std::floor(0.999 * l.axis(i).V() / kQuantum) * kQuantum;
+            double worst = 0.0;
+            long reversed = 0;
+            int k = 0;
+            for (; k < 2000 && !(dp.isZero(0.0) && ap.isZero(0.0)); ++k) {
+                std::uint16_t f = 0;
+                const VecJ dq = l.stop_increment(q, dp, ap, &f, with_residue ? &r : nullptr);
+                for (int i = 0; i < kJoints; ++i) {
+                    worst = std::max(worst, std::abs(dq[i] - dp[i] - ap[i]) / jm[i]);
+                    reversed += dq[i] < 0.0 ? 1 : 0;
+                    REQUIRE(std::abs(dq[i] - dp[i]) <= am[i]);
+                }
+                q += dq;
+                ap = dq - dp;
+                dp = dq;
+            }
+            if (with_residue) {
+                INFO("j_max " << factor << " a_max/s: " << k << " cycles, worst |third difference| " << worst);
+                CHECK(k < 2000);  // at rest, with no change left
+                CHECK(reversed == 0);
+                CHECK(worst <= 1.0);
+            } else {
+                reversed_without += reversed + (k == 2000 ? 1 : 0);
+            }
+        }
+        std::printf("stop stream from full speed, j_max %.0f a_max/s: reversed joint-steps without the residue %ld\n",
+                    factor, reversed_without);
+        if (factor == 40.0) CHECK(reversed_without > 0);  // (why the residue is carried)
+    }
+}

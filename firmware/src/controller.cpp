@@ -35,8 +35,8 @@ const char* to_string(ParamError e) {
             return "joint limits: q_min, q_max in [-7, 7] rad, v_max in (0, 100] rad/s, a_max in (0, 1000] rad/s^2, "
                    "j_max 0 or in (0, 1e6] rad/s^3";
         case ParamError::BadJerk:
-            return "jerk limit: j_max at least a_max / (32 cycle_s), and each soft range at least twice the joint's "
-                   "braking distance under it";
+            return "jerk limit: j_max at least a_max / (32 cycle_s), and j_max cycle_s^3 above four increment "
+                   "quanta";
     }
     return "unknown";
 }
@@ -153,8 +153,9 @@ VecJ Controller::stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_
     return limiter_.stop_increment(q, dq_prev, flags);
 }
 
-VecJ Controller::stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags) const {
-    return limiter_.stop_increment(q, dq_prev, ddq_prev, flags);
+VecJ Controller::stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags,
+                                VecJ* residue) const {
+    return limiter_.stop_increment(q, dq_prev, ddq_prev, flags, residue);
 }
 
 void Controller::invalid_input(const StepInput& in, StepOutput& out) const {
@@ -353,8 +354,9 @@ __attribute__((noinline, cold)) void keep_distance(const ControllerParams& p, co
 /// kFlagTaskUndefined with the limiter's flags.
 [[gnu::always_inline]] inline void stop_undefined(const Limiter& lim, const StepInput& in, StepOutput& out) {
     out.flags |= kFlagTaskUndefined;
-    out.dq = lim.stop_increment(in.q, in.dq_prev, in.ddq_prev, &out.flags);
-    out.residue = VecJ::Zero();
+    // (with the residue: Limiter::stop_increment)
+    out.residue = in.residue;
+    out.dq = lim.stop_increment(in.q, in.dq_prev, in.ddq_prev, &out.flags, &out.residue);
 }
 
 /// The limiter's stages with saturation in the null space (saturation.hpp)
@@ -369,10 +371,9 @@ void limit_saturating(const ControllerParams& p, const Limiter& lim, const StepI
     d2 v[3], v0[3];
     const bool clamped = limit_box(L, B, des, v, v0, out.flags, out.speed_scale);
     if ((out.flags & (kFlagTaskUndefined | kFlagInputInvalid)) != 0) {
-        // a stop path (limiter.hpp): decelerate, without the residue
-        const VecJ zero = VecJ::Zero();
-        quantise_pairs(L, B, v, zero.data(), out.dq.data(), out.residue.data());
-        out.residue = VecJ::Zero();
+        // a stop path (limiter.hpp): decelerate, with the residue as the fast
+        // path's (Limiter::stop_increment)
+        quantise_pairs(L, B, v, in.residue.data(), out.dq.data(), out.residue.data());
         return;
     }
     if (clamped) {

@@ -78,17 +78,17 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
                 record_.p_est = in.target.p;
                 record_.v_est = in.target.v;
             } else {
-                dq = controller_.stop_increment(q_cmd_, dq_prev_, ddq_prev_, &flags);
-                residue_ = VecJ::Zero();
+                dq = controller_.stop_increment(q_cmd_, dq_prev_, ddq_prev_, &flags, &residue_);
             }
             break;
         }
         case ControllerState::Stopping:
             enable_ = true;
-            dq = controller_.stop_increment(q_cmd_, dq_prev_, ddq_prev_, &flags);
+            // (with the residue: a stop released slower than J would pass zero)
+            dq = controller_.stop_increment(q_cmd_, dq_prev_, ddq_prev_, &flags, &residue_);
             break;
     }
-    if (state_ != ControllerState::Tracking && state_ != ControllerState::Holding) residue_ = VecJ::Zero();
+    if (state_ == ControllerState::Startup || state_ == ControllerState::Fault) residue_ = VecJ::Zero();
     const std::uint64_t s1 = clock.now_ns();
     const std::uint64_t step_ns = s1 - s0;
     timing_.step_hist.add(step_ns);
@@ -105,7 +105,9 @@ void Follower::choose_increment(std::uint64_t t_ns, hal::Clock& clock) {
     ddq_prev_ = dq - dq_prev_;
     dq_prev_ = dq;
     dq_ = dq;
-    at_rest_ = dq.isZero(0.0);
+    // at rest: no increment and no change of it (a last change the jerk bound
+    // still has to release is not rest)
+    at_rest_ = dq.isZero(0.0) && ddq_prev_.isZero(0.0);
     record_.flags = flags;
 }
 void Follower::send_all(hal::CanBus& bus) {

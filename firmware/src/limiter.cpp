@@ -171,9 +171,10 @@ VecJ Limiter::stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* 
     return dq;
 }
 
-VecJ Limiter::stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags) const {
+VecJ Limiter::stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags,
+                             VecJ* residue) const {
     std::uint16_t f = 0;
-    VecJ dq = limit(q, dq_prev, VecJ::Zero(), f, nullptr, nullptr, nullptr, &ddq_prev);
+    VecJ dq = limit(q, dq_prev, VecJ::Zero(), f, nullptr, residue, nullptr, &ddq_prev);
     if (flags) *flags |= f;
     return dq;
 }
@@ -186,7 +187,8 @@ bool Limiter::safe_change(const VecJ& ddq_prev, VecJ& ddq_prev_safe) const {
     for (int i = 0; i < kJoints; ++i) {
         const double a = ddq_prev[i], b = ddq_true_[i];
         const bool a_ok = std::abs(a) <= b * (1.0 + 1e-9);
-        ddq_prev_safe[i] = a > b ? b : (a < -b ? -b : (a == a ? a : 0.0));
+        // (a valid value as it is, as Controller::step takes it; else clamped)
+        ddq_prev_safe[i] = a_ok ? a : (a > b ? b : (a < -b ? -b : 0.0));
         ok = ok && a_ok;
     }
     return ok;

@@ -69,7 +69,7 @@ enum class ParamError : std::uint8_t {
     BadTaskDecel,     ///< task_decel not in [0, 1000]
     BadDistance,  ///< distance_min not in [0, 10], distance_decel not in [0.1, 100], distance_speed not in [0.01, 10]
     BadLimits,    ///< a joint limit of the model outside its range (Limiter::configure, LimiterError::BadLimits)
-    BadJerk,      ///< j_max too small against a_max / T, or a soft range too narrow for it (LimiterError::BadJerk)
+    BadJerk,      ///< j_max too small against a_max / T or the quantum (LimiterError::BadJerk)
 };
 const char* to_string(ParamError e);
 
@@ -93,8 +93,10 @@ const char* to_string(ParamError e);
 /// quantum per cycle still move; where a braking bound binds, what the clamp
 /// removes (motion toward a soft limit the limiter already stops) is dropped.
 /// A zero residue_in (the default) gives dq = trunc(l): the quantisation toward
-/// zero without a residue.  The stop paths (kFlagTaskUndefined,
-/// kFlagInputInvalid) return residue_out = 0.
+/// zero without a residue.  The stop path of an undefined task
+/// (kFlagTaskUndefined) carries the residue as well (a stream of stops under
+/// the jerk bound needs it: Limiter::stop_increment); invalid input
+/// (kFlagInputInvalid) returns residue_out = 0.
 struct StepInput {
     VecJ q = VecJ::Zero();        ///< commanded joint position (the integral of all increments)
     VecJ dq_prev = VecJ::Zero();  ///< the previous cycle's increment
@@ -151,8 +153,11 @@ class Controller {
     /// Decelerate uniformly to rest within the limits (controlled stop; Limiter::
     /// stop_increment); same guarantees as step().  Returns the increment for this cycle.
     VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags = nullptr) const;
-    /// The same from a state with a previous change of increment (StepInput::ddq_prev).
-    VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags) const;
+    /// The same from a state with a previous change of increment
+    /// (StepInput::ddq_prev), with the quantiser's residue (in/out, nullptr:
+    /// none; Limiter::stop_increment: a stream of stops carries it).
+    VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags,
+                        VecJ* residue = nullptr) const;
 
     /// The limiter alone (Limiter::limit, limiter.hpp): bring a desired increment within every limit and
     /// quantise it.  residue (optional, in/out): the quantiser's residue as in

@@ -128,8 +128,8 @@ enum class LimiterError : std::uint8_t {
     BadLimits,   ///< a joint limit (q_min, q_max, v_max, a_max) outside its range (param_ranges.hpp)
     BadCycle,    ///< cycle_s outside control.cycle_s's range
     /// j_max too small against a_max / T (an acceleration ramp over
-    /// JerkAxis::kMaxRamp cycles), or the soft range of a joint narrower than
-    /// twice its braking distance under the jerk bound (jerk_axis.hpp)
+    /// JerkAxis::kMaxRamp cycles), or j_max T^3 not above four quanta
+    /// (jerk_axis.hpp)
     BadJerk,
 };
 
@@ -166,8 +166,13 @@ class Limiter {
     /// limit() with dq_des = 0 and no residue: decelerate toward rest within the
     /// limits.  flags (optional): or-ed with limit()'s flags.
     VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, std::uint16_t* flags = nullptr) const;
-    /// The same from a state with a previous change of increment (the jerk bound's).
-    VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags) const;
+    /// The same from a state with a previous change of increment (the jerk
+    /// bound's), with the quantiser's residue (in/out; nullptr: none).  Under the
+    /// jerk bound a stream of stops must carry it: truncation toward zero
+    /// without it lifts a releasing deceleration by up to a quantum a cycle, and
+    /// the stop, released slower than J, passes zero.
+    VecJ stop_increment(const VecJ& q, const VecJ& dq_prev, const VecJ& ddq_prev, std::uint16_t* flags,
+                        VecJ* residue = nullptr) const;
 
     /// Whether a jerk bound is configured (JointLimits::j_max > 0).
     bool jerk_limited() const { return jerk_on_; }
@@ -182,7 +187,8 @@ class Limiter {
     /// NaN: 0).
     bool safe_state(const VecJ& q, const VecJ& dq_prev, VecJ& q_safe, VecJ& dq_prev_safe) const;
     /// The same for the previous change of increment: true if |ddq_prev_i| <=
-    /// a_max,i T^2 (1 + 1e-9); ddq_prev_safe: clamped into a_max T^2, NaN: 0.
+    /// a_max,i T^2 (1 + 1e-9); ddq_prev_safe: a valid value as it is, another
+    /// clamped into a_max T^2, NaN: 0.
     bool safe_change(const VecJ& ddq_prev, VecJ& ddq_prev_safe) const;
 
     /// Soft limits (hard limits less the margin).

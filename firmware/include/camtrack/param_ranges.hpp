@@ -80,7 +80,7 @@ inline constexpr Range kIncrementQuantum =
 inline constexpr double kJointRangeMax = 7.0;
 
 /// 0: not given (the Controller's default, kDefaultJerkPerAccel a_max); at
-/// least 2 a_max / (64 T) and with room for two braking zones: Limiter::configure
+/// least 2 a_max / (64 T) and j_max T^3 above four quanta: Limiter::configure
 inline constexpr Range kJerk = zero_or(above("JointLimits::j_max", "robot.jerk", "rad/s^3", 0.0, 1e6));
 
 inline constexpr Row<JointLimits, LimiterError> kLimitRows[] = {
