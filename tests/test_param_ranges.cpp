@@ -348,6 +348,14 @@ TEST_CASE("param ranges: the deadline budget's default is the profile's", "[para
 }
 
 TEST_CASE("param ranges: tpdo_hold_cycles is derived from drive_timeout_cycles, never refused", "[params]") {
+    {
+        // drive_timeout_cycles - 1 fits MasterConfig::tpdo_hold_cycles (Cia402Bus::configure)
+        const params::Range* t = params::find("WatchdogParams::drive_timeout_cycles");
+        REQUIRE(t != nullptr);
+        CHECK(t->lo >= 1.0);
+        CHECK(t->hi - 1.0 <=
+              static_cast<double>(std::numeric_limits<decltype(canopen::MasterConfig{}.tpdo_hold_cycles)>::max()));
+    }
     // review of issue #21: the field has no key; a value the caller left in it was refused as
     // "MasterConfig::tpdo_hold_cycles", a name the user never wrote
     for (int timeout : {1, 2, 7, 1000}) {

@@ -54,9 +54,10 @@ ConfigError Cia402Bus::configure(const RobotModel& model, const FollowerConfig& 
     // checked (it names no key the user wrote); drive_timeout_cycles' own range
     // (1..1000, Follower::configure checks it first) is what makes this fit.
     const int hold = c.watchdog.drive_timeout_cycles - 1;
-    constexpr const params::Range* kTimeout = params::find("WatchdogParams::drive_timeout_cycles");
-    static_assert(kTimeout->lo >= 1.0 && kTimeout->hi - 1.0 <= 65535.0,
-                  "drive_timeout_cycles - 1 must fit MasterConfig::tpdo_hold_cycles");
+    // (not a static_assert: the sanitizers' builds do not take the table's
+    // pointer comparisons as constant; tests/test_param_ranges.cpp checks that
+    // drive_timeout_cycles - 1 fits MasterConfig::tpdo_hold_cycles)
+    const params::Range* const kTimeout = params::find("WatchdogParams::drive_timeout_cycles");
     if (!kTimeout->contains(static_cast<double>(c.watchdog.drive_timeout_cycles))) {
         // (only when called without Follower::configure: then the key the value comes from is named)
         refusal_ = {kTimeout, -1, static_cast<double>(c.watchdog.drive_timeout_cycles), false};
