@@ -79,6 +79,16 @@ struct Stream {
     }
 };
 
+/// A run's worst figures into the totals (both stream tests).
+void accumulate(const Stream& st, long& steps, long& empty, double& wj, double& wa, double& wv, double& wout) {
+    steps += st.steps;
+    empty += st.empty;
+    wj = std::max(wj, st.worst_j);
+    wa = std::max(wa, st.worst_a);
+    wv = std::max(wv, st.worst_v);
+    wout = std::max(wout, st.worst_out);
+}
+
 }  // namespace
 
 TEST_CASE("jerk axis: the brake's travel bound covers the fallback brake and holds step to step", "[jerk]") {
@@ -156,12 +166,7 @@ TEST_CASE("jerk axis: seeded random streams keep speed, acceleration, jerk and t
                             position_cut += b.position ? 1 : 0;
                             st.step(d);
                         }
-                        steps += st.steps;
-                        empty += st.empty;
-                        wj = std::max(wj, st.worst_j);
-                        wa = std::max(wa, st.worst_a);
-                        wv = std::max(wv, st.worst_v);
-                        wout = std::max(wout, st.worst_out);
+                        accumulate(st, steps, empty, wj, wa, wv, wout);
                         winv = std::max(winv, st.worst_invariant);
                     }
                 }
@@ -242,12 +247,7 @@ TEST_CASE("jerk axis: soft ranges from 3 mrad to 2 rad, both limits binding at o
                             if (run % 2 == 1 && (k / 300) % 2 == 1) d = (k % 2) ? 1e300 : -1e300;  // bang-bang
                             st.step(d);
                         }
-                        steps += st.steps;
-                        empty += st.empty;
-                        wj = std::max(wj, st.worst_j);
-                        wa = std::max(wa, st.worst_a);
-                        wv = std::max(wv, st.worst_v);
-                        wout = std::max(wout, st.worst_out);
+                        accumulate(st, steps, empty, wj, wa, wv, wout);
                     }
                 }
             }
